@@ -1,0 +1,277 @@
+//! The measured data of one stroke cycle (paper section 2.3): beam tilt angle
+//! theta, measured crank angle phi_ref, optional polished-rod displacement S,
+//! optional stroke flags, and the measured crank radius R_m. Validation lives
+//! here, once; the HTTP layer only converts into these types.
+
+use crate::kinematics::Stroke;
+
+/// Fewest samples accepted in one cycle: enough for the stroke detector's
+/// Fourier fit and for a meaningful mean in eq 11.
+pub const MIN_SAMPLES: usize = 32;
+/// Most samples accepted in one cycle. An identification costs about
+/// 40,000 x n model evaluations, so this bounds a job's run time (~10 s per
+/// run at Table 2 settings on one core).
+pub const MAX_SAMPLES: usize = 8192;
+/// Largest accepted |beam angle| (deg). Real units swing within about +-30.
+pub const MAX_BEAM_ANGLE_DEG: f64 = 80.0;
+/// Largest accepted |displacement| (m).
+pub const MAX_DISPLACEMENT_M: f64 = 50.0;
+/// Largest accepted measured crank radius (m).
+pub const MAX_CRANK_RADIUS_M: f64 = 10.0;
+/// Largest gap (deg) allowed between consecutive crank angles around the
+/// circle: the data must cover (nearly) a whole turn.
+pub const MAX_CRANK_GAP_DEG: f64 = 45.0;
+/// Smallest beam swing (deg) over the cycle.
+pub const MIN_BEAM_SWING_DEG: f64 = 1.0;
+
+/// A rejected input: the field (by its name in the service's JSON), the
+/// sample index where one applies, and the rule it broke.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}{}: {rule}", index.map(|i| format!("[{i}]")).unwrap_or_default())]
+pub struct InputError {
+    /// Field name, e.g. `cycle.beam_angle_deg`.
+    pub field: &'static str,
+    /// Offending sample, if the rule applies to one.
+    pub index: Option<usize>,
+    /// The rule, in words.
+    pub rule: String,
+}
+
+impl InputError {
+    /// An error about a whole field.
+    pub fn new(field: &'static str, rule: impl Into<String>) -> Self {
+        InputError {
+            field,
+            index: None,
+            rule: rule.into(),
+        }
+    }
+
+    /// An error about one sample of a field.
+    pub fn at(field: &'static str, index: usize, rule: impl Into<String>) -> Self {
+        InputError {
+            field,
+            index: Some(index),
+            rule: rule.into(),
+        }
+    }
+}
+
+/// One validated cycle of measurements.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurements {
+    beam_angle_deg: Vec<f64>,
+    crank_angle_deg: Vec<f64>,
+    displacement_m: Option<Vec<f64>>,
+    stroke: Option<Vec<Stroke>>,
+    crank_radius_m: f64,
+}
+
+fn check_samples(
+    field: &'static str,
+    values: &[f64],
+    n: usize,
+    range: (f64, f64),
+    unit: &str,
+) -> Result<(), InputError> {
+    if values.len() != n {
+        return Err(InputError::new(
+            field,
+            format!(
+                "must have as many samples as cycle.beam_angle_deg ({n}), got {}",
+                values.len()
+            ),
+        ));
+    }
+    for (i, v) in values.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(InputError::at(field, i, "must be a finite number"));
+        }
+        if *v < range.0 || *v > range.1 {
+            return Err(InputError::at(
+                field,
+                i,
+                format!("must be between {} and {} {unit}, got {v}", range.0, range.1),
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl Measurements {
+    /// Validates one cycle. Rules: `MIN_SAMPLES..=MAX_SAMPLES` samples, all
+    /// arrays the same length, every value finite; beam angle within
+    /// +-`MAX_BEAM_ANGLE_DEG` and swinging at least `MIN_BEAM_SWING_DEG`;
+    /// crank angle in [0, 360] deg covering the turn with no gap over
+    /// `MAX_CRANK_GAP_DEG`; displacement within +-`MAX_DISPLACEMENT_M`; stroke
+    /// flags, if given, containing both strokes; crank radius in
+    /// (0, `MAX_CRANK_RADIUS_M`] m.
+    pub fn new(
+        beam_angle_deg: Vec<f64>,
+        crank_angle_deg: Vec<f64>,
+        displacement_m: Option<Vec<f64>>,
+        stroke: Option<Vec<Stroke>>,
+        crank_radius_m: f64,
+    ) -> Result<Self, InputError> {
+        if !crank_radius_m.is_finite() || crank_radius_m <= 0.0 || crank_radius_m > MAX_CRANK_RADIUS_M {
+            return Err(InputError::new(
+                "crank_radius_m",
+                format!("must be greater than 0 and at most {MAX_CRANK_RADIUS_M} m"),
+            ));
+        }
+        let n = beam_angle_deg.len();
+        if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&n) {
+            return Err(InputError::new(
+                "cycle.beam_angle_deg",
+                format!("must have between {MIN_SAMPLES} and {MAX_SAMPLES} samples, got {n}"),
+            ));
+        }
+        let b = MAX_BEAM_ANGLE_DEG;
+        check_samples("cycle.beam_angle_deg", &beam_angle_deg, n, (-b, b), "deg")?;
+        check_samples("cycle.crank_angle_deg", &crank_angle_deg, n, (0.0, 360.0), "deg")?;
+        if let Some(s) = &displacement_m {
+            let d = MAX_DISPLACEMENT_M;
+            check_samples("cycle.displacement_m", s, n, (-d, d), "m")?;
+        }
+        if let Some(flags) = &stroke {
+            if flags.len() != n {
+                return Err(InputError::new(
+                    "cycle.stroke",
+                    format!(
+                        "must have as many samples as cycle.beam_angle_deg ({n}), got {}",
+                        flags.len()
+                    ),
+                ));
+            }
+            if !flags.contains(&Stroke::Up) || !flags.contains(&Stroke::Down) {
+                return Err(InputError::new(
+                    "cycle.stroke",
+                    "must contain both \"up\" and \"down\" samples",
+                ));
+            }
+        }
+        let (lo, hi) = beam_angle_deg
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(*v), hi.max(*v))
+            });
+        if hi - lo < MIN_BEAM_SWING_DEG {
+            return Err(InputError::new(
+                "cycle.beam_angle_deg",
+                format!(
+                    "must swing by at least {MIN_BEAM_SWING_DEG} deg over the cycle, got {:.3} deg",
+                    hi - lo
+                ),
+            ));
+        }
+        let gap = largest_circular_gap_deg(&crank_angle_deg);
+        if gap > MAX_CRANK_GAP_DEG {
+            return Err(InputError::new(
+                "cycle.crank_angle_deg",
+                format!(
+                    "must cover a whole crank turn: the largest gap between samples is {gap:.1} deg, at most {MAX_CRANK_GAP_DEG} deg is allowed"
+                ),
+            ));
+        }
+        Ok(Measurements {
+            beam_angle_deg,
+            crank_angle_deg,
+            displacement_m,
+            stroke,
+            crank_radius_m,
+        })
+    }
+
+    /// Number of samples n.
+    pub fn len(&self) -> usize {
+        self.beam_angle_deg.len()
+    }
+
+    /// Always false: a validated cycle has at least `MIN_SAMPLES` samples.
+    pub fn is_empty(&self) -> bool {
+        self.beam_angle_deg.is_empty()
+    }
+
+    /// Beam tilt angle theta per sample (deg).
+    pub fn beam_angle_deg(&self) -> &[f64] {
+        &self.beam_angle_deg
+    }
+
+    /// Measured crank angle phi_ref per sample (deg).
+    pub fn crank_angle_deg(&self) -> &[f64] {
+        &self.crank_angle_deg
+    }
+
+    /// Polished-rod displacement above BDC per sample (m), if measured.
+    pub fn displacement_m(&self) -> Option<&[f64]> {
+        self.displacement_m.as_deref()
+    }
+
+    /// Stroke flags per sample, if the caller gave them.
+    pub fn stroke(&self) -> Option<&[Stroke]> {
+        self.stroke.as_deref()
+    }
+
+    /// Measured crank radius R_m (m).
+    pub fn crank_radius_m(&self) -> f64 {
+        self.crank_radius_m
+    }
+}
+
+/// Largest gap (deg) between angles sorted around the circle.
+fn largest_circular_gap_deg(angles: &[f64]) -> f64 {
+    let mut a: Vec<f64> = angles.iter().map(|v| v.rem_euclid(360.0)).collect();
+    a.sort_by(f64::total_cmp);
+    let wrap = a[0] + 360.0 - a[a.len() - 1];
+    a.windows(2).map(|w| w[1] - w[0]).fold(wrap, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circle(n: usize) -> (Vec<f64>, Vec<f64>) {
+        let phi: Vec<f64> = (0..n).map(|i| 360.0 * i as f64 / n as f64).collect();
+        let theta = phi.iter().map(|p| 20.0 * f64::to_radians(*p).cos()).collect();
+        (theta, phi)
+    }
+
+    #[test]
+    fn a_complete_cycle_is_accepted() {
+        let (t, p) = circle(64);
+        assert_eq!(Measurements::new(t, p, None, None, 1.0).unwrap().len(), 64);
+    }
+
+    #[test]
+    fn each_rule_names_its_field() {
+        let (t, p) = circle(64);
+        let e = Measurements::new(t.clone(), p.clone(), None, None, 0.0).unwrap_err();
+        assert_eq!(e.field, "crank_radius_m");
+        let e = Measurements::new(t[..10].to_vec(), p[..10].to_vec(), None, None, 1.0).unwrap_err();
+        assert_eq!(e.field, "cycle.beam_angle_deg");
+        let e = Measurements::new(t.clone(), p[..63].to_vec(), None, None, 1.0).unwrap_err();
+        assert_eq!(e.field, "cycle.crank_angle_deg");
+        let mut bad = p.clone();
+        bad[5] = 400.0;
+        let e = Measurements::new(t.clone(), bad, None, None, 1.0).unwrap_err();
+        assert_eq!((e.field, e.index), ("cycle.crank_angle_deg", Some(5)));
+        let mut bad = t.clone();
+        bad[7] = f64::NAN;
+        let e = Measurements::new(bad, p.clone(), None, None, 1.0).unwrap_err();
+        assert_eq!((e.field, e.index), ("cycle.beam_angle_deg", Some(7)));
+        let e = Measurements::new(t.clone(), p.clone(), Some(vec![0.0; 3]), None, 1.0).unwrap_err();
+        assert_eq!(e.field, "cycle.displacement_m");
+        let e = Measurements::new(t.clone(), p.clone(), None, Some(vec![Stroke::Up; 64]), 1.0).unwrap_err();
+        assert_eq!(e.field, "cycle.stroke");
+        let e = Measurements::new(vec![1.0; 64], p.clone(), None, None, 1.0).unwrap_err();
+        assert!(e.rule.contains("swing"), "{e}");
+    }
+
+    #[test]
+    fn half_a_turn_of_crank_angles_is_rejected_as_a_gap() {
+        let phi: Vec<f64> = (0..64).map(|i| 180.0 * i as f64 / 63.0).collect();
+        let theta: Vec<f64> = phi.iter().map(|p| f64::to_radians(*p).cos()).collect();
+        let e = Measurements::new(theta, phi, None, None, 1.0).unwrap_err();
+        assert!(e.rule.contains("gap"), "{e}");
+    }
+}

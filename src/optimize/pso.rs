@@ -1,0 +1,207 @@
+//! Traditional particle swarm optimisation (eqs 16-17 with constant
+//! coefficients), the baseline the paper compares CEPSO with (section 3.2).
+
+use super::{
+    check_iterations, check_population, check_target, check_velocity_limit, drive, evaluate, rng_for, Bounds,
+    ConfigError, CostFunction, Observer, Progress, RunReport, Solver, Swarm,
+};
+use rand::Rng;
+
+/// Traditional PSO settings.
+///
+/// Defaults: the paper's m = 100, t_max = 200 and v_max = 1 (Table 2, so the
+/// comparison differs only in the algorithm), and the standard constant
+/// coefficients of Clerc and Kennedy's constriction, w = 0.7298 and
+/// c1 = c2 = 1.49618. Start uniform at random in the bounds, velocities
+/// uniform in [-v_max, v_max]; positions and velocities leaving their range
+/// are clamped to it. One iteration costs m evaluations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pso {
+    population: usize,
+    max_iterations: usize,
+    velocity_limit: f64,
+    inertia: f64,
+    cognitive: f64,
+    social: f64,
+    target_cost: Option<f64>,
+}
+
+impl Default for Pso {
+    fn default() -> Self {
+        Pso {
+            population: 100,
+            max_iterations: 200,
+            velocity_limit: 1.0,
+            inertia: 0.7298,
+            cognitive: 1.49618,
+            social: 1.49618,
+            target_cost: None,
+        }
+    }
+}
+
+fn check_coefficient(field: &'static str, value: f64) -> Result<f64, ConfigError> {
+    if !(value.is_finite() && value >= 0.0) {
+        return Err(ConfigError::new(field, "must be a finite number of at least 0"));
+    }
+    Ok(value)
+}
+
+impl Pso {
+    /// Standard defaults (see the type's documentation).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Swarm size (at least 2).
+    pub fn with_population(mut self, m: usize) -> Result<Self, ConfigError> {
+        self.population = check_population(m)?;
+        Ok(self)
+    }
+
+    /// Iterations (at least 1).
+    pub fn with_max_iterations(mut self, t_max: usize) -> Result<Self, ConfigError> {
+        self.max_iterations = check_iterations(t_max)?;
+        Ok(self)
+    }
+
+    /// v_max, with v_min = -v_max (positive).
+    pub fn with_velocity_limit(mut self, v_max: f64) -> Result<Self, ConfigError> {
+        self.velocity_limit = check_velocity_limit(v_max)?;
+        Ok(self)
+    }
+
+    /// Constant inertia weight w (at least 0).
+    pub fn with_inertia(mut self, w: f64) -> Result<Self, ConfigError> {
+        self.inertia = check_coefficient("inertia", w)?;
+        Ok(self)
+    }
+
+    /// Constant cognitive factor c1 (at least 0).
+    pub fn with_cognitive(mut self, c1: f64) -> Result<Self, ConfigError> {
+        self.cognitive = check_coefficient("cognitive", c1)?;
+        Ok(self)
+    }
+
+    /// Constant social factor c2 (at least 0).
+    pub fn with_social(mut self, c2: f64) -> Result<Self, ConfigError> {
+        self.social = check_coefficient("social", c2)?;
+        Ok(self)
+    }
+
+    /// Stops a run once the best cost is at most `target` (default: none).
+    pub fn with_target_cost(mut self, target: Option<f64>) -> Result<Self, ConfigError> {
+        self.target_cost = check_target(target)?;
+        Ok(self)
+    }
+
+    /// Swarm size.
+    pub fn population(&self) -> usize {
+        self.population
+    }
+    /// Iterations.
+    pub fn max_iterations(&self) -> usize {
+        self.max_iterations
+    }
+    /// v_max.
+    pub fn velocity_limit(&self) -> f64 {
+        self.velocity_limit
+    }
+    /// (w, c1, c2).
+    pub fn coefficients(&self) -> (f64, f64, f64) {
+        (self.inertia, self.cognitive, self.social)
+    }
+    /// The target cost, if any.
+    pub fn target_cost(&self) -> Option<f64> {
+        self.target_cost
+    }
+
+    /// Evaluations a full run makes.
+    pub fn evaluations_per_run(&self) -> usize {
+        self.population * (1 + self.max_iterations)
+    }
+}
+
+impl Solver for Pso {
+    fn minimize(
+        &self,
+        problem: &dyn CostFunction,
+        bounds: &Bounds,
+        seed: u64,
+        stream: u64,
+        observer: &mut dyn Observer<Progress>,
+    ) -> RunReport {
+        let d = bounds.dim();
+        assert_eq!(d, problem.dim(), "bounds and problem differ in dimension");
+        let m = self.population;
+        let vmax = self.velocity_limit;
+        let mut rng = rng_for(seed, stream);
+        let x: Vec<f64> = (0..m * d)
+            .map(|k| rng.random_range(bounds.lower()[k % d]..=bounds.upper()[k % d]))
+            .collect();
+        let v: Vec<f64> = (0..m * d).map(|_| rng.random_range(-vmax..=vmax)).collect();
+        let mut cost = Vec::with_capacity(m);
+        evaluate(problem, &x, d, &mut cost);
+        let mut swarm = Swarm::new(d, x, v, cost);
+        let (w, c1, c2) = self.coefficients();
+        drive(
+            &mut swarm,
+            m,
+            self.max_iterations,
+            self.target_cost,
+            observer,
+            |s, _| {
+                for i in 0..m {
+                    for j in 0..d {
+                        let k = i * d + j;
+                        let r1: f64 = rng.random();
+                        let r2: f64 = rng.random();
+                        let vk =
+                            (w * s.v[k] + c1 * r1 * (s.pbest[k] - s.x[k]) + c2 * r2 * (s.gbest[j] - s.x[k]))
+                                .clamp(-vmax, vmax);
+                        s.v[k] = vk;
+                        s.x[k] = (s.x[k] + vk).clamp(bounds.lower()[j], bounds.upper()[j]);
+                    }
+                }
+                evaluate(problem, &s.x, d, &mut s.cost);
+                s.update_bests();
+                m
+            },
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optimize::test_problems::Sphere;
+    use crate::optimize::NoObserver;
+
+    #[test]
+    fn minimises_a_sphere_and_counts_m_evaluations_per_iteration() {
+        let p = Pso::new()
+            .with_population(30)
+            .unwrap()
+            .with_max_iterations(100)
+            .unwrap();
+        let bounds = Bounds::uniform(3, 0.0, 10.0).unwrap();
+        let r = p.minimize(
+            &Sphere {
+                centre: vec![1.0, 9.0, 4.0],
+            },
+            &bounds,
+            5,
+            0,
+            &mut NoObserver,
+        );
+        assert!(r.best_cost < 1e-6, "{}", r.best_cost);
+        assert_eq!(r.evaluations, p.evaluations_per_run());
+    }
+
+    #[test]
+    fn setters_reject_invalid_values() {
+        assert_eq!(Pso::new().with_population(0).unwrap_err().field, "population");
+        assert_eq!(Pso::new().with_inertia(-0.1).unwrap_err().field, "inertia");
+        assert_eq!(Pso::new().with_social(f64::NAN).unwrap_err().field, "social");
+    }
+}
