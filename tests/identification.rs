@@ -81,24 +81,34 @@ fn the_papers_method_alone_meets_its_delta_of_one_degree() {
         &IdentifyConfig::default().with_refine(false).with_seed(7),
     )
     .unwrap();
-    assert!(r.tolerance_met && r.objective_deg <= 1.0, "f = {}", r.objective_deg);
+    assert!(
+        r.tolerance_met && r.objective_deg <= 1.0,
+        "f = {}",
+        r.objective_deg
+    );
     assert!(!r.refined);
     assert_eq!(r.convergence.len(), 200);
 }
 
 #[test]
 fn cepso_reaches_a_lower_mean_final_objective_than_pso_over_ten_seeded_runs() {
-    let data = table1_cycle(REALISTIC_NOISE, 11);
+    // Run k identifies its own noisy cycle (noise seed k) with solver seed k,
+    // so the mean is over measurement noise as well as over the swarm's
+    // randomness: on any single cycle the two means are close and either can
+    // win, because both have a heavy tail of runs stalled in the valley.
+    let cycles: Vec<Measurements> = (0..10).map(|k| table1_cycle(REALISTIC_NOISE, k)).collect();
     let mean = |algorithm: Algorithm| {
         let config = IdentifyConfig::default()
             .with_algorithm(algorithm)
             .with_tolerance(None)
             .unwrap()
             .with_refine(false);
-        (0..10)
-            .map(|seed| identify_quietly(&data, &config.clone().with_seed(seed)).unwrap().objective_deg)
-            .sum::<f64>()
-            / 10.0
+        let finals = cycles.iter().enumerate().map(|(k, data)| {
+            identify_quietly(data, &config.clone().with_seed(k as u64))
+                .unwrap()
+                .objective_deg
+        });
+        finals.sum::<f64>() / 10.0
     };
     let cepso = mean(Algorithm::Cepso(Default::default()));
     let pso = mean(Algorithm::Pso(Pso::default()));
