@@ -161,6 +161,7 @@ fn write_svg(path: &Path, cepso: &[Vec<f64>; 3], pso: &[Vec<f64>; 3]) -> Result<
     chart
         .configure_mesh()
         .x_desc("Iteration")
+        .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc("f (deg), log scale")
         .draw()?;
     let styles = [
