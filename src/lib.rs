@@ -21,5 +21,6 @@ pub mod kinematics;
 pub mod objective;
 pub mod optimize;
 pub mod refine;
+pub mod service;
 pub mod stroke;
 pub mod synthetic;

@@ -1,1 +1,56 @@
-fn main() {}
+//! The `bpu-ssp` binary: parses the flags, sets up logging and serves the
+//! HTTP API until Ctrl-C or SIGTERM. Everything else is in
+//! [`bpu_ssp::service`].
+
+use std::process::ExitCode;
+
+use bpu_ssp::service::config::{Cli, Command, ServiceConfig};
+use bpu_ssp::service::{self, AppState};
+use clap::Parser;
+use tokio::net::TcpListener;
+
+#[tokio::main]
+async fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(Command::Openapi) = cli.command {
+        print!("{}", service::openapi::openapi_json());
+        return ExitCode::SUCCESS;
+    }
+    let args = cli.serve;
+    if let Err(e) = service::init_tracing(&args.log_level, args.log_format) {
+        eprintln!("bpu-ssp: {e}");
+        return ExitCode::from(2);
+    }
+    let config = ServiceConfig::from(&args);
+    let state = match AppState::new(&config) {
+        Ok(s) => s,
+        Err(e) => {
+            tracing::error!(error = %e, "cannot start the worker pool");
+            return ExitCode::FAILURE;
+        }
+    };
+    let listener = match TcpListener::bind(args.bind).await {
+        Ok(l) => l,
+        Err(e) => {
+            tracing::error!(bind = %args.bind, error = %e, "cannot listen");
+            return ExitCode::FAILURE;
+        }
+    };
+    tracing::info!(
+        addr = %args.bind,
+        workers = config.workers,
+        queue_capacity = config.queue_capacity,
+        max_body_bytes = config.max_body_bytes,
+        "bpu-ssp listening; API docs at /docs"
+    );
+    match service::serve(listener, state, service::shutdown_signal()).await {
+        Ok(()) => {
+            tracing::info!("stopped");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            tracing::error!(error = %e, "server failed");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! The OpenAPI document, generated from the handlers' and types'
+//! annotations. `openapi/openapi.json` is this document, pretty-printed;
+//! regenerate it with `cargo run -- openapi > openapi/openapi.json`
+//! (`tests/openapi.rs` fails when the two differ).
+//!
+//! The answers that every JSON-body endpoint can give before its handler
+//! runs (400, 413, 415 and 422 from the body extractor) and the 500 that any
+//! endpoint can give are added to each operation by [`CommonResponses`]
+//! rather than repeated on every handler.
+
+use utoipa::openapi::path::Operation;
+use utoipa::openapi::{ContentBuilder, Ref, RefOr, Response, ResponseBuilder};
+use utoipa::{Modify, OpenApi};
+
+use super::examples;
+use super::routes;
+use super::wire;
+
+/// The API's OpenAPI document.
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "bpu-ssp",
+        description = "Identifies the structural size parameters (SSP) of a beam pumping unit from one measured \
+stroke cycle: the crank radius R, link length L, base rod P, height H, rear arm L_B and front arm L_A, by the \
+CEPSO method of Liu and Ye. Submit a cycle to `POST /v1/jobs`, poll `GET /v1/jobs/{id}`. `POST /v1/simulate` \
+makes a cycle of a known unit to try it with. Lengths are in metres and angles in degrees. Every error answer \
+has the body `{\"error\": {\"code\", \"message\", \"field\"?}}`; every answer carries an `x-request-id` \
+header (the client's, if it sent one).",
+        license(name = "MIT")
+    ),
+    paths(
+        routes::submit_job,
+        routes::list_jobs,
+        routes::get_job,
+        routes::cancel_job,
+        routes::simulate,
+        routes::kinematics,
+        routes::healthz,
+        routes::readyz,
+    ),
+    components(schemas(wire::ErrorBody, wire::ErrorDetail, wire::JobStatus)),
+    modifiers(&CommonResponses),
+    tags(
+        (name = "jobs", description = "Identification jobs: submit, poll, list, cancel."),
+        (name = "tools", description = "Synchronous helpers: simulated cycles and the kinematic model."),
+        (name = "operations", description = "Liveness and readiness probes."),
+    )
+)]
+pub struct ApiDoc;
+
+/// Adds the shared error answers to every operation.
+pub struct CommonResponses;
+
+fn error_response(description: &str, example: serde_json::Value) -> Response {
+    ResponseBuilder::new()
+        .description(description)
+        .content(
+            "application/json",
+            ContentBuilder::new()
+                .schema(Some(Ref::from_schema_name("ErrorBody")))
+                .example(Some(example))
+                .build(),
+        )
+        .build()
+}
+
+fn add(op: &mut Operation, status: &str, name: &str) {
+    op.responses
+        .responses
+        .entry(status.to_string())
+        .or_insert_with(|| RefOr::Ref(Ref::from_response_name(name)));
+}
+
+impl Modify for CommonResponses {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let components = openapi.components.get_or_insert_with(Default::default);
+        let shared = [
+            (
+                "MalformedJson",
+                "The body is not JSON (syntax error, truncated, trailing characters, empty).",
+                examples::error(
+                    "malformed_json",
+                    "the body is not valid JSON: expected `,` or `}` at line 1 column 17",
+                    None,
+                ),
+            ),
+            (
+                "PayloadTooLarge",
+                "The body is larger than --max-body-bytes (default 2 MiB).",
+                examples::error(
+                    "payload_too_large",
+                    "the body is larger than the limit of 2097152 bytes",
+                    None,
+                ),
+            ),
+            (
+                "UnsupportedMediaType",
+                "The body is not declared as JSON (Content-Type: application/json).",
+                examples::error(
+                    "unsupported_media_type",
+                    "the body must be JSON, sent with the header Content-Type: application/json",
+                    None,
+                ),
+            ),
+            (
+                "InvalidBody",
+                "Well-formed JSON of the wrong shape: a wrong type, a missing or unknown field; `field` is its path.",
+                examples::error(
+                    "invalid_field",
+                    "cycle.beam_angle_deg[3]: invalid type: string \"x\", expected f64 at line 1 column 60",
+                    Some("cycle.beam_angle_deg[3]"),
+                ),
+            ),
+            (
+                "Internal",
+                "A bug or a failed store; the log, under the request's x-request-id, says more.",
+                examples::error("internal", "internal error", None),
+            ),
+        ];
+        for (name, description, example) in shared {
+            components
+                .responses
+                .insert(name.to_string(), RefOr::T(error_response(description, example)));
+        }
+        for item in openapi.paths.paths.values_mut() {
+            let ops = [
+                &mut item.get,
+                &mut item.post,
+                &mut item.put,
+                &mut item.delete,
+                &mut item.patch,
+            ];
+            for op in ops.into_iter().flatten() {
+                if op.request_body.is_some() {
+                    add(op, "400", "MalformedJson");
+                    add(op, "413", "PayloadTooLarge");
+                    add(op, "415", "UnsupportedMediaType");
+                    // Handlers document their own 422 (with rule-specific
+                    // examples); the shape errors share this one otherwise.
+                    add(op, "422", "InvalidBody");
+                }
+                add(op, "500", "Internal");
+            }
+        }
+    }
+}
+
+/// The document as pretty JSON with a trailing newline, as committed in
+/// `openapi/openapi.json`.
+pub fn openapi_json() -> String {
+    let mut s = ApiDoc::openapi()
+        .to_pretty_json()
+        .expect("the OpenAPI document serialises");
+    s.push('\n');
+    s
+}

@@ -1,0 +1,300 @@
+//! Job storage behind a small synchronous trait, [`JobStore`], with an
+//! in-memory implementation, [`MemoryStore`].
+//!
+//! The trait is shaped for a durable embedded store (redb, SQLite) to come:
+//! everything it stores is serde-serialisable ([`Job`] and the
+//! [`JobRequest`] as received, kept apart because the request is large and
+//! only needed to run or re-run the job), updates are read-modify-write
+//! closures that a database runs in one transaction, and the list cursor is
+//! an opaque string that each implementation defines.
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::{Mutex, MutexGuard};
+use uuid::Uuid;
+
+use super::wire::{Job, JobRequest, JobStatus};
+
+/// A failed store operation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StoreError {
+    /// The cursor was not made by this store.
+    #[error("invalid cursor")]
+    InvalidCursor,
+    /// A job with this id exists already.
+    #[error("job {0} exists already")]
+    Duplicate(Uuid),
+    /// The backend failed (I/O, corruption...).
+    #[error("backend failure: {0}")]
+    Backend(String),
+}
+
+/// Which jobs to list.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ListFilter {
+    /// Only this well.
+    pub well_id: Option<String>,
+    /// Only this status.
+    pub status: Option<JobStatus>,
+}
+
+impl ListFilter {
+    fn matches(&self, job: &Job) -> bool {
+        self.well_id
+            .as_ref()
+            .is_none_or(|w| job.well_id.as_ref() == Some(w))
+            && self.status.is_none_or(|s| job.status == s)
+    }
+}
+
+/// One page of a listing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Page {
+    /// Jobs, newest first.
+    pub jobs: Vec<Job>,
+    /// Cursor of the next page, if there are more matching jobs.
+    pub next_cursor: Option<String>,
+}
+
+/// Where jobs live. Methods are synchronous and short; implementations must
+/// be safe to call from async handlers and worker threads at once.
+pub trait JobStore: Send + Sync + 'static {
+    /// Stores a new job and the request it came from.
+    fn insert(&self, job: Job, request: JobRequest) -> Result<(), StoreError>;
+    /// The job, if it exists.
+    fn get(&self, id: Uuid) -> Result<Option<Job>, StoreError>;
+    /// The request a job came from, as received.
+    fn request(&self, id: Uuid) -> Result<Option<JobRequest>, StoreError>;
+    /// Applies `change` to the job atomically and returns the job after it,
+    /// or `None` if there is no such job.
+    fn update(&self, id: Uuid, change: &mut dyn FnMut(&mut Job)) -> Result<Option<Job>, StoreError>;
+    /// Up to `limit` jobs matching `filter`, newest first, starting after
+    /// `cursor` (a `next_cursor` of an earlier page).
+    fn list(&self, filter: &ListFilter, cursor: Option<&str>, limit: usize) -> Result<Page, StoreError>;
+}
+
+struct Entry {
+    seq: u64,
+    job: Job,
+    request: JobRequest,
+}
+
+#[derive(Default)]
+struct Inner {
+    next_seq: u64,
+    jobs: HashMap<Uuid, Entry>,
+    /// seq -> id, for newest-first listing.
+    order: BTreeMap<u64, Uuid>,
+    /// Finished jobs in the order they finished, for eviction.
+    finished: VecDeque<Uuid>,
+}
+
+/// Jobs in memory, lost on restart. Keeps every unfinished job and the
+/// `retention` most recently finished ones; older finished jobs are evicted
+/// (and then answer 404), so that memory stays bounded however long the
+/// service runs.
+pub struct MemoryStore {
+    retention: usize,
+    inner: Mutex<Inner>,
+}
+
+impl MemoryStore {
+    /// A store keeping up to `retention` finished jobs.
+    pub fn new(retention: usize) -> Self {
+        MemoryStore {
+            retention,
+            inner: Mutex::new(Inner::default()),
+        }
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Inner> {
+        // A panic while holding the lock cannot leave a half-applied change
+        // (each change is one assignment of plain data), so poisoning is
+        // ignored rather than turned into a panic of every later request.
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Inner {
+    fn evict(&mut self, retention: usize) {
+        while self.finished.len() > retention {
+            if let Some(id) = self.finished.pop_front() {
+                if let Some(e) = self.jobs.remove(&id) {
+                    self.order.remove(&e.seq);
+                }
+            }
+        }
+    }
+}
+
+/// The in-memory store's cursor: the sequence number of the last job on the
+/// page, in hex with a version prefix (opaque to clients).
+fn encode_cursor(seq: u64) -> String {
+    format!("m1-{seq:x}")
+}
+
+fn decode_cursor(s: &str) -> Result<u64, StoreError> {
+    s.strip_prefix("m1-")
+        .and_then(|h| u64::from_str_radix(h, 16).ok())
+        .ok_or(StoreError::InvalidCursor)
+}
+
+impl JobStore for MemoryStore {
+    fn insert(&self, job: Job, request: JobRequest) -> Result<(), StoreError> {
+        let mut inner = self.lock();
+        if inner.jobs.contains_key(&job.id) {
+            return Err(StoreError::Duplicate(job.id));
+        }
+        let seq = inner.next_seq;
+        inner.next_seq += 1;
+        inner.order.insert(seq, job.id);
+        let (id, finished) = (job.id, job.status.is_finished());
+        inner.jobs.insert(id, Entry { seq, job, request });
+        if finished {
+            inner.finished.push_back(id);
+            inner.evict(self.retention);
+        }
+        Ok(())
+    }
+
+    fn get(&self, id: Uuid) -> Result<Option<Job>, StoreError> {
+        Ok(self.lock().jobs.get(&id).map(|e| e.job.clone()))
+    }
+
+    fn request(&self, id: Uuid) -> Result<Option<JobRequest>, StoreError> {
+        Ok(self.lock().jobs.get(&id).map(|e| e.request.clone()))
+    }
+
+    fn update(&self, id: Uuid, change: &mut dyn FnMut(&mut Job)) -> Result<Option<Job>, StoreError> {
+        let mut inner = self.lock();
+        let Some(entry) = inner.jobs.get_mut(&id) else {
+            return Ok(None);
+        };
+        let was_finished = entry.job.status.is_finished();
+        change(&mut entry.job);
+        // The id is the key: a change may not move the job.
+        entry.job.id = id;
+        let job = entry.job.clone();
+        if !was_finished && job.status.is_finished() {
+            inner.finished.push_back(id);
+            inner.evict(self.retention);
+        }
+        Ok(Some(job))
+    }
+
+    fn list(&self, filter: &ListFilter, cursor: Option<&str>, limit: usize) -> Result<Page, StoreError> {
+        let before = cursor.map(decode_cursor).transpose()?.unwrap_or(u64::MAX);
+        let inner = self.lock();
+        let mut jobs = Vec::with_capacity(limit.min(inner.jobs.len()));
+        let mut last_seq = None;
+        let mut more = false;
+        for (seq, id) in inner.order.range(..before).rev() {
+            let Some(entry) = inner.jobs.get(id) else { continue };
+            if !filter.matches(&entry.job) {
+                continue;
+            }
+            if jobs.len() == limit {
+                more = true;
+                break;
+            }
+            jobs.push(entry.job.clone());
+            last_seq = Some(*seq);
+        }
+        Ok(Page {
+            jobs,
+            next_cursor: if more { last_seq.map(encode_cursor) } else { None },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::service::wire::{Cycle, JobOptions};
+    use chrono::Utc;
+
+    fn job(well: &str) -> (Job, JobRequest) {
+        let job = Job {
+            id: Uuid::new_v4(),
+            well_id: Some(well.to_string()),
+            status: JobStatus::Queued,
+            created_at: Utc::now(),
+            started_at: None,
+            finished_at: None,
+            options: JobOptions::default(),
+            progress: None,
+            result: None,
+            error: None,
+        };
+        let request = JobRequest {
+            well_id: job.well_id.clone(),
+            crank_radius_m: 1.0,
+            cycle: Cycle {
+                beam_angle_deg: vec![],
+                crank_angle_deg: vec![],
+                displacement_m: None,
+                stroke: None,
+            },
+            options: None,
+        };
+        (job, request)
+    }
+
+    #[test]
+    fn pages_run_newest_first_and_end_without_a_cursor() {
+        let store = MemoryStore::new(100);
+        let ids: Vec<Uuid> = (0..5)
+            .map(|i| {
+                let (j, r) = job(if i % 2 == 0 { "a" } else { "b" });
+                let id = j.id;
+                store.insert(j, r).unwrap();
+                id
+            })
+            .collect();
+        let all = ListFilter::default();
+        let p1 = store.list(&all, None, 2).unwrap();
+        assert_eq!(
+            p1.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
+            vec![ids[4], ids[3]]
+        );
+        let p2 = store.list(&all, p1.next_cursor.as_deref(), 2).unwrap();
+        assert_eq!(
+            p2.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
+            vec![ids[2], ids[1]]
+        );
+        let p3 = store.list(&all, p2.next_cursor.as_deref(), 2).unwrap();
+        assert_eq!(p3.jobs.iter().map(|j| j.id).collect::<Vec<_>>(), vec![ids[0]]);
+        assert_eq!(p3.next_cursor, None);
+        let a = ListFilter {
+            well_id: Some("a".into()),
+            status: None,
+        };
+        let pa = store.list(&a, None, 3).unwrap();
+        assert_eq!(
+            pa.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
+            vec![ids[4], ids[2], ids[0]]
+        );
+        assert_eq!(pa.next_cursor, None, "exactly a full page has no next page");
+        assert_eq!(store.list(&all, Some("bogus"), 2), Err(StoreError::InvalidCursor));
+    }
+
+    #[test]
+    fn only_the_most_recently_finished_jobs_are_retained() {
+        let store = MemoryStore::new(1);
+        let (a, ra) = job("w");
+        let (b, rb) = job("w");
+        let (ida, idb) = (a.id, b.id);
+        store.insert(a, ra).unwrap();
+        store.insert(b, rb).unwrap();
+        store
+            .update(ida, &mut |j| j.status = JobStatus::Succeeded)
+            .unwrap();
+        assert!(store.get(ida).unwrap().is_some());
+        store.update(idb, &mut |j| j.status = JobStatus::Failed).unwrap();
+        assert!(
+            store.get(ida).unwrap().is_none(),
+            "the older finished job is evicted"
+        );
+        assert!(store.get(idb).unwrap().is_some());
+        assert!(store.request(ida).unwrap().is_none());
+    }
+}

@@ -1,0 +1,221 @@
+//! Test harness: the real service on 127.0.0.1 with an OS-chosen port, and
+//! a real HTTP client. Every wait is bounded.
+
+#![allow(dead_code)]
+
+use std::time::{Duration, Instant};
+
+use bpu_ssp::service::config::ServiceConfig;
+use bpu_ssp::service::{self, AppState};
+use serde_json::{json, Value};
+use tokio::net::TcpListener;
+use tokio::sync::oneshot;
+
+/// A running service.
+pub struct TestApp {
+    /// e.g. `http://127.0.0.1:40123`.
+    pub base_url: String,
+    /// A client for it.
+    pub client: reqwest::Client,
+    state: AppState,
+    stop: Option<oneshot::Sender<()>>,
+    /// The server task.
+    pub handle: tokio::task::JoinHandle<std::io::Result<()>>,
+}
+
+/// The service with two workers and the default queue.
+pub async fn spawn_app() -> TestApp {
+    spawn_app_with(ServiceConfig {
+        workers: 2,
+        ..ServiceConfig::default()
+    })
+    .await
+}
+
+/// The service with `config`.
+pub async fn spawn_app_with(config: ServiceConfig) -> TestApp {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind 127.0.0.1:0");
+    let base_url = format!("http://{}", listener.local_addr().unwrap());
+    let state = AppState::new(&config).expect("service state");
+    let (stop, stopped) = oneshot::channel::<()>();
+    let handle = tokio::spawn(service::serve(listener, state.clone(), async {
+        let _ = stopped.await;
+    }));
+    let client = reqwest::Client::builder()
+        .timeout(Duration::from_secs(60))
+        .build()
+        .unwrap();
+    TestApp {
+        base_url,
+        client,
+        state,
+        stop: Some(stop),
+        handle,
+    }
+}
+
+impl Drop for TestApp {
+    fn drop(&mut self) {
+        // Stop long jobs of a test that failed half-way, so that they do not
+        // slow down the other tests.
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        self.state.runner().shutdown(Duration::ZERO);
+    }
+}
+
+/// Longest wait for a job to reach a status.
+pub const JOB_TIMEOUT: Duration = Duration::from_secs(180);
+
+impl TestApp {
+    /// Absolute URL of `path`.
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{}", self.base_url, path)
+    }
+
+    /// POSTs `body` as JSON.
+    pub async fn post(&self, path: &str, body: &Value) -> reqwest::Response {
+        self.client
+            .post(self.url(path))
+            .json(body)
+            .send()
+            .await
+            .expect("POST")
+    }
+
+    /// POSTs raw bytes with a content type.
+    pub async fn post_raw(&self, path: &str, content_type: Option<&str>, body: Vec<u8>) -> reqwest::Response {
+        let mut req = self.client.post(self.url(path)).body(body);
+        if let Some(ct) = content_type {
+            req = req.header("content-type", ct);
+        }
+        req.send().await.expect("POST")
+    }
+
+    /// GETs `path`.
+    pub async fn get(&self, path: &str) -> reqwest::Response {
+        self.client.get(self.url(path)).send().await.expect("GET")
+    }
+
+    /// DELETEs `path`.
+    pub async fn delete(&self, path: &str) -> reqwest::Response {
+        self.client.delete(self.url(path)).send().await.expect("DELETE")
+    }
+
+    /// GETs a job as JSON.
+    pub async fn job(&self, id: &str) -> Value {
+        let r = self.get(&format!("/v1/jobs/{id}")).await;
+        assert_eq!(r.status(), 200, "GET job {id}");
+        r.json().await.unwrap()
+    }
+
+    /// Polls a job until `done` holds for it, at most `timeout`.
+    pub async fn wait_job(&self, id: &str, timeout: Duration, done: impl Fn(&Value) -> bool) -> Value {
+        let start = Instant::now();
+        loop {
+            let job = self.job(id).await;
+            if done(&job) {
+                return job;
+            }
+            assert!(
+                start.elapsed() < timeout,
+                "job {id} did not reach the expected state within {timeout:?}: {job}"
+            );
+            tokio::time::sleep(Duration::from_millis(25)).await;
+        }
+    }
+
+    /// Polls a job until it has finished.
+    pub async fn wait_finished(&self, id: &str) -> Value {
+        self.wait_job(id, JOB_TIMEOUT, |j| {
+            matches!(j["status"].as_str(), Some("succeeded" | "failed" | "cancelled"))
+        })
+        .await
+    }
+
+    /// `GET /readyz` as JSON.
+    pub async fn readiness(&self) -> Value {
+        self.get("/readyz").await.json().await.unwrap()
+    }
+
+    /// A simulated job body from `POST /v1/simulate`.
+    pub async fn simulate(&self, body: Value) -> Value {
+        let r = self.post("/v1/simulate", &body).await;
+        assert_eq!(r.status(), 200, "simulate");
+        r.json().await.unwrap()
+    }
+
+    /// Submits a job body; returns the answer's status and JSON.
+    pub async fn submit(&self, body: &Value) -> (u16, Value) {
+        let r = self.post("/v1/jobs", body).await;
+        let status = r.status().as_u16();
+        (status, r.json().await.unwrap())
+    }
+
+    /// Submits a job that must be accepted; returns its id.
+    pub async fn submit_ok(&self, body: &Value) -> String {
+        let (status, job) = self.submit(body).await;
+        assert_eq!(status, 202, "submit: {job}");
+        job["id"].as_str().unwrap().to_string()
+    }
+}
+
+/// The paper's Table 1 unit (m).
+pub fn table1() -> Value {
+    json!({
+        "crank_radius_m": 1.12, "link_length_m": 3.4, "base_length_m": 4.424,
+        "height_m": 3.47, "rear_arm_m": 2.745, "front_arm_m": 3.64
+    })
+}
+
+/// A simulate body for the Table 1 unit with `samples` samples, no noise.
+pub fn table1_simulation(samples: usize) -> Value {
+    json!({ "ssp": table1(), "samples": samples })
+}
+
+/// A job body with `options` set.
+pub fn with_options(mut body: Value, options: Value) -> Value {
+    body["options"] = options;
+    body
+}
+
+/// Options for a long job: about a minute of work, stopped by the test.
+pub fn long_options() -> Value {
+    json!({ "population": 1000, "max_iterations": 3000, "max_restarts": 0, "seed": 1 })
+}
+
+/// Options for a quick job.
+pub fn quick_options() -> Value {
+    json!({ "population": 20, "max_iterations": 20, "max_restarts": 0, "seed": 1 })
+}
+
+/// Asserts an error answer: status, code and (if given) field.
+pub async fn assert_error(r: reqwest::Response, status: u16, code: &str, field: Option<&str>) -> Value {
+    let got = r.status().as_u16();
+    let ct = r
+        .headers()
+        .get("content-type")
+        .map(|v| v.to_str().unwrap().to_string())
+        .unwrap_or_default();
+    let text = r.text().await.unwrap();
+    assert_eq!(got, status, "status; body {text}");
+    assert!(
+        ct.starts_with("application/json"),
+        "content type {ct:?}; body {text}"
+    );
+    let body: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    assert_eq!(body["error"]["code"], code, "code; body {text}");
+    assert!(
+        body["error"]["message"].as_str().is_some_and(|m| !m.is_empty()),
+        "{text}"
+    );
+    match field {
+        Some(f) => assert_eq!(body["error"]["field"], f, "field; body {text}"),
+        None => assert!(
+            body["error"].get("field").is_none(),
+            "no field expected; body {text}"
+        ),
+    }
+    body
+}
