@@ -12,9 +12,16 @@ use tokio::net::TcpListener;
 #[tokio::main]
 async fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Some(Command::Openapi) = cli.command {
-        print!("{}", service::openapi::openapi_json());
-        return ExitCode::SUCCESS;
+    match cli.command {
+        Some(Command::Openapi) => {
+            print!("{}", service::openapi::openapi_json());
+            return ExitCode::SUCCESS;
+        }
+        Some(Command::Healthcheck) => {
+            let ok = service::healthcheck(cli.serve.bind, std::time::Duration::from_secs(3));
+            return if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE };
+        }
+        None => {}
     }
     let args = cli.serve;
     if let Err(e) = service::init_tracing(&args.log_level, args.log_format) {

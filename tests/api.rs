@@ -689,3 +689,20 @@ async fn unknown_jobs_are_404_bad_ids_400_and_unknown_routes_get_the_error_body(
     assert!(r.headers().contains_key("allow"));
     assert_error(r, 405, "method_not_allowed", None).await;
 }
+
+#[tokio::test]
+async fn the_healthcheck_command_sees_a_live_service_and_not_a_dead_one() {
+    let app = spawn_app().await;
+    let addr: std::net::SocketAddr = app.base_url.trim_start_matches("http://").parse().unwrap();
+    let check = move |a| {
+        tokio::task::spawn_blocking(move || bpu_ssp::service::healthcheck(a, Duration::from_secs(5)))
+    };
+    assert!(check(addr).await.unwrap());
+    let unspecified = std::net::SocketAddr::new([0, 0, 0, 0].into(), addr.port());
+    assert!(check(unspecified).await.unwrap(), "0.0.0.0 means this host");
+    let closed = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap();
+    assert!(!check(closed).await.unwrap());
+}

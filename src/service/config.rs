@@ -43,6 +43,9 @@ pub enum Command {
     /// Print the OpenAPI document (JSON) and exit; regenerates
     /// openapi/openapi.json.
     Openapi,
+    /// Exit 0 if the service at --bind answers GET /healthz with 200, else
+    /// 1 (for container health checks, which then need no curl).
+    Healthcheck,
 }
 
 /// Flags of the service.
@@ -133,5 +136,8 @@ mod tests {
         assert!(Cli::try_parse_from(["bpu-ssp", "--workers", "0"]).is_err());
         let cli = Cli::try_parse_from(["bpu-ssp", "openapi"]).unwrap();
         assert!(matches!(cli.command, Some(Command::Openapi)));
+        let cli = Cli::try_parse_from(["bpu-ssp", "--bind", "0.0.0.0:9000", "healthcheck"]).unwrap();
+        assert!(matches!(cli.command, Some(Command::Healthcheck)));
+        assert_eq!(cli.serve.bind.port(), 9000);
     }
 }

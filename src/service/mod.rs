@@ -208,6 +208,31 @@ pub async fn shutdown_signal() {
     tracing::info!("shutdown signal received");
 }
 
+/// `GET /healthz` on the service listening at `bind` (an unspecified
+/// address such as 0.0.0.0 means this host), with plain HTTP/1.0 over a
+/// socket so that the check needs no client library: whether it answered
+/// 200 within `timeout`.
+pub fn healthcheck(bind: std::net::SocketAddr, timeout: Duration) -> bool {
+    use std::io::{Read, Write};
+    let mut addr = bind;
+    if addr.ip().is_unspecified() {
+        addr.set_ip(match addr {
+            std::net::SocketAddr::V4(_) => std::net::Ipv4Addr::LOCALHOST.into(),
+            std::net::SocketAddr::V6(_) => std::net::Ipv6Addr::LOCALHOST.into(),
+        });
+    }
+    let check = || -> std::io::Result<bool> {
+        let mut stream = std::net::TcpStream::connect_timeout(&addr, timeout)?;
+        stream.set_read_timeout(Some(timeout))?;
+        stream.set_write_timeout(Some(timeout))?;
+        stream.write_all(b"GET /healthz HTTP/1.0\r\nHost: localhost\r\n\r\n")?;
+        let mut head = [0u8; 12];
+        stream.read_exact(&mut head)?;
+        Ok(head.starts_with(b"HTTP/1.") && &head[8..12] == b" 200")
+    };
+    check().unwrap_or(false)
+}
+
 /// Sets up logging: `RUST_LOG` if set, else `level`; text or JSON lines.
 pub fn init_tracing(level: &str, format: LogFormat) -> Result<(), String> {
     use tracing_subscriber::EnvFilter;
@@ -215,7 +240,9 @@ pub fn init_tracing(level: &str, format: LogFormat) -> Result<(), String> {
         Ok(v) if !v.is_empty() => EnvFilter::try_new(&v).map_err(|e| format!("RUST_LOG={v:?}: {e}"))?,
         _ => EnvFilter::try_new(level).map_err(|e| format!("--log-level {level:?}: {e}"))?,
     };
-    let builder = tracing_subscriber::fmt().with_env_filter(filter);
+    // Colours only on a terminal: log files and collectors get plain text.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stdout());
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(ansi);
     let result = match format {
         LogFormat::Text => builder.try_init(),
         LogFormat::Json => builder.json().try_init(),
