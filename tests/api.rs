@@ -385,6 +385,10 @@ async fn bad_simulate_requests_are_422s_naming_the_field() {
             json!({"ssp": table1(), "speed_variation": 2.0}),
             "speed_variation",
         ),
+        (
+            json!({"ssp": table1(), "start_phase_deg": 1e308}),
+            "start_phase_deg",
+        ),
         (json!({"ssp": {"crank_radius_m": 1.0}}), "ssp.link_length_m"),
         (json!({"samples": 64}), "ssp"),
     ];
@@ -586,6 +590,16 @@ async fn each_class_of_invalid_option_is_a_422_naming_the_option() {
             json!({"velocity_limit": -1.0}),
             "invalid_field",
             "options.velocity_limit",
+        ),
+        (
+            json!({"velocity_limit": 1e308}),
+            "invalid_field",
+            "options.velocity_limit",
+        ),
+        (
+            json!({"cognitive": {"min": 0.0, "max": 1e308}}),
+            "invalid_field",
+            "options.cognitive",
         ),
         (
             json!({"bounds_m": {"min": 5.0, "max": 5.0}}),

@@ -22,6 +22,13 @@ pub const MAX_ITERATIONS: u32 = 5000;
 /// make: about a minute on two cores. Table 2 defaults at 8192 samples make
 /// at most 3.6e9.
 pub const MAX_WORK: f64 = 4e9;
+/// Largest accepted v_max (m per iteration): the widest search box, so a
+/// larger limit could not change anything (and would overflow the draw of
+/// the start velocities).
+pub const MAX_VELOCITY_LIMIT: f64 = 100.0;
+/// Largest accepted w, c1 or c2 (the paper's are at most 3): beyond it the
+/// velocity update overflows to infinity.
+pub const MAX_COEFFICIENT: f64 = 10.0;
 /// Longest accepted `well_id` (characters).
 pub const MAX_WELL_ID_CHARS: usize = 128;
 /// Largest accepted length of a unit (m), as the largest search bound.
@@ -132,6 +139,26 @@ pub fn identify_config(
             return Err(ApiError::invalid(
                 "options.max_iterations",
                 format!("must be at most {MAX_ITERATIONS}"),
+            ));
+        }
+    }
+    if let Some(v) = o.velocity_limit {
+        if v > MAX_VELOCITY_LIMIT {
+            return Err(ApiError::invalid(
+                "options.velocity_limit",
+                format!("must be at most {MAX_VELOCITY_LIMIT} (the widest search box)"),
+            ));
+        }
+    }
+    for (field, range) in [
+        ("options.inertia", o.inertia),
+        ("options.cognitive", o.cognitive),
+        ("options.social", o.social),
+    ] {
+        if range.is_some_and(|r| r.max > MAX_COEFFICIENT) {
+            return Err(ApiError::invalid(
+                field,
+                format!("max must be at most {MAX_COEFFICIENT}"),
             ));
         }
     }
@@ -333,12 +360,19 @@ impl TryFrom<&SimulateRequest> for Synthetic {
     fn try_from(r: &SimulateRequest) -> Result<Self, ApiError> {
         let unit = Unit::try_from(&r.ssp)?;
         check_well_id(r.well_id.as_deref(), "well_id")?;
+        let start_phase_deg = r.start_phase_deg.unwrap_or(0.0);
+        if !(0.0..=360.0).contains(&start_phase_deg) {
+            return Err(ApiError::invalid(
+                "start_phase_deg",
+                format!("must be between 0 and 360 deg, got {start_phase_deg}"),
+            ));
+        }
         let noise = r.noise.unwrap_or_default();
         Ok(Synthetic {
             linkage: *unit.kinematics.linkage(),
             front_arm: unit.front_arm,
             samples: r.samples.map_or(PAPER_SAMPLES, |n| n as usize),
-            start_phase_deg: r.start_phase_deg.unwrap_or(0.0),
+            start_phase_deg,
             speed_variation: r.speed_variation.unwrap_or(0.0),
             turns: 1.0,
             noise: Noise {

@@ -172,7 +172,8 @@ impl<S: Send + Sync> FromRequestParts<S> for ListParams {
             },
         };
         Ok(ListParams {
-            well_id: q.well_id,
+            // An empty well_id (`?well_id=`) means no filter, as forms send it.
+            well_id: q.well_id.filter(|w| !w.is_empty()),
             status,
             limit,
             cursor: q.cursor.filter(|c| !c.is_empty()),

@@ -120,18 +120,20 @@ pub struct JobOptions {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bounds_m: Option<MinMax>,
     /// v_max, velocities are kept in [-v_max, v_max] (m per iteration);
-    /// greater than 0, default 1.
+    /// in (0, 100], default 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schema(example = 1.0)]
     pub velocity_limit: Option<f64>,
-    /// CEPSO only: w_min and w_max of eq 18, `0 <= min < max`; default
-    /// [0.5, 0.8].
+    /// CEPSO only: w_min and w_max of eq 18, `0 <= min < max <= 10`;
+    /// default [0.5, 0.8].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inertia: Option<MinMax>,
-    /// CEPSO only: c1_min and c1_max of eq 19; default [2, 3].
+    /// CEPSO only: c1_min and c1_max of eq 19, `0 <= min < max <= 10`;
+    /// default [2, 3].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cognitive: Option<MinMax>,
-    /// CEPSO only: c2_min and c2_max of eq 20; default [1, 2].
+    /// CEPSO only: c2_min and c2_max of eq 20, `0 <= min < max <= 10`;
+    /// default [1, 2].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub social: Option<MinMax>,
     /// CEPSO only: opposition-based learning (eq 21); default true.
@@ -402,7 +404,8 @@ pub struct SimulateRequest {
     #[serde(default)]
     #[schema(minimum = 32, maximum = 8192, example = 511)]
     pub samples: Option<u32>,
-    /// Crank angle of the first sample (deg); default 0, at BDC.
+    /// Crank angle of the first sample (deg), in [0, 360]; default 0, at
+    /// BDC.
     #[serde(default)]
     pub start_phase_deg: Option<f64>,
     /// Relative amplitude a of the crank speed variation
