@@ -186,6 +186,10 @@ pub(crate) fn rebound(x: f64, lo: f64, hi: f64, rng: &mut impl Rng) -> f64 {
         (hi - rng.random::<f64>() * (x - hi)).max(lo)
     } else if x < lo {
         (lo + rng.random::<f64>() * (lo - x)).min(hi)
+    } else if x.is_nan() {
+        // Unreachable with validated settings; a NaN must not survive into
+        // the swarm, where it would poison every comparison.
+        lo
     } else {
         x
     }
@@ -354,6 +358,14 @@ mod tests {
         );
         assert_eq!(Cepso::new().with_social(-1.0, 2.0).unwrap_err().field, "social");
         assert!(Cepso::new().with_target_cost(Some(f64::INFINITY)).is_err());
+        assert_eq!(
+            Cepso::new().with_velocity_limit(1e308).unwrap_err().field,
+            "velocity_limit"
+        );
+        assert_eq!(
+            Cepso::new().with_inertia(0.5, 1e308).unwrap_err().field,
+            "inertia"
+        );
     }
 
     #[test]

@@ -114,7 +114,7 @@ pub struct Range {
 }
 
 impl Range {
-    /// Checks `0 <= min < max`, both finite; `field` names it in the error.
+    /// Checks `0 <= min < max <= MAX_SETTING`; `field` names it in the error.
     pub fn checked(field: &'static str, min: f64, max: f64) -> Result<Self, ConfigError> {
         if !min.is_finite() || !max.is_finite() {
             return Err(ConfigError::new(field, "min and max must be finite"));
@@ -124,6 +124,12 @@ impl Range {
         }
         if min >= max {
             return Err(ConfigError::new(field, "min must be less than max"));
+        }
+        if max > MAX_SETTING {
+            return Err(ConfigError::new(
+                field,
+                format!("max must be at most {MAX_SETTING}"),
+            ));
         }
         Ok(Range { min, max })
     }
@@ -338,11 +344,15 @@ pub(crate) fn check_iterations(iterations: usize) -> Result<usize, ConfigError> 
     Ok(iterations)
 }
 
+/// Largest accepted velocity limit and coefficient: far beyond any useful
+/// setting, and small enough that no product in eq 16 can overflow.
+pub const MAX_SETTING: f64 = 1e6;
+
 pub(crate) fn check_velocity_limit(v: f64) -> Result<f64, ConfigError> {
-    if !(v.is_finite() && v > 0.0) {
+    if !(v.is_finite() && v > 0.0 && v <= MAX_SETTING) {
         return Err(ConfigError::new(
             "velocity_limit",
-            "must be a finite number greater than 0",
+            format!("must be greater than 0 and at most {MAX_SETTING}"),
         ));
     }
     Ok(v)

@@ -41,8 +41,11 @@ impl Default for Pso {
 }
 
 fn check_coefficient(field: &'static str, value: f64) -> Result<f64, ConfigError> {
-    if !(value.is_finite() && value >= 0.0) {
-        return Err(ConfigError::new(field, "must be a finite number of at least 0"));
+    if !(value.is_finite() && (0.0..=super::MAX_SETTING).contains(&value)) {
+        return Err(ConfigError::new(
+            field,
+            format!("must be between 0 and {}", super::MAX_SETTING),
+        ));
     }
     Ok(value)
 }
@@ -203,5 +206,10 @@ mod tests {
         assert_eq!(Pso::new().with_population(0).unwrap_err().field, "population");
         assert_eq!(Pso::new().with_inertia(-0.1).unwrap_err().field, "inertia");
         assert_eq!(Pso::new().with_social(f64::NAN).unwrap_err().field, "social");
+        assert_eq!(Pso::new().with_cognitive(1e300).unwrap_err().field, "cognitive");
+        assert_eq!(
+            Pso::new().with_velocity_limit(1e308).unwrap_err().field,
+            "velocity_limit"
+        );
     }
 }
