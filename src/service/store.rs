@@ -70,7 +70,19 @@ pub trait JobStore: Send + Sync + 'static {
     /// Up to `limit` jobs matching `filter`, newest first, starting after
     /// `cursor` (a `next_cursor` of an earlier page).
     fn list(&self, filter: &ListFilter, cursor: Option<&str>, limit: usize) -> Result<Page, StoreError>;
+    /// How many stored jobs are in each status (every status listed, zeros
+    /// included), for metrics.
+    fn count_by_status(&self) -> Result<Vec<(JobStatus, usize)>, StoreError>;
 }
+
+/// Every status, in lifecycle order.
+pub const ALL_STATUSES: [JobStatus; 5] = [
+    JobStatus::Queued,
+    JobStatus::Running,
+    JobStatus::Succeeded,
+    JobStatus::Failed,
+    JobStatus::Cancelled,
+];
 
 struct Entry {
     seq: u64,
@@ -203,6 +215,14 @@ impl JobStore for MemoryStore {
             jobs,
             next_cursor: if more { last_seq.map(encode_cursor) } else { None },
         })
+    }
+
+    fn count_by_status(&self) -> Result<Vec<(JobStatus, usize)>, StoreError> {
+        let inner = self.lock();
+        Ok(ALL_STATUSES
+            .iter()
+            .map(|s| (*s, inner.jobs.values().filter(|e| e.job.status == *s).count()))
+            .collect())
     }
 }
 
