@@ -48,6 +48,7 @@ async fn main() -> ExitCode {
         workers = config.workers,
         queue_capacity = config.queue_capacity,
         max_body_bytes = config.max_body_bytes,
+        api_keys = config.api_keys.len(),
         "bpu-ssp listening; API docs at /docs"
     );
     match service::serve(listener, state, service::shutdown_signal()).await {

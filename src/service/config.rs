@@ -6,6 +6,8 @@ use std::net::SocketAddr;
 use clap::builder::TypedValueParser;
 use clap::{Parser, Subcommand, ValueEnum};
 
+use super::auth::{ApiKey, ApiKeyParser};
+
 /// Default body limit: 2 MiB holds 8192 samples of three arrays written
 /// with full f64 precision (~25 bytes a number) with room to spare.
 pub const DEFAULT_MAX_BODY_BYTES: usize = 2 * 1024 * 1024;
@@ -78,6 +80,14 @@ pub struct ServeArgs {
     /// Log format.
     #[arg(long, env = "BPU_SSP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+    /// An API key that every /v1 route then requires as `Authorization:
+    /// Bearer <key>`; repeat the flag for several keys. The environment
+    /// variable takes a comma-separated list (the flag, if given, replaces
+    /// it). At least 16 visible ASCII characters, no commas. Without any
+    /// key the API is open: configure keys in production.
+    #[arg(long = "api-key", value_name = "KEY", env = "BPU_SSP_API_KEYS", hide_env_values = true,
+          value_delimiter = ',', value_parser = ApiKeyParser)]
+    pub api_keys: Vec<ApiKey>,
 }
 
 /// What the service itself needs (tests build it directly).
@@ -91,6 +101,9 @@ pub struct ServiceConfig {
     pub max_body_bytes: usize,
     /// Finished jobs kept.
     pub job_retention: usize,
+    /// Keys that `/v1` routes require; none: open (their `Debug` is
+    /// redacted).
+    pub api_keys: Vec<ApiKey>,
 }
 
 impl Default for ServiceConfig {
@@ -100,6 +113,7 @@ impl Default for ServiceConfig {
             queue_capacity: DEFAULT_QUEUE_CAPACITY,
             max_body_bytes: DEFAULT_MAX_BODY_BYTES,
             job_retention: DEFAULT_JOB_RETENTION,
+            api_keys: Vec::new(),
         }
     }
 }
@@ -116,6 +130,7 @@ impl From<&ServeArgs> for ServiceConfig {
             queue_capacity: a.queue_capacity,
             max_body_bytes: a.max_body_bytes,
             job_retention: a.job_retention,
+            api_keys: a.api_keys.clone(),
         }
     }
 }
@@ -139,5 +154,27 @@ mod tests {
         let cli = Cli::try_parse_from(["bpu-ssp", "--bind", "0.0.0.0:9000", "healthcheck"]).unwrap();
         assert!(matches!(cli.command, Some(Command::Healthcheck)));
         assert_eq!(cli.serve.bind.port(), 9000);
+    }
+
+    #[test]
+    fn api_keys_repeat_split_on_commas_and_never_show_in_debug_or_errors() {
+        let (a, b, c) = (
+            "key-aaaaaaaaaaaaaaaa",
+            "key-bbbbbbbbbbbbbbbb",
+            "key-cccccccccccccccc",
+        );
+        let cli = Cli::try_parse_from(["bpu-ssp", "--api-key", a, "--api-key", &format!("{b},{c}")]).unwrap();
+        let config = ServiceConfig::from(&cli.serve);
+        assert_eq!(config.api_keys.len(), 3);
+        let shown = format!("{cli:?} {config:?}");
+        for key in [a, b, c] {
+            assert!(!shown.contains(key), "{shown}");
+        }
+        assert!(ServiceConfig::default().api_keys.is_empty(), "open by default");
+        let secret = "tooshort-secret";
+        let e = Cli::try_parse_from(["bpu-ssp", "--api-key", secret]).unwrap_err();
+        let message = e.to_string();
+        assert!(message.contains("at least 16 characters"), "{message}");
+        assert!(!message.contains(secret), "{message}");
     }
 }

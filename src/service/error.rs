@@ -57,6 +57,10 @@ pub enum ApiError {
     RouteNotFound,
     /// 405 `method_not_allowed`: the route exists but not for this method.
     MethodNotAllowed,
+    /// 401 `unauthorized`, with `WWW-Authenticate: Bearer`: API keys are
+    /// configured and the request to a `/v1` route has no valid
+    /// `Authorization: Bearer <key>`.
+    Unauthorized(AuthFailure),
     /// 409 `job_finished`: the job has already finished and cannot be
     /// cancelled.
     JobFinished {
@@ -81,6 +85,41 @@ pub enum ApiError {
     Internal(String),
 }
 
+/// Why a request to a `/v1` route was refused while API keys are
+/// configured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AuthFailure {
+    /// No `Authorization` header.
+    Missing,
+    /// An `Authorization` header that is not `Bearer <key>`.
+    Malformed,
+    /// A key that is not one of the configured ones.
+    Invalid,
+}
+
+impl AuthFailure {
+    fn message(self) -> &'static str {
+        match self {
+            AuthFailure::Missing => {
+                "this route needs an API key: send the header Authorization: Bearer <key>"
+            }
+            AuthFailure::Malformed => "the Authorization header must be Bearer <key>",
+            AuthFailure::Invalid => "the API key is not valid",
+        }
+    }
+
+    /// The `WWW-Authenticate` value (RFC 6750: no error code when no
+    /// credentials were sent).
+    fn challenge(self) -> &'static str {
+        match self {
+            AuthFailure::Missing => "Bearer realm=\"bpu-ssp\"",
+            AuthFailure::Malformed | AuthFailure::Invalid => {
+                "Bearer realm=\"bpu-ssp\", error=\"invalid_token\""
+            }
+        }
+    }
+}
+
 impl ApiError {
     /// The HTTP status.
     pub fn status(&self) -> StatusCode {
@@ -91,6 +130,7 @@ impl ApiError {
             ApiError::InvalidField { .. } | ApiError::JobTooLarge(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ApiError::JobNotFound(_) | ApiError::RouteNotFound => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::JobFinished { .. } => StatusCode::CONFLICT,
@@ -110,6 +150,7 @@ impl ApiError {
             ApiError::PayloadTooLarge { .. } => "payload_too_large".into(),
             ApiError::InvalidJobId(_) => "invalid_job_id".into(),
             ApiError::InvalidQuery { .. } => "invalid_query".into(),
+            ApiError::Unauthorized(_) => "unauthorized".into(),
             ApiError::JobNotFound(_) => "job_not_found".into(),
             ApiError::RouteNotFound => "not_found".into(),
             ApiError::MethodNotAllowed => "method_not_allowed".into(),
@@ -158,6 +199,7 @@ impl ApiError {
             ),
             ApiError::InvalidJobId(s) => (format!("the job id must be a UUID, got {s:?}"), Some("id".into())),
             ApiError::InvalidQuery { field, message } => (message.clone(), field.clone()),
+            ApiError::Unauthorized(failure) => (failure.message().into(), None),
             ApiError::JobNotFound(id) => (format!("no job has the id {id}"), None),
             ApiError::RouteNotFound => ("no such route; see /docs for the API".into(), None),
             ApiError::MethodNotAllowed => ("the route does not support this method".into(), None),
@@ -196,6 +238,12 @@ impl IntoResponse for ApiError {
             response
                 .headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from(retry_after_secs));
+        }
+        if let ApiError::Unauthorized(failure) = self {
+            response.headers_mut().insert(
+                header::WWW_AUTHENTICATE,
+                HeaderValue::from_static(failure.challenge()),
+            );
         }
         response
     }

@@ -14,7 +14,9 @@
 //! - [`routes`]: the handlers; [`openapi`]: the document served at
 //!   `/openapi.json` and rendered at `/docs`.
 //! - [`config`]: flags and environment.
+//! - [`auth`]: API keys on the `/v1` routes.
 
+pub mod auth;
 pub mod config;
 pub mod convert;
 pub mod error;
@@ -55,6 +57,7 @@ use store::{JobStore, MemoryStore};
 pub struct AppState {
     runner: Runner,
     max_body_bytes: usize,
+    api_keys: auth::ApiKeys,
 }
 
 impl AppState {
@@ -68,6 +71,7 @@ impl AppState {
         Ok(AppState {
             runner: Runner::new(config.workers, config.queue_capacity, store)?,
             max_body_bytes: config.max_body_bytes,
+            api_keys: auth::ApiKeys::new(&config.api_keys),
         })
     }
 
@@ -118,16 +122,22 @@ fn panic_response(_: Box<dyn std::any::Any + Send + 'static>) -> Response {
     ApiError::Internal("a handler panicked".into()).into_response()
 }
 
-/// The whole HTTP application: API routes, `/openapi.json`, `/docs`, and
-/// the layers (request id, tracing, panic guard, body limit, uniform
+/// The whole HTTP application: API routes (the `/v1` ones behind the API
+/// keys, if any), `/openapi.json`, `/docs`, and the layers (request id,
+/// tracing, panic guard, body limit, uniform
 /// errors).
 pub fn app(state: AppState) -> Router {
     let max_body = state.max_body_bytes;
-    let api = Router::new()
+    let v1 = Router::new()
         .route("/v1/jobs", post(routes::submit_job).get(routes::list_jobs))
         .route("/v1/jobs/{id}", get(routes::get_job).delete(routes::cancel_job))
         .route("/v1/simulate", post(routes::simulate))
         .route("/v1/kinematics", post(routes::kinematics))
+        .route_layer(middleware::from_fn_with_state(
+            state.api_keys.clone(),
+            auth::require_api_key,
+        ));
+    let api = v1
         .route("/healthz", get(routes::healthz))
         .route("/readyz", get(routes::readyz))
         .with_state(state);

@@ -6,9 +6,13 @@
 //! The answers that every JSON-body endpoint can give before its handler
 //! runs (400, 413, 415 and 422 from the body extractor) and the 500 that any
 //! endpoint can give are added to each operation by [`CommonResponses`]
-//! rather than repeated on every handler.
+//! rather than repeated on every handler. [`ApiKeySecurity`] declares the
+//! bearer scheme of the API keys and puts it, with its 401 answer, on every
+//! `/v1` operation.
 
+use utoipa::openapi::header::HeaderBuilder;
 use utoipa::openapi::path::Operation;
+use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme};
 use utoipa::openapi::{ContentBuilder, Ref, RefOr, Response, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
@@ -26,7 +30,8 @@ stroke cycle: the crank radius R, link length L, base rod P, height H, rear arm 
 CEPSO method of Liu and Ye. Submit a cycle to `POST /v1/jobs`, poll `GET /v1/jobs/{id}`. `POST /v1/simulate` \
 makes a cycle of a known unit to try it with. Lengths are in metres and angles in degrees. Every error answer \
 has the body `{\"error\": {\"code\", \"message\", \"field\"?}}`; every answer carries an `x-request-id` \
-header (the client's, if it sent one).",
+header (the client's, if it sent one). When the service has API keys configured, the `/v1` routes need \
+`Authorization: Bearer <key>` (401 otherwise); the probes and the docs are always open.",
         license(name = "MIT")
     ),
     paths(
@@ -40,7 +45,7 @@ header (the client's, if it sent one).",
         routes::readyz,
     ),
     components(schemas(wire::ErrorBody, wire::ErrorDetail, wire::JobStatus)),
-    modifiers(&CommonResponses),
+    modifiers(&CommonResponses, &ApiKeySecurity),
     tags(
         (name = "jobs", description = "Identification jobs: submit, poll, list, cancel."),
         (name = "tools", description = "Synchronous helpers: simulated cycles and the kinematic model."),
@@ -141,6 +146,69 @@ impl Modify for CommonResponses {
                     add(op, "422", "InvalidBody");
                 }
                 add(op, "500", "Internal");
+            }
+        }
+    }
+}
+
+/// The name of the bearer scheme in the document.
+pub const API_KEY_SCHEME: &str = "api_key";
+
+/// Declares the API keys' bearer scheme and applies it, with the 401
+/// answer, to every `/v1` operation (the others are open).
+pub struct ApiKeySecurity;
+
+impl Modify for ApiKeySecurity {
+    fn modify(&self, openapi: &mut utoipa::openapi::OpenApi) {
+        let components = openapi.components.get_or_insert_with(Default::default);
+        components.add_security_scheme(
+            API_KEY_SCHEME,
+            SecurityScheme::Http(
+                HttpBuilder::new()
+                    .scheme(HttpAuthScheme::Bearer)
+                    .description(Some(
+                        "An API key of the service (--api-key, BPU_SSP_API_KEYS), sent as `Authorization: Bearer \
+<key>`. Required by the /v1 routes only when the service has keys configured; without any, the API is open.",
+                    ))
+                    .build(),
+            ),
+        );
+        let mut unauthorized = error_response(
+            "API keys are configured and the request has no valid `Authorization: Bearer <key>`.",
+            examples::error(
+                "unauthorized",
+                "this route needs an API key: send the header Authorization: Bearer <key>",
+                None,
+            ),
+        );
+        unauthorized.headers.insert(
+            "WWW-Authenticate".to_string(),
+            HeaderBuilder::new()
+                .description(Some(
+                    "`Bearer realm=\"bpu-ssp\"`, with `error=\"invalid_token\"` for a wrong key",
+                ))
+                .build(),
+        );
+        components
+            .responses
+            .insert("Unauthorized".to_string(), RefOr::T(unauthorized));
+        for (path, item) in openapi.paths.paths.iter_mut() {
+            if !path.starts_with("/v1/") {
+                continue;
+            }
+            let ops = [
+                &mut item.get,
+                &mut item.post,
+                &mut item.put,
+                &mut item.delete,
+                &mut item.patch,
+            ];
+            for op in ops.into_iter().flatten() {
+                op.security = Some(vec![SecurityRequirement::new(
+                    API_KEY_SCHEME,
+                    Vec::<String>::new(),
+                )]);
+                add(op, "401", "Unauthorized");
             }
         }
     }

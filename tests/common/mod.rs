@@ -69,6 +69,19 @@ impl Drop for TestApp {
 pub const JOB_TIMEOUT: Duration = Duration::from_secs(180);
 
 impl TestApp {
+    /// From now on, every request of `client` (and so of the helpers)
+    /// carries `Authorization: Bearer <key>`.
+    pub fn use_api_key(&mut self, key: &str) {
+        let mut headers = reqwest::header::HeaderMap::new();
+        let value = reqwest::header::HeaderValue::from_str(&format!("Bearer {key}")).expect("a header value");
+        headers.insert(reqwest::header::AUTHORIZATION, value);
+        self.client = reqwest::Client::builder()
+            .timeout(Duration::from_secs(60))
+            .default_headers(headers)
+            .build()
+            .unwrap();
+    }
+
     /// Absolute URL of `path`.
     pub fn url(&self, path: &str) -> String {
         format!("{}{}", self.base_url, path)
