@@ -1,5 +1,6 @@
 //! API keys over HTTP: with keys configured every `/v1` route needs
-//! `Authorization: Bearer <key>`; the probes and the docs stay open; without keys everything is open. And the binary takes its keys from
+//! `Authorization: Bearer <key>`; the probes, the docs and `/metrics` stay
+//! open; without keys everything is open. And the binary takes its keys from
 //! the environment without ever printing them.
 
 mod common;
@@ -128,9 +129,9 @@ async fn a_configured_key_can_simulate_submit_poll_and_list() {
 }
 
 #[tokio::test]
-async fn the_probes_and_the_docs_stay_open_with_keys_configured() {
+async fn the_probes_the_docs_and_the_metrics_stay_open_with_keys_configured() {
     let app = spawn_app_with_keys().await;
-    for path in ["/healthz", "/readyz", "/openapi.json", "/docs/"] {
+    for path in ["/healthz", "/readyz", "/openapi.json", "/docs/", "/metrics"] {
         let r = app.get(path).await;
         assert_eq!(r.status(), 200, "{path}");
     }

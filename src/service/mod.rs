@@ -14,7 +14,7 @@
 //! - [`routes`]: the handlers; [`openapi`]: the document served at
 //!   `/openapi.json` and rendered at `/docs`.
 //! - [`config`]: flags and environment.
-//! - [`auth`]: API keys on the `/v1` routes.
+//! - [`auth`]: API keys on the `/v1` routes; [`telemetry`]: `/metrics`.
 
 pub mod auth;
 pub mod config;
@@ -26,6 +26,7 @@ pub mod openapi;
 pub mod routes;
 pub mod runner;
 pub mod store;
+pub mod telemetry;
 pub mod wire;
 
 use std::future::Future;
@@ -123,11 +124,12 @@ fn panic_response(_: Box<dyn std::any::Any + Send + 'static>) -> Response {
 }
 
 /// The whole HTTP application: API routes (the `/v1` ones behind the API
-/// keys, if any), `/openapi.json`, `/docs`, and the layers (request id,
-/// tracing, panic guard, body limit, uniform
+/// keys, if any), `/metrics`, `/openapi.json`, `/docs`, and the layers
+/// (request metrics, request id, tracing, panic guard, body limit, uniform
 /// errors).
 pub fn app(state: AppState) -> Router {
     let max_body = state.max_body_bytes;
+    telemetry::handle();
     let v1 = Router::new()
         .route("/v1/jobs", post(routes::submit_job).get(routes::list_jobs))
         .route("/v1/jobs/{id}", get(routes::get_job).delete(routes::cancel_job))
@@ -140,6 +142,7 @@ pub fn app(state: AppState) -> Router {
     let api = v1
         .route("/healthz", get(routes::healthz))
         .route("/readyz", get(routes::readyz))
+        .route("/metrics", get(telemetry::metrics))
         .with_state(state);
     Router::new()
         .merge(api)
@@ -166,6 +169,7 @@ pub fn app(state: AppState) -> Router {
                 .layer(middleware::map_response(uniform_errors))
                 .layer(DefaultBodyLimit::max(max_body)),
         )
+        .layer(middleware::from_fn(telemetry::track_requests))
 }
 
 /// Serves `app(state)` on `listener` until `shutdown` completes, then

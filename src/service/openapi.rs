@@ -18,6 +18,7 @@ use utoipa::{Modify, OpenApi};
 
 use super::examples;
 use super::routes;
+use super::telemetry;
 use super::wire;
 
 /// The API's OpenAPI document.
@@ -31,7 +32,7 @@ CEPSO method of Liu and Ye. Submit a cycle to `POST /v1/jobs`, poll `GET /v1/job
 makes a cycle of a known unit to try it with. Lengths are in metres and angles in degrees. Every error answer \
 has the body `{\"error\": {\"code\", \"message\", \"field\"?}}`; every answer carries an `x-request-id` \
 header (the client's, if it sent one). When the service has API keys configured, the `/v1` routes need \
-`Authorization: Bearer <key>` (401 otherwise); the probes and the docs are always open.",
+`Authorization: Bearer <key>` (401 otherwise); the probes, `/metrics` and the docs are always open.",
         license(name = "MIT")
     ),
     paths(
@@ -43,13 +44,14 @@ header (the client's, if it sent one). When the service has API keys configured,
         routes::kinematics,
         routes::healthz,
         routes::readyz,
+        telemetry::metrics,
     ),
     components(schemas(wire::ErrorBody, wire::ErrorDetail, wire::JobStatus)),
     modifiers(&CommonResponses, &ApiKeySecurity),
     tags(
         (name = "jobs", description = "Identification jobs: submit, poll, list, cancel."),
         (name = "tools", description = "Synchronous helpers: simulated cycles and the kinematic model."),
-        (name = "operations", description = "Liveness and readiness probes."),
+        (name = "operations", description = "Liveness and readiness probes; Prometheus metrics."),
     )
 )]
 pub struct ApiDoc;

@@ -442,6 +442,8 @@ fn run_job(shared: &Shared, job: QueuedJob) {
             (JobStatus::Failed, None, Some(internal_error()))
         }
     };
+    // Before the store says finished, so that a client that saw it finds the sample.
+    super::telemetry::record_job_duration(status, clock.elapsed());
     let mut result = result;
     let mut error = error;
     let r = store.update(id, &mut |j| {
