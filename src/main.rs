@@ -32,7 +32,10 @@ async fn main() -> ExitCode {
     let state = match AppState::new(&config) {
         Ok(s) => s,
         Err(e) => {
-            tracing::error!(error = %e, "cannot start the worker pool");
+            // Also on stderr, plainly: this is what an operator must read
+            // (a corrupt or unreadable data directory, most likely).
+            tracing::error!(error = %e, "cannot start");
+            eprintln!("bpu-ssp: cannot start: {e}");
             return ExitCode::FAILURE;
         }
     };
@@ -43,8 +46,11 @@ async fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let addr = listener.local_addr().map_or(args.bind, |a| a);
     tracing::info!(
-        addr = %args.bind,
+        addr = %addr,
+        storage = ?config.storage,
+        retention_s = config.retention.as_secs(),
         workers = config.workers,
         queue_capacity = config.queue_capacity,
         max_body_bytes = config.max_body_bytes,

@@ -2,6 +2,8 @@
 //! variable (`BPU_SSP_*`), with defaults that work out of the box.
 
 use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
 
 use clap::builder::TypedValueParser;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -13,8 +15,12 @@ use super::auth::{ApiKey, ApiKeyParser};
 pub const DEFAULT_MAX_BODY_BYTES: usize = 2 * 1024 * 1024;
 /// Default queue capacity.
 pub const DEFAULT_QUEUE_CAPACITY: usize = 64;
-/// Default number of finished jobs kept in memory.
+/// Default number of finished jobs kept in memory (with `--in-memory`).
 pub const DEFAULT_JOB_RETENTION: usize = 1000;
+/// Default time finished jobs are kept: 30 days.
+pub const DEFAULT_RETENTION: Duration = Duration::from_secs(30 * 24 * 3600);
+/// Default data directory.
+pub const DEFAULT_DATA_DIR: &str = "./data";
 
 /// Log line format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -69,7 +75,23 @@ pub struct ServeArgs {
     #[arg(long, env = "BPU_SSP_MAX_BODY_BYTES", default_value_t = DEFAULT_MAX_BODY_BYTES,
           value_parser = clap::value_parser!(u64).range(1024..=1 << 30).map(|v| v as usize))]
     pub max_body_bytes: usize,
-    /// Finished jobs kept in memory; older ones are forgotten (404).
+    /// Directory of the embedded job database (file jobs.redb, created if
+    /// missing). Accepted jobs survive restarts and crashes: unfinished ones
+    /// run again at start-up. A corrupt or unreadable directory stops the
+    /// start-up.
+    #[arg(long, env = "BPU_SSP_DATA_DIR", default_value = DEFAULT_DATA_DIR)]
+    pub data_dir: PathBuf,
+    /// Keep jobs in memory only, lost when the process stops (for trying the
+    /// service out); --data-dir is then not used.
+    #[arg(long, env = "BPU_SSP_IN_MEMORY")]
+    pub in_memory: bool,
+    /// How long finished jobs (and their idempotency keys) are kept before
+    /// a background purge deletes them: a number with a unit s, m, h or d,
+    /// e.g. 30d or 12h. Unfinished jobs are never purged.
+    #[arg(long, env = "BPU_SSP_RETENTION", default_value = "30d", value_parser = parse_retention)]
+    pub retention: Duration,
+    /// With --in-memory: most finished jobs kept; older ones are forgotten
+    /// (404) even before --retention.
     #[arg(long, env = "BPU_SSP_JOB_RETENTION", default_value_t = DEFAULT_JOB_RETENTION,
           value_parser = clap::value_parser!(u64).range(1..=1_000_000).map(|v| v as usize))]
     pub job_retention: usize,
@@ -90,6 +112,36 @@ pub struct ServeArgs {
     pub api_keys: Vec<ApiKey>,
 }
 
+/// Parses a retention period: a positive whole number with a unit s, m, h
+/// or d, at most 100 years.
+pub fn parse_retention(s: &str) -> Result<Duration, String> {
+    let rule = || format!("{s:?}: a retention is a whole number with a unit s, m, h or d, e.g. 30d or 12h");
+    let (number, unit) = s.split_at(s.len().saturating_sub(1));
+    let n: u64 = number.parse().map_err(|_| rule())?;
+    let scale = match unit {
+        "s" => 1,
+        "m" => 60,
+        "h" => 3600,
+        "d" => 86_400,
+        _ => return Err(rule()),
+    };
+    if n == 0 || n.saturating_mul(scale) > 100 * 365 * 86_400 {
+        return Err(format!(
+            "{s:?}: a retention must be more than 0 and at most 100 years"
+        ));
+    }
+    Ok(Duration::from_secs(n * scale))
+}
+
+/// Where jobs are kept.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Storage {
+    /// In memory, lost on exit.
+    Memory,
+    /// In the embedded database in this directory.
+    Directory(PathBuf),
+}
+
 /// What the service itself needs (tests build it directly).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ServiceConfig {
@@ -99,8 +151,12 @@ pub struct ServiceConfig {
     pub queue_capacity: usize,
     /// Body limit (bytes).
     pub max_body_bytes: usize,
-    /// Finished jobs kept.
+    /// With [`Storage::Memory`]: most finished jobs kept.
     pub job_retention: usize,
+    /// Where jobs are kept.
+    pub storage: Storage,
+    /// How long finished jobs are kept.
+    pub retention: Duration,
     /// Keys that `/v1` routes require; none: open (their `Debug` is
     /// redacted).
     pub api_keys: Vec<ApiKey>,
@@ -113,6 +169,8 @@ impl Default for ServiceConfig {
             queue_capacity: DEFAULT_QUEUE_CAPACITY,
             max_body_bytes: DEFAULT_MAX_BODY_BYTES,
             job_retention: DEFAULT_JOB_RETENTION,
+            storage: Storage::Memory,
+            retention: DEFAULT_RETENTION,
             api_keys: Vec::new(),
         }
     }
@@ -130,6 +188,12 @@ impl From<&ServeArgs> for ServiceConfig {
             queue_capacity: a.queue_capacity,
             max_body_bytes: a.max_body_bytes,
             job_retention: a.job_retention,
+            storage: if a.in_memory {
+                Storage::Memory
+            } else {
+                Storage::Directory(a.data_dir.clone())
+            },
+            retention: a.retention,
             api_keys: a.api_keys.clone(),
         }
     }
@@ -154,6 +218,27 @@ mod tests {
         let cli = Cli::try_parse_from(["bpu-ssp", "--bind", "0.0.0.0:9000", "healthcheck"]).unwrap();
         assert!(matches!(cli.command, Some(Command::Healthcheck)));
         assert_eq!(cli.serve.bind.port(), 9000);
+    }
+
+    #[test]
+    fn jobs_are_durable_in_data_by_default_and_kept_thirty_days() {
+        let cli = Cli::try_parse_from(["bpu-ssp"]).unwrap();
+        let c = ServiceConfig::from(&cli.serve);
+        assert_eq!(c.storage, Storage::Directory(PathBuf::from("./data")));
+        assert_eq!(c.retention, DEFAULT_RETENTION);
+        let cli = Cli::try_parse_from(["bpu-ssp", "--in-memory", "--retention", "12h"]).unwrap();
+        let c = ServiceConfig::from(&cli.serve);
+        assert_eq!(c.storage, Storage::Memory);
+        assert_eq!(c.retention, Duration::from_secs(12 * 3600));
+    }
+
+    #[test]
+    fn retention_periods_need_a_positive_number_and_a_unit() {
+        assert_eq!(parse_retention("90s"), Ok(Duration::from_secs(90)));
+        assert_eq!(parse_retention("30d"), Ok(Duration::from_secs(30 * 86_400)));
+        for bad in ["", "d", "0d", "10", "5w", "-1h", "1.5h", "999999999d"] {
+            assert!(parse_retention(bad).is_err(), "{bad:?}");
+        }
     }
 
     #[test]

@@ -69,6 +69,17 @@ pub enum ApiError {
         /// Its final status.
         status: JobStatus,
     },
+    /// 400 `invalid_header`: a request header breaks its rule (e.g. an
+    /// `Idempotency-Key` that is empty or too long).
+    InvalidHeader {
+        /// The header.
+        name: &'static str,
+        /// The rule it broke.
+        message: String,
+    },
+    /// 422 `idempotency_key_reused`: the `Idempotency-Key` was used before
+    /// for a different request (the job it made is named in the message).
+    IdempotencyKeyReused(Uuid),
     /// 503 `queue_full` with `Retry-After`: the job queue is full; nothing
     /// was stored.
     QueueFull {
@@ -134,6 +145,8 @@ impl ApiError {
             ApiError::JobNotFound(_) | ApiError::RouteNotFound => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::JobFinished { .. } => StatusCode::CONFLICT,
+            ApiError::InvalidHeader { .. } => StatusCode::BAD_REQUEST,
+            ApiError::IdempotencyKeyReused(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::QueueFull { .. } | ApiError::ShuttingDown => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Http(s) => *s,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
@@ -155,6 +168,8 @@ impl ApiError {
             ApiError::RouteNotFound => "not_found".into(),
             ApiError::MethodNotAllowed => "method_not_allowed".into(),
             ApiError::JobFinished { .. } => "job_finished".into(),
+            ApiError::InvalidHeader { .. } => "invalid_header".into(),
+            ApiError::IdempotencyKeyReused(_) => "idempotency_key_reused".into(),
             ApiError::QueueFull { .. } => "queue_full".into(),
             ApiError::ShuttingDown => "shutting_down".into(),
             ApiError::Http(s) => format!("http_{}", s.as_u16()),
@@ -182,6 +197,11 @@ impl ApiError {
             message: format!("{field}: {message}"),
             field: Some(field),
         }
+    }
+
+    /// The human-readable message of the error body.
+    pub fn message(&self) -> String {
+        self.body().message
     }
 
     fn body(&self) -> ErrorDetail {
@@ -215,6 +235,11 @@ impl ApiError {
                 None,
             ),
             ApiError::ShuttingDown => ("the service is shutting down".into(), None),
+            ApiError::InvalidHeader { name, message } => (format!("{name}: {message}"), Some((*name).to_string())),
+            ApiError::IdempotencyKeyReused(id) => (
+                format!("this Idempotency-Key was used for job {id} with a different request; use a new key for a new request"),
+                Some("Idempotency-Key".to_string()),
+            ),
             ApiError::Http(s) => (s.canonical_reason().unwrap_or("error").to_string(), None),
             ApiError::Internal(_) => ("internal error".into(), None),
         };

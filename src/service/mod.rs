@@ -19,6 +19,7 @@
 pub mod auth;
 pub mod config;
 pub mod convert;
+pub mod durable;
 pub mod error;
 pub mod examples;
 pub mod extract;
@@ -48,7 +49,8 @@ use tracing::Level;
 use utoipa::OpenApi;
 use utoipa_swagger_ui::SwaggerUi;
 
-use config::{LogFormat, ServiceConfig};
+use config::{LogFormat, ServiceConfig, Storage};
+use durable::RedbStore;
 use error::ApiError;
 use runner::Runner;
 use store::{JobStore, MemoryStore};
@@ -58,13 +60,33 @@ use store::{JobStore, MemoryStore};
 pub struct AppState {
     runner: Runner,
     max_body_bytes: usize,
+    retention: Duration,
     api_keys: auth::ApiKeys,
 }
 
 impl AppState {
-    /// A service with an in-memory store.
+    /// The service of `config`: opens its store (the embedded database in
+    /// the data directory, or memory) and puts the jobs that were unfinished
+    /// when it last stopped back in the queue. A data directory that cannot
+    /// be opened or read is an error: the service never starts empty over
+    /// jobs it could not read.
     pub fn new(config: &ServiceConfig) -> Result<Self, String> {
-        Self::with_store(config, Arc::new(MemoryStore::new(config.job_retention)))
+        let store: Arc<dyn JobStore> = match &config.storage {
+            Storage::Memory => Arc::new(MemoryStore::new(config.job_retention)),
+            Storage::Directory(dir) => Arc::new(RedbStore::open(dir).map_err(|e| e.to_string())?),
+        };
+        let state = Self::with_store(config, store)?;
+        let recovered = state
+            .runner
+            .recover()
+            .map_err(|e| format!("cannot recover the stored jobs: {e}"))?;
+        if recovered > 0 {
+            tracing::info!(
+                jobs = recovered,
+                "unfinished jobs from the last run are queued again"
+            );
+        }
+        Ok(state)
     }
 
     /// A service with the given store.
@@ -72,6 +94,7 @@ impl AppState {
         Ok(AppState {
             runner: Runner::new(config.workers, config.queue_capacity, store)?,
             max_body_bytes: config.max_body_bytes,
+            retention: config.retention,
             api_keys: auth::ApiKeys::new(&config.api_keys),
         })
     }
@@ -181,9 +204,12 @@ pub async fn serve(
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
     let runner = state.runner.clone();
-    axum::serve(listener, app(state))
+    let purger = tokio::spawn(purge_loop(runner.clone(), state.retention));
+    let served = axum::serve(listener, app(state))
         .with_graceful_shutdown(shutdown)
-        .await?;
+        .await;
+    purger.abort();
+    served?;
     let left = tokio::task::spawn_blocking(move || runner.shutdown(Duration::from_secs(10)))
         .await
         .unwrap_or(0);
@@ -191,6 +217,29 @@ pub async fn serve(
         tracing::warn!(jobs = left, "jobs still running at exit");
     }
     Ok(())
+}
+
+/// How often the retention purge runs: a quarter of the retention, between
+/// 1 s and 1 h, so that a job outlives its retention by at most that much.
+pub fn purge_interval(retention: Duration) -> Duration {
+    (retention / 4).clamp(Duration::from_secs(1), Duration::from_secs(3600))
+}
+
+/// Deletes jobs finished more than `retention` ago, now and then, until
+/// aborted. The store's I/O runs on the blocking pool, not on the runtime.
+async fn purge_loop(runner: Runner, retention: Duration) {
+    let mut tick = tokio::time::interval(purge_interval(retention));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        let r = runner.clone();
+        match tokio::task::spawn_blocking(move || r.purge(retention)).await {
+            Ok(Ok(0)) => {}
+            Ok(Ok(n)) => tracing::info!(jobs = n, "purged jobs past their retention"),
+            Ok(Err(e)) => tracing::error!(error = %e, "retention purge failed"),
+            Err(e) => tracing::error!(error = %e, "retention purge task failed"),
+        }
+    }
 }
 
 /// Completes on Ctrl-C or SIGTERM.

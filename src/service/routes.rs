@@ -2,7 +2,7 @@
 //! pools and await it; none of them computes.
 
 use axum::extract::State;
-use axum::http::{header, StatusCode};
+use axum::http::{header, HeaderMap, HeaderName, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use chrono::Utc;
@@ -14,7 +14,7 @@ use super::convert::{KinematicsJob, Submission};
 use super::error::ApiError;
 use super::examples;
 use super::extract::{ApiJson, JobId, ListParams};
-use super::runner::CancelError;
+use super::runner::{CancelError, Submitted};
 use super::store::ListFilter;
 use super::wire::{
     Cycle, ErrorBody, Health, Job, JobList, JobRequest, JobStatus, KinematicsRequest, KinematicsResponse,
@@ -35,15 +35,33 @@ use super::AppState;
 /// options as described under `JobOptions` (population <= 1000,
 /// max_iterations <= 5000, max_restarts <= 50, at most 4e9 model
 /// evaluations per job).
+///
+/// Idempotency: send an `Idempotency-Key` header (1 to 255 visible ASCII
+/// characters, e.g. a UUID) to make retries safe. A retry with the same key
+/// and the same body returns the job the first request made (202 with
+/// `Idempotent-Replayed: true`, even when the queue is full) instead of a
+/// new job; the same key with a different body is a 422. Keys are kept as
+/// long as their job (see `--retention`).
 #[utoipa::path(
     post,
     path = "/v1/jobs",
     tag = "jobs",
+    params(
+        ("Idempotency-Key" = Option<String>, Header,
+         description = "Makes retries safe: the same key and body return the same job.",
+         example = "6f1c2a9e-5b7d-4e0a-9c3b-2d8f1e4a7b60"),
+    ),
     request_body(content = JobRequest, content_type = "application/json"),
     responses(
-        (status = 202, description = "Accepted: the job is queued or running.", body = Job,
-         headers(("Location" = String, description = "Path of the job, /v1/jobs/{id}")),
+        (status = 202, description = "Accepted: the job is queued or running (or, for a replayed Idempotency-Key, the job made the first time).", body = Job,
+         headers(
+            ("Location" = String, description = "Path of the job, /v1/jobs/{id}"),
+            ("Idempotent-Replayed" = bool, description = "Present (true) when this is the job of an earlier request with the same Idempotency-Key"),
+         ),
          example = json!(examples::job_queued())),
+        (status = 400, description = "The Idempotency-Key header is invalid.", body = ErrorBody,
+         example = json!(examples::error("invalid_header",
+            "Idempotency-Key: must be 1 to 255 visible ASCII characters", Some("Idempotency-Key")))),
         (status = 422, description = "A field breaks a rule, or the job would be too large.", body = ErrorBody,
          examples(
             ("invalid_field" = (value = json!(examples::error("invalid_field",
@@ -51,6 +69,9 @@ use super::AppState;
                 Some("cycle.crank_angle_deg"))))),
             ("invalid_option" = (value = json!(examples::error("invalid_field",
                 "options.population: must be at least 2", Some("options.population"))))),
+            ("idempotency_key_reused" = (value = json!(examples::error("idempotency_key_reused",
+                "this Idempotency-Key was used for job 18edb105-8978-4987-9cc6-4d8400056041 with a different request; use a new key for a new request",
+                Some("Idempotency-Key"))))),
             ("job_too_large" = (value = json!(examples::error("job_too_large",
                 "options: the job could take up to 2.046e10 model evaluations ((1 + max_restarts) x evaluations per run x 511 samples), more than the limit of 4e9; lower population, max_iterations or max_restarts",
                 Some("options")))))
@@ -63,8 +84,10 @@ use super::AppState;
 )]
 pub async fn submit_job(
     State(state): State<AppState>,
+    headers: HeaderMap,
     ApiJson(request): ApiJson<JobRequest>,
 ) -> Result<Response, ApiError> {
+    let key = idempotency_key(&headers)?;
     let submission = Submission::try_from(request)?;
     let job = Job {
         id: Uuid::new_v4(),
@@ -78,16 +101,45 @@ pub async fn submit_job(
         result: None,
         error: None,
     };
+    let (job, replayed) = match state.runner().submit(job, submission, key)? {
+        Submitted::Accepted(job) => (job, false),
+        Submitted::Replayed(job) => (job, true),
+    };
     let id = job.id;
-    let accepted = job.clone();
-    state.runner().submit(job, submission)?;
-    tracing::info!(job_id = %id, well_id = accepted.well_id.as_deref().unwrap_or(""), "job accepted");
-    Ok((
+    tracing::info!(job_id = %id, well_id = job.well_id.as_deref().unwrap_or(""), replayed, "job accepted");
+    let mut response = (
         StatusCode::ACCEPTED,
         [(header::LOCATION, format!("/v1/jobs/{id}"))],
-        Json(accepted),
+        Json(job),
     )
-        .into_response())
+        .into_response();
+    if replayed {
+        response
+            .headers_mut()
+            .insert(IDEMPOTENT_REPLAYED, HeaderValue::from_static("true"));
+    }
+    Ok(response)
+}
+
+const IDEMPOTENCY_KEY: &str = "Idempotency-Key";
+const IDEMPOTENT_REPLAYED: HeaderName = HeaderName::from_static("idempotent-replayed");
+/// Longest accepted `Idempotency-Key`.
+pub const MAX_IDEMPOTENCY_KEY_LEN: usize = 255;
+
+/// The `Idempotency-Key` header, if sent: 1 to 255 visible ASCII characters.
+fn idempotency_key(headers: &HeaderMap) -> Result<Option<&str>, ApiError> {
+    let Some(value) = headers.get(IDEMPOTENCY_KEY) else {
+        return Ok(None);
+    };
+    let bad = || ApiError::InvalidHeader {
+        name: IDEMPOTENCY_KEY,
+        message: format!("must be 1 to {MAX_IDEMPOTENCY_KEY_LEN} visible ASCII characters"),
+    };
+    let key = value.to_str().map_err(|_| bad())?;
+    if key.is_empty() || key.len() > MAX_IDEMPOTENCY_KEY_LEN || !key.bytes().all(|b| b.is_ascii_graphic()) {
+        return Err(bad());
+    }
+    Ok(Some(key))
 }
 
 /// List jobs, newest first.

@@ -46,11 +46,23 @@ pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(200);
 /// Seconds a client is asked to wait after a 503 for a full queue.
 pub const RETRY_AFTER_SECS: u64 = 5;
 
+/// What became of an accepted submission.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Submitted {
+    /// A new job was stored and queued (or started).
+    Accepted(Job),
+    /// The idempotency key was used before with the same request: this is
+    /// that job, as it is now; nothing new was stored or queued.
+    Replayed(Job),
+}
+
 /// Why a job was not accepted.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SubmitError {
     /// Every worker is busy and the queue is full.
     QueueFull,
+    /// The idempotency key belongs to a job with a different request.
+    KeyReused(Uuid),
     /// The runner is shutting down.
     ShuttingDown,
     /// The store failed.
@@ -64,6 +76,7 @@ impl From<SubmitError> for ApiError {
                 retry_after_secs: RETRY_AFTER_SECS,
             },
             SubmitError::ShuttingDown => ApiError::ShuttingDown,
+            SubmitError::KeyReused(id) => ApiError::IdempotencyKeyReused(id),
             SubmitError::Store(e) => e.into(),
         }
     }
@@ -175,9 +188,32 @@ impl Runner {
     /// Accepts `job` (status `queued`) for `submission`: stores it and
     /// starts it at once if a worker is free, else queues it. Nothing is
     /// stored when the answer is an error.
-    pub fn submit(&self, job: Job, submission: Submission) -> Result<(), SubmitError> {
+    ///
+    /// With an idempotency key already stored, the same request gets the
+    /// job made for it the first time ([`Submitted::Replayed`], even when
+    /// the queue is full now) and a different request
+    /// [`SubmitError::KeyReused`]. The runner's lock makes the look-up and
+    /// the insert one step for concurrent submissions with the same key.
+    pub fn submit(
+        &self,
+        job: Job,
+        submission: Submission,
+        idempotency_key: Option<&str>,
+    ) -> Result<Submitted, SubmitError> {
         let shared = &self.shared;
         let mut state = shared.lock();
+        if let Some(key) = idempotency_key {
+            let store = &shared.store;
+            if let Some(existing) = store.job_for_key(key).map_err(SubmitError::Store)? {
+                let stored = store.request(existing).map_err(SubmitError::Store)?;
+                if stored.as_ref() != Some(&submission.request) {
+                    return Err(SubmitError::KeyReused(existing));
+                }
+                if let Some(job) = store.get(existing).map_err(SubmitError::Store)? {
+                    return Ok(Submitted::Replayed(job));
+                }
+            }
+        }
         if state.shutting_down {
             return Err(SubmitError::ShuttingDown);
         }
@@ -186,9 +222,10 @@ impl Runner {
             return Err(SubmitError::QueueFull);
         }
         let id = job.id;
+        let accepted = job.clone();
         shared
             .store
-            .insert(job, submission.request)
+            .insert(job, submission.request, idempotency_key)
             .map_err(SubmitError::Store)?;
         let queued = QueuedJob {
             id,
@@ -203,20 +240,93 @@ impl Runner {
         } else {
             state.queue.push_back(queued);
         }
-        Ok(())
+        Ok(Submitted::Accepted(accepted))
+    }
+
+    /// Puts every job that was queued or running when the service last
+    /// stopped (cleanly or not) back in the queue, oldest first and beyond
+    /// the queue's capacity if need be, and starts as many as there are
+    /// workers. A job that was running starts again from the beginning; it
+    /// is rebuilt from its stored request with its effective options (seed
+    /// included), so it computes exactly what it would have. Returns the
+    /// number of jobs recovered.
+    pub fn recover(&self) -> Result<usize, StoreError> {
+        let shared = &self.shared;
+        let unfinished = shared.store.unfinished()?;
+        let mut recovered = 0;
+        for (job, request) in unfinished {
+            let id = job.id;
+            let mut rerun = request;
+            rerun.options = Some(job.options.clone());
+            let submission = match Submission::try_from(rerun) {
+                Ok(s) => s,
+                Err(e) => {
+                    // Only possible if validation became stricter between
+                    // versions: say so on the job instead of dropping it.
+                    tracing::error!(job_id = %id, error = %e.message(), "a stored job is no longer valid");
+                    shared.store.update(id, &mut |j| {
+                        j.status = JobStatus::Failed;
+                        j.finished_at = Some(Utc::now());
+                        j.error = Some(JobError {
+                            code: "not_recoverable".into(),
+                            message: format!("the stored request is no longer valid: {}", e.message()),
+                        });
+                    })?;
+                    continue;
+                }
+            };
+            shared.store.update(id, &mut |j| {
+                j.status = JobStatus::Queued;
+                j.started_at = None;
+                j.progress = None;
+            })?;
+            shared.lock().queue.push_back(QueuedJob {
+                id,
+                measurements: submission.measurements,
+                config: submission.config,
+                cancel: Arc::new(AtomicBool::new(false)),
+            });
+            recovered += 1;
+        }
+        loop {
+            let next = {
+                let mut state = shared.lock();
+                if state.running.len() >= shared.workers {
+                    None
+                } else {
+                    let next = state.queue.pop_front();
+                    if let Some(n) = &next {
+                        state.running.insert(n.id, n.cancel.clone());
+                    }
+                    next
+                }
+            };
+            match next {
+                Some(n) => spawn_job(shared.clone(), n),
+                None => break,
+            }
+        }
+        Ok(recovered)
+    }
+
+    /// Deletes the jobs that finished more than `retention` ago.
+    pub fn purge(&self, retention: Duration) -> Result<usize, StoreError> {
+        let cutoff = Utc::now() - chrono::Duration::from_std(retention).unwrap_or(chrono::Duration::MAX);
+        self.shared.store.purge_finished(cutoff)
     }
 
     /// Cancels a queued or running job and returns it, now `cancelled`.
     pub fn cancel(&self, id: Uuid) -> Result<Job, CancelError> {
         let shared = &self.shared;
-        {
+        let running_flag = {
             let mut state = shared.lock();
             if let Some(pos) = state.queue.iter().position(|q| q.id == id) {
                 state.queue.remove(pos);
-            } else if let Some(flag) = state.running.get(&id) {
-                flag.store(true, Ordering::Relaxed);
+                None
+            } else {
+                state.running.get(&id).cloned()
             }
-        }
+        };
         let mut final_status = None;
         let job = shared
             .store
@@ -230,6 +340,12 @@ impl Runner {
             })
             .map_err(CancelError::Store)?
             .ok_or(CancelError::NotFound)?;
+        // Only now stop the run: the store already says `cancelled`, so the
+        // job's own last write (which happens only while it is `running`)
+        // cannot turn this DELETE into a 409.
+        if let Some(flag) = running_flag {
+            flag.store(true, Ordering::Relaxed);
+        }
         match final_status {
             Some(s) => Err(CancelError::Finished(s)),
             None => {
@@ -269,8 +385,10 @@ impl Runner {
         }
     }
 
-    /// Stops accepting jobs, cancels the queued ones (error `shutdown`),
-    /// asks the running ones to stop, and waits up to `wait` for them to.
+    /// Stops accepting jobs, asks the running ones to stop, and waits up to
+    /// `wait` for them to. With a durable store the queued and the
+    /// interrupted jobs stay `queued` on disk, so that the next start runs
+    /// them; in memory they are cancelled (error `shutdown`).
     /// Returns the number still running after the wait.
     pub fn shutdown(&self, wait: Duration) -> usize {
         let queued: Vec<QueuedJob> = {
@@ -281,7 +399,12 @@ impl Runner {
             }
             state.queue.drain(..).collect()
         };
+        let durable = self.shared.store.is_durable();
         for q in queued {
+            if durable {
+                // Still `queued` on disk: the next start runs it.
+                continue;
+            }
             let r = self.shared.store.update(q.id, &mut |j| {
                 if !j.status.is_finished() {
                     j.status = JobStatus::Cancelled;
@@ -446,10 +569,25 @@ fn run_job(shared: &Shared, job: QueuedJob) {
     super::telemetry::record_job_duration(status, clock.elapsed());
     let mut result = result;
     let mut error = error;
+    // A run stopped while the store still says `running` was not cancelled
+    // by a DELETE (which writes `cancelled` first): the service is stopping.
+    let interrupted = status == JobStatus::Cancelled && shared.lock().shutting_down;
+    let durable = store.is_durable();
     let r = store.update(id, &mut |j| {
         // Cancelled meanwhile (DELETE or shutdown): that status is final.
         if j.status != JobStatus::Running {
             return;
+        }
+        if interrupted && durable {
+            // Back to the queue on disk; the next start runs it from the
+            // beginning, with the same seed.
+            j.status = JobStatus::Queued;
+            j.started_at = None;
+            j.progress = None;
+            return;
+        }
+        if interrupted {
+            error = Some(shutdown_error());
         }
         j.status = status;
         j.finished_at = Some(Utc::now());

@@ -8,6 +8,7 @@
 //! closures that a database runs in one transaction, and the list cursor is
 //! an opaque string that each implementation defines.
 
+use chrono::{DateTime, Utc};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::{Mutex, MutexGuard};
 use uuid::Uuid;
@@ -38,7 +39,7 @@ pub struct ListFilter {
 }
 
 impl ListFilter {
-    fn matches(&self, job: &Job) -> bool {
+    pub(crate) fn matches(&self, job: &Job) -> bool {
         self.well_id
             .as_ref()
             .is_none_or(|w| job.well_id.as_ref() == Some(w))
@@ -58,8 +59,20 @@ pub struct Page {
 /// Where jobs live. Methods are synchronous and short; implementations must
 /// be safe to call from async handlers and worker threads at once.
 pub trait JobStore: Send + Sync + 'static {
-    /// Stores a new job and the request it came from.
-    fn insert(&self, job: Job, request: JobRequest) -> Result<(), StoreError>;
+    /// Stores a new job and the request it came from, and, in the same
+    /// atomic step, the client's idempotency key for it. The caller makes
+    /// sure the key is not in use ([`JobStore::job_for_key`]). A durable
+    /// store has the job on disk when this returns.
+    fn insert(&self, job: Job, request: JobRequest, idempotency_key: Option<&str>) -> Result<(), StoreError>;
+    /// The job stored under an idempotency key, if any.
+    fn job_for_key(&self, key: &str) -> Result<Option<Uuid>, StoreError>;
+    /// Every queued or running job with its request, oldest first: what a
+    /// restarted service must run again.
+    fn unfinished(&self) -> Result<Vec<(Job, JobRequest)>, StoreError>;
+    /// Deletes the finished jobs (and their requests and idempotency keys)
+    /// that finished before `cutoff`; never an unfinished job. Returns how
+    /// many were deleted.
+    fn purge_finished(&self, cutoff: DateTime<Utc>) -> Result<usize, StoreError>;
     /// The job, if it exists.
     fn get(&self, id: Uuid) -> Result<Option<Job>, StoreError>;
     /// The request a job came from, as received.
@@ -73,6 +86,11 @@ pub trait JobStore: Send + Sync + 'static {
     /// How many stored jobs are in each status (every status listed, zeros
     /// included), for metrics.
     fn count_by_status(&self) -> Result<Vec<(JobStatus, usize)>, StoreError>;
+    /// Whether jobs outlive the process. A durable store keeps the jobs
+    /// that a shutdown interrupts `queued`, for the next start to run.
+    fn is_durable(&self) -> bool {
+        false
+    }
 }
 
 /// Every status, in lifecycle order.
@@ -88,6 +106,7 @@ struct Entry {
     seq: u64,
     job: Job,
     request: JobRequest,
+    key: Option<String>,
 }
 
 #[derive(Default)]
@@ -98,6 +117,8 @@ struct Inner {
     order: BTreeMap<u64, Uuid>,
     /// Finished jobs in the order they finished, for eviction.
     finished: VecDeque<Uuid>,
+    /// Idempotency key -> job.
+    keys: HashMap<String, Uuid>,
 }
 
 /// Jobs in memory, lost on restart. Keeps every unfinished job and the
@@ -127,12 +148,19 @@ impl MemoryStore {
 }
 
 impl Inner {
+    fn remove(&mut self, id: Uuid) {
+        if let Some(e) = self.jobs.remove(&id) {
+            self.order.remove(&e.seq);
+            if let Some(k) = e.key {
+                self.keys.remove(&k);
+            }
+        }
+    }
+
     fn evict(&mut self, retention: usize) {
         while self.finished.len() > retention {
             if let Some(id) = self.finished.pop_front() {
-                if let Some(e) = self.jobs.remove(&id) {
-                    self.order.remove(&e.seq);
-                }
+                self.remove(id);
             }
         }
     }
@@ -151,7 +179,7 @@ fn decode_cursor(s: &str) -> Result<u64, StoreError> {
 }
 
 impl JobStore for MemoryStore {
-    fn insert(&self, job: Job, request: JobRequest) -> Result<(), StoreError> {
+    fn insert(&self, job: Job, request: JobRequest, idempotency_key: Option<&str>) -> Result<(), StoreError> {
         let mut inner = self.lock();
         if inner.jobs.contains_key(&job.id) {
             return Err(StoreError::Duplicate(job.id));
@@ -160,7 +188,19 @@ impl JobStore for MemoryStore {
         inner.next_seq += 1;
         inner.order.insert(seq, job.id);
         let (id, finished) = (job.id, job.status.is_finished());
-        inner.jobs.insert(id, Entry { seq, job, request });
+        let key = idempotency_key.map(str::to_string);
+        if let Some(k) = &key {
+            inner.keys.insert(k.clone(), id);
+        }
+        inner.jobs.insert(
+            id,
+            Entry {
+                seq,
+                job,
+                request,
+                key,
+            },
+        );
         if finished {
             inner.finished.push_back(id);
             inner.evict(self.retention);
@@ -217,6 +257,36 @@ impl JobStore for MemoryStore {
         })
     }
 
+    fn job_for_key(&self, key: &str) -> Result<Option<Uuid>, StoreError> {
+        Ok(self.lock().keys.get(key).copied())
+    }
+
+    fn unfinished(&self) -> Result<Vec<(Job, JobRequest)>, StoreError> {
+        let inner = self.lock();
+        Ok(inner
+            .order
+            .values()
+            .filter_map(|id| inner.jobs.get(id))
+            .filter(|e| !e.job.status.is_finished())
+            .map(|e| (e.job.clone(), e.request.clone()))
+            .collect())
+    }
+
+    fn purge_finished(&self, cutoff: DateTime<Utc>) -> Result<usize, StoreError> {
+        let mut inner = self.lock();
+        let old: Vec<Uuid> = inner
+            .jobs
+            .values()
+            .filter(|e| e.job.status.is_finished() && e.job.finished_at.is_some_and(|t| t < cutoff))
+            .map(|e| e.job.id)
+            .collect();
+        for id in &old {
+            inner.remove(*id);
+        }
+        inner.finished.retain(|id| !old.contains(id));
+        Ok(old.len())
+    }
+
     fn count_by_status(&self) -> Result<Vec<(JobStatus, usize)>, StoreError> {
         let inner = self.lock();
         Ok(ALL_STATUSES
@@ -266,7 +336,7 @@ mod tests {
             .map(|i| {
                 let (j, r) = job(if i % 2 == 0 { "a" } else { "b" });
                 let id = j.id;
-                store.insert(j, r).unwrap();
+                store.insert(j, r, None).unwrap();
                 id
             })
             .collect();
@@ -303,8 +373,8 @@ mod tests {
         let (a, ra) = job("w");
         let (b, rb) = job("w");
         let (ida, idb) = (a.id, b.id);
-        store.insert(a, ra).unwrap();
-        store.insert(b, rb).unwrap();
+        store.insert(a, ra, None).unwrap();
+        store.insert(b, rb, None).unwrap();
         store
             .update(ida, &mut |j| j.status = JobStatus::Succeeded)
             .unwrap();

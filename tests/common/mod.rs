@@ -3,9 +3,11 @@
 
 #![allow(dead_code)]
 
+pub mod load;
+
 use std::time::{Duration, Instant};
 
-use bpu_ssp::service::config::ServiceConfig;
+use bpu_ssp::service::config::{ServiceConfig, Storage};
 use bpu_ssp::service::{self, AppState};
 use serde_json::{json, Value};
 use tokio::net::TcpListener;
@@ -19,17 +21,25 @@ pub struct TestApp {
     pub client: reqwest::Client,
     state: AppState,
     stop: Option<oneshot::Sender<()>>,
+    /// The temporary data directory, if the app has one.
+    pub data_dir: Option<tempfile::TempDir>,
     /// The server task.
     pub handle: tokio::task::JoinHandle<std::io::Result<()>>,
 }
 
-/// The service with two workers and the default queue.
+/// The service with two workers, the default queue, and its jobs in the
+/// embedded database in a fresh temporary data directory (removed when the
+/// app is dropped), as in production.
 pub async fn spawn_app() -> TestApp {
-    spawn_app_with(ServiceConfig {
+    let data = tempfile::tempdir().expect("a temporary data directory");
+    let mut app = spawn_app_with(ServiceConfig {
         workers: 2,
+        storage: Storage::Directory(data.path().to_path_buf()),
         ..ServiceConfig::default()
     })
-    .await
+    .await;
+    app.data_dir = Some(data);
+    app
 }
 
 /// The service with `config`.
@@ -50,6 +60,7 @@ pub async fn spawn_app_with(config: ServiceConfig) -> TestApp {
         client,
         state,
         stop: Some(stop),
+        data_dir: None,
         handle,
     }
 }
@@ -69,6 +80,21 @@ impl Drop for TestApp {
 pub const JOB_TIMEOUT: Duration = Duration::from_secs(180);
 
 impl TestApp {
+    /// Stops the server and waits until it has let go of everything (the
+    /// data directory's database included), so that another app can open
+    /// the same directory.
+    pub async fn stop(mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        let handle = std::mem::replace(&mut self.handle, tokio::spawn(async { Ok(()) }));
+        tokio::time::timeout(Duration::from_secs(30), handle)
+            .await
+            .expect("the server stops within 30 s")
+            .expect("the server task")
+            .expect("the server");
+    }
+
     /// From now on, every request of `client` (and so of the helpers)
     /// carries `Authorization: Bearer <key>`.
     pub fn use_api_key(&mut self, key: &str) {
