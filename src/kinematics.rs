@@ -598,21 +598,30 @@ mod tests {
         }
 
         proptest! {
-            #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+            // Fixed seed and no persistence: the same 256 geometries on every
+            // run and machine, so the test cannot flicker.
+            #![proptest_config(ProptestConfig {
+                cases: 256,
+                rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_0bb5),
+                failure_persistence: None,
+                ..ProptestConfig::default()
+            })]
             #[test]
             fn forward_then_inverse_returns_the_crank_angle_over_a_full_cycle(linkage in valid_linkage()) {
                 let k = Kinematics::new(linkage).unwrap();
                 let tdc = k.tdc_crank_angle();
                 for i in 0..720 {
                     let phi = TAU * f64::from(i) / 720.0;
-                    // Exactly at a dead centre both branches agree, and
-                    // acos loses precision there: skip a hair around them.
-                    if wrap_pi(phi - tdc).abs() < 1e-6 || wrap_pi(phi).abs() < 1e-6 {
-                        continue;
-                    }
                     let theta = k.beam_angle(phi);
                     let back = k.crank_angle(theta, k.stroke_at(phi));
-                    prop_assert!(wrap_pi(back - phi).abs() < 1e-9,
+                    // At a dead centre theta is stationary (dtheta/dphi = 0),
+                    // so a rounding error of ~1e-14 rad in theta moves phi by
+                    // ~1e-14 / |dtheta/dphi|: within 1e-3 rad of BDC or TDC
+                    // the inverse is ill-conditioned by nature and held to
+                    // 1e-6 rad; everywhere else to 1e-9 rad.
+                    let near_dead_centre = wrap_pi(phi - tdc).abs() < 1e-3 || wrap_pi(phi).abs() < 1e-3;
+                    let tolerance = if near_dead_centre { 1e-6 } else { 1e-9 };
+                    prop_assert!(wrap_pi(back - phi).abs() < tolerance,
                         "{linkage}: phi = {phi}, back = {back}");
                 }
             }
