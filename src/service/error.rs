@@ -50,8 +50,8 @@ pub enum ApiError {
         /// The rule it broke.
         message: String,
     },
-    /// 404 `job_not_found`: no job has this id (or it was evicted, see
-    /// `--job-retention`).
+    /// 404 `job_not_found`: no job has this id (or it finished longer ago
+    /// than `--retention` and was purged).
     JobNotFound(Uuid),
     /// 404 `not_found`: no such route.
     RouteNotFound,

@@ -145,8 +145,8 @@ fn idempotency_key(headers: &HeaderMap) -> Result<Option<&str>, ApiError> {
 /// List jobs, newest first.
 ///
 /// Filter by `well_id` and `status`; page with `limit` and the `next_cursor`
-/// of the previous page. Jobs are kept in memory: all unfinished ones and
-/// the most recently finished ones (`--job-retention`).
+/// of the previous page. Every unfinished job is listed; finished ones are
+/// kept for `--retention` (default 30 days) after they finished.
 #[utoipa::path(
     get,
     path = "/v1/jobs",
