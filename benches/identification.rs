@@ -13,11 +13,7 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
 fn noisy_table1() -> Synthetic {
     let mut s = Synthetic::table1();
-    s.noise = Noise {
-        beam_angle_deg: 0.05,
-        crank_angle_deg: 0.2,
-        displacement_m: 0.005,
-    };
+    s.noise = Noise::REALISTIC;
     s.seed = 1;
     s
 }

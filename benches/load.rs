@@ -9,7 +9,7 @@ mod common;
 
 use std::time::Duration;
 
-use bpu_ssp::service::config::{ServiceConfig, Storage};
+use common::load;
 
 fn main() {
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -19,15 +19,9 @@ fn main() {
         .expect("a tokio runtime");
     runtime.block_on(async {
         let dir = tempfile::tempdir().expect("a temporary directory");
-        let app = common::spawn_app_with(ServiceConfig {
-            workers: 2,
-            queue_capacity: 1000,
-            storage: Storage::Directory(dir.path().to_path_buf()),
-            ..ServiceConfig::default()
-        })
-        .await;
+        let app = common::spawn_app_with(load::service_config(dir.path(), 1000)).await;
         let (jobs, clients) = (1000, 25);
-        let r = common::load::run(&app, jobs, clients, Duration::from_secs(300)).await;
+        let r = load::run(&app, jobs, clients, Duration::from_secs(300)).await;
         let lost = r.accepted - r.distinct + r.missing + r.listed_twice;
         println!("load: {jobs} jobs from {clients} concurrent clients, durable store, 2 workers");
         println!(

@@ -191,11 +191,7 @@ fn write_svg(path: &Path, cepso: &[Vec<f64>; 3], pso: &[Vec<f64>; 3]) -> Result<
 fn main() -> Result<(), Box<dyn Error>> {
     let started = Instant::now();
     let mut synthetic = Synthetic::table1();
-    synthetic.noise = Noise {
-        beam_angle_deg: 0.05,
-        crank_angle_deg: 0.2,
-        displacement_m: 0.005,
-    };
+    synthetic.noise = Noise::REALISTIC;
     synthetic.seed = 2025;
     let data = synthetic.generate()?.measurements(false)?;
     println!(

@@ -48,6 +48,16 @@ pub struct Synthetic {
     pub seed: u64,
 }
 
+impl Noise {
+    /// Realistic field sensors (as in `shared/notes/kinematics.md`): beam
+    /// angle 0.05 deg, crank angle 0.2 deg, displacement 5 mm.
+    pub const REALISTIC: Noise = Noise {
+        beam_angle_deg: 0.05,
+        crank_angle_deg: 0.2,
+        displacement_m: 0.005,
+    };
+}
+
 impl Synthetic {
     /// The Table 1 unit, n = 511, starting at BDC, uniform speed, one turn,
     /// no noise, seed 0.
@@ -190,11 +200,7 @@ mod tests {
     #[test]
     fn the_same_seed_gives_the_same_noise_and_another_seed_does_not() {
         let mut s = Synthetic::table1();
-        s.noise = Noise {
-            beam_angle_deg: 0.05,
-            crank_angle_deg: 0.2,
-            displacement_m: 0.005,
-        };
+        s.noise = Noise::REALISTIC;
         let a = s.generate().unwrap();
         assert_eq!(a, s.generate().unwrap());
         s.seed = 1;
@@ -254,11 +260,7 @@ mod tests {
     #[test]
     fn stroke_detection_errs_only_next_to_the_dead_centres_with_noise() {
         let mut s = Synthetic::table1();
-        s.noise = Noise {
-            beam_angle_deg: 0.05,
-            crank_angle_deg: 0.2,
-            displacement_m: 0.005,
-        };
+        s.noise = Noise::REALISTIC;
         s.start_phase_deg = 90.0;
         let c = s.generate().unwrap();
         let (_, bdc, tdc) = stroke::detect(&c.beam_angle_deg, &c.crank_angle_deg).unwrap();

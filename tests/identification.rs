@@ -4,15 +4,11 @@
 use bpu_ssp::identify::{identify, identify_quietly, Algorithm, IdentifyConfig, IdentifyProgress};
 use bpu_ssp::input::Measurements;
 use bpu_ssp::kinematics::Linkage;
-use bpu_ssp::optimize::{Pso, Termination};
+use bpu_ssp::optimize::{Pso, SwarmConfig, Termination};
 use bpu_ssp::synthetic::{Noise, Synthetic, TABLE1_FRONT_ARM};
 use std::ops::ControlFlow;
 
-const REALISTIC_NOISE: Noise = Noise {
-    beam_angle_deg: 0.05,
-    crank_angle_deg: 0.2,
-    displacement_m: 0.005,
-};
+const REALISTIC_NOISE: Noise = Noise::REALISTIC;
 
 fn table1_cycle(noise: Noise, seed: u64) -> Measurements {
     let mut s = Synthetic::table1();

@@ -6,19 +6,12 @@ mod common;
 
 use std::time::Duration;
 
-use bpu_ssp::service::config::{ServiceConfig, Storage};
 use common::load;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_thousand_jobs_from_many_clients_are_each_stored_once_and_all_succeed() {
     let dir = tempfile::tempdir().unwrap();
-    let app = common::spawn_app_with(ServiceConfig {
-        workers: 2,
-        queue_capacity: 1000,
-        storage: Storage::Directory(dir.path().to_path_buf()),
-        ..ServiceConfig::default()
-    })
-    .await;
+    let app = common::spawn_app_with(load::service_config(dir.path(), 1000)).await;
     let report = load::run(&app, 1000, 25, Duration::from_secs(300)).await;
     eprintln!("{report:?}");
     assert_eq!(report.accepted, 1000);

@@ -5,8 +5,8 @@
 //! (eqs 16-17).
 
 use super::{
-    check_iterations, check_population, check_target, check_velocity_limit, drive, evaluate, latin_hypercube,
-    rng_for, Bounds, ConfigError, CostFunction, Observer, Progress, Range, RunReport, Solver, Swarm,
+    drive, evaluate, latin_hypercube, rng_for, Bounds, ConfigError, CostFunction, Observer, Progress, Range,
+    RunReport, Solver, Swarm, SwarmConfig, SwarmSettings,
 };
 use rand::Rng;
 use std::f64::consts::FRAC_PI_2;
@@ -34,30 +34,33 @@ use std::f64::consts::FRAC_PI_2;
 ///   dimension.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cepso {
-    population: usize,
-    max_iterations: usize,
-    velocity_limit: f64,
+    swarm: SwarmSettings,
     inertia: Range,
     cognitive: Range,
     social: Range,
     opposition: bool,
     boundary_rebound: bool,
-    target_cost: Option<f64>,
 }
 
 impl Default for Cepso {
     fn default() -> Self {
         Cepso {
-            population: 100,
-            max_iterations: 200,
-            velocity_limit: 1.0,
+            swarm: SwarmSettings::default(),
             inertia: Range { min: 0.5, max: 0.8 },
             cognitive: Range { min: 2.0, max: 3.0 },
             social: Range { min: 1.0, max: 2.0 },
             opposition: true,
             boundary_rebound: true,
-            target_cost: None,
         }
+    }
+}
+
+impl SwarmConfig for Cepso {
+    fn swarm(&self) -> &SwarmSettings {
+        &self.swarm
+    }
+    fn swarm_mut(&mut self) -> &mut SwarmSettings {
+        &mut self.swarm
     }
 }
 
@@ -65,24 +68,6 @@ impl Cepso {
     /// Table 2 defaults.
     pub fn new() -> Self {
         Self::default()
-    }
-
-    /// Swarm size m (at least 2; Table 2: 100).
-    pub fn with_population(mut self, m: usize) -> Result<Self, ConfigError> {
-        self.population = check_population(m)?;
-        Ok(self)
-    }
-
-    /// t_max (at least 1; Table 2: 200).
-    pub fn with_max_iterations(mut self, t_max: usize) -> Result<Self, ConfigError> {
-        self.max_iterations = check_iterations(t_max)?;
-        Ok(self)
-    }
-
-    /// v_max, with v_min = -v_max (positive; Table 2: 1).
-    pub fn with_velocity_limit(mut self, v_max: f64) -> Result<Self, ConfigError> {
-        self.velocity_limit = check_velocity_limit(v_max)?;
-        Ok(self)
     }
 
     /// w_min and w_max of eq 18 (Table 2: 0.5, 0.8).
@@ -116,25 +101,6 @@ impl Cepso {
         self
     }
 
-    /// Stops a run as soon as the best cost is at most `target` (default: none,
-    /// every run goes to t_max).
-    pub fn with_target_cost(mut self, target: Option<f64>) -> Result<Self, ConfigError> {
-        self.target_cost = check_target(target)?;
-        Ok(self)
-    }
-
-    /// Swarm size m.
-    pub fn population(&self) -> usize {
-        self.population
-    }
-    /// t_max.
-    pub fn max_iterations(&self) -> usize {
-        self.max_iterations
-    }
-    /// v_max.
-    pub fn velocity_limit(&self) -> f64 {
-        self.velocity_limit
-    }
     /// [w_min, w_max].
     pub fn inertia(&self) -> Range {
         self.inertia
@@ -155,21 +121,17 @@ impl Cepso {
     pub fn boundary_rebound(&self) -> bool {
         self.boundary_rebound
     }
-    /// The target cost, if any.
-    pub fn target_cost(&self) -> Option<f64> {
-        self.target_cost
-    }
 
     /// Evaluations a full run makes: m for the start, then m per iteration,
     /// doubled by opposition-based learning.
     pub fn evaluations_per_run(&self) -> usize {
         let per_iteration = if self.opposition { 2 } else { 1 };
-        self.population * (1 + per_iteration * self.max_iterations)
+        self.swarm.population * (1 + per_iteration * self.swarm.max_iterations)
     }
 
     /// The schedules of eqs 18-20 at iteration `t` of `t_max`: (w, c1, c2).
     pub fn coefficients(&self, t: usize) -> (f64, f64, f64) {
-        let s = (FRAC_PI_2 * (t as f64 / self.max_iterations as f64).powf(0.25)).sin();
+        let s = (FRAC_PI_2 * (t as f64 / self.swarm.max_iterations as f64).powf(0.25)).sin();
         (
             self.inertia.max - (self.inertia.max - self.inertia.min) * s,
             self.cognitive.max - (self.cognitive.max - self.cognitive.min) * s,
@@ -206,8 +168,8 @@ impl Solver for Cepso {
     ) -> RunReport {
         let d = bounds.dim();
         assert_eq!(d, problem.dim(), "bounds and problem differ in dimension");
-        let m = self.population;
-        let vmax = self.velocity_limit;
+        let m = self.swarm.population;
+        let vmax = self.swarm.velocity_limit;
         let mut rng = rng_for(seed, stream);
 
         let x = latin_hypercube(m, bounds, &mut rng);
@@ -223,8 +185,8 @@ impl Solver for Cepso {
         drive(
             &mut swarm,
             m,
-            self.max_iterations,
-            self.target_cost,
+            self.swarm.max_iterations,
+            self.swarm.target_cost,
             observer,
             |s, t| {
                 let (w, c1, c2) = self.coefficients(t);

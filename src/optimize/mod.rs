@@ -330,6 +330,80 @@ pub(crate) fn drive(
     }
 }
 
+/// The settings both swarm solvers have. Defaults: the paper's Table 2,
+/// m = 100 particles, t_max = 200 iterations, v_max = 1 (v_min = -v_max),
+/// and no target cost (every run goes to t_max).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwarmSettings {
+    population: usize,
+    max_iterations: usize,
+    velocity_limit: f64,
+    target_cost: Option<f64>,
+}
+
+impl Default for SwarmSettings {
+    fn default() -> Self {
+        SwarmSettings {
+            population: 100,
+            max_iterations: 200,
+            velocity_limit: 1.0,
+            target_cost: None,
+        }
+    }
+}
+
+/// Validating setters and getters of the [`SwarmSettings`] of a solver,
+/// written once for [`Cepso`] and [`Pso`].
+pub trait SwarmConfig: Sized {
+    /// The settings.
+    fn swarm(&self) -> &SwarmSettings;
+    /// The settings, to change.
+    fn swarm_mut(&mut self) -> &mut SwarmSettings;
+
+    /// Swarm size m (at least 2; Table 2: 100).
+    fn with_population(mut self, m: usize) -> Result<Self, ConfigError> {
+        self.swarm_mut().population = check_population(m)?;
+        Ok(self)
+    }
+
+    /// t_max (at least 1; Table 2: 200).
+    fn with_max_iterations(mut self, t_max: usize) -> Result<Self, ConfigError> {
+        self.swarm_mut().max_iterations = check_iterations(t_max)?;
+        Ok(self)
+    }
+
+    /// v_max, with v_min = -v_max (positive, at most [`MAX_SETTING`];
+    /// Table 2: 1).
+    fn with_velocity_limit(mut self, v_max: f64) -> Result<Self, ConfigError> {
+        self.swarm_mut().velocity_limit = check_velocity_limit(v_max)?;
+        Ok(self)
+    }
+
+    /// Stops a run as soon as the best cost is at most `target` (default:
+    /// none).
+    fn with_target_cost(mut self, target: Option<f64>) -> Result<Self, ConfigError> {
+        self.swarm_mut().target_cost = check_target(target)?;
+        Ok(self)
+    }
+
+    /// Swarm size m.
+    fn population(&self) -> usize {
+        self.swarm().population
+    }
+    /// t_max.
+    fn max_iterations(&self) -> usize {
+        self.swarm().max_iterations
+    }
+    /// v_max.
+    fn velocity_limit(&self) -> f64 {
+        self.swarm().velocity_limit
+    }
+    /// The target cost, if any.
+    fn target_cost(&self) -> Option<f64> {
+        self.swarm().target_cost
+    }
+}
+
 pub(crate) fn check_population(population: usize) -> Result<usize, ConfigError> {
     if population < 2 {
         return Err(ConfigError::new("population", "must be at least 2"));

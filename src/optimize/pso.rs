@@ -2,8 +2,8 @@
 //! coefficients), the baseline the paper compares CEPSO with (section 3.2).
 
 use super::{
-    check_iterations, check_population, check_target, check_velocity_limit, drive, evaluate, rng_for, Bounds,
-    ConfigError, CostFunction, Observer, Progress, RunReport, Solver, Swarm,
+    drive, evaluate, rng_for, Bounds, ConfigError, CostFunction, Observer, Progress, RunReport, Solver,
+    Swarm, SwarmConfig, SwarmSettings,
 };
 use rand::Rng;
 
@@ -17,25 +17,19 @@ use rand::Rng;
 /// are clamped to it. One iteration costs m evaluations.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pso {
-    population: usize,
-    max_iterations: usize,
-    velocity_limit: f64,
+    swarm: SwarmSettings,
     inertia: f64,
     cognitive: f64,
     social: f64,
-    target_cost: Option<f64>,
 }
 
 impl Default for Pso {
     fn default() -> Self {
         Pso {
-            population: 100,
-            max_iterations: 200,
-            velocity_limit: 1.0,
+            swarm: SwarmSettings::default(),
             inertia: 0.7298,
             cognitive: 1.49618,
             social: 1.49618,
-            target_cost: None,
         }
     }
 }
@@ -50,28 +44,19 @@ fn check_coefficient(field: &'static str, value: f64) -> Result<f64, ConfigError
     Ok(value)
 }
 
+impl SwarmConfig for Pso {
+    fn swarm(&self) -> &SwarmSettings {
+        &self.swarm
+    }
+    fn swarm_mut(&mut self) -> &mut SwarmSettings {
+        &mut self.swarm
+    }
+}
+
 impl Pso {
     /// Standard defaults (see the type's documentation).
     pub fn new() -> Self {
         Self::default()
-    }
-
-    /// Swarm size (at least 2).
-    pub fn with_population(mut self, m: usize) -> Result<Self, ConfigError> {
-        self.population = check_population(m)?;
-        Ok(self)
-    }
-
-    /// Iterations (at least 1).
-    pub fn with_max_iterations(mut self, t_max: usize) -> Result<Self, ConfigError> {
-        self.max_iterations = check_iterations(t_max)?;
-        Ok(self)
-    }
-
-    /// v_max, with v_min = -v_max (positive).
-    pub fn with_velocity_limit(mut self, v_max: f64) -> Result<Self, ConfigError> {
-        self.velocity_limit = check_velocity_limit(v_max)?;
-        Ok(self)
     }
 
     /// Constant inertia weight w (at least 0).
@@ -92,36 +77,14 @@ impl Pso {
         Ok(self)
     }
 
-    /// Stops a run once the best cost is at most `target` (default: none).
-    pub fn with_target_cost(mut self, target: Option<f64>) -> Result<Self, ConfigError> {
-        self.target_cost = check_target(target)?;
-        Ok(self)
-    }
-
-    /// Swarm size.
-    pub fn population(&self) -> usize {
-        self.population
-    }
-    /// Iterations.
-    pub fn max_iterations(&self) -> usize {
-        self.max_iterations
-    }
-    /// v_max.
-    pub fn velocity_limit(&self) -> f64 {
-        self.velocity_limit
-    }
     /// (w, c1, c2).
     pub fn coefficients(&self) -> (f64, f64, f64) {
         (self.inertia, self.cognitive, self.social)
     }
-    /// The target cost, if any.
-    pub fn target_cost(&self) -> Option<f64> {
-        self.target_cost
-    }
 
     /// Evaluations a full run makes.
     pub fn evaluations_per_run(&self) -> usize {
-        self.population * (1 + self.max_iterations)
+        self.swarm.population * (1 + self.swarm.max_iterations)
     }
 }
 
@@ -136,8 +99,8 @@ impl Solver for Pso {
     ) -> RunReport {
         let d = bounds.dim();
         assert_eq!(d, problem.dim(), "bounds and problem differ in dimension");
-        let m = self.population;
-        let vmax = self.velocity_limit;
+        let m = self.swarm.population;
+        let vmax = self.swarm.velocity_limit;
         let mut rng = rng_for(seed, stream);
         let x: Vec<f64> = (0..m * d)
             .map(|k| rng.random_range(bounds.lower()[k % d]..=bounds.upper()[k % d]))
@@ -150,8 +113,8 @@ impl Solver for Pso {
         drive(
             &mut swarm,
             m,
-            self.max_iterations,
-            self.target_cost,
+            self.swarm.max_iterations,
+            self.swarm.target_cost,
             observer,
             |s, _| {
                 for i in 0..m {

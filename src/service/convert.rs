@@ -5,7 +5,7 @@
 use crate::identify::{Algorithm, Identification, IdentifyConfig, IdentifyError};
 use crate::input::{Measurements, MAX_CRANK_RADIUS_M, MAX_SAMPLES};
 use crate::kinematics::{GeometryError, Kinematics, Linkage, Stroke};
-use crate::optimize::{Cepso, Pso};
+use crate::optimize::{Cepso, Pso, SwarmConfig};
 use crate::synthetic::{Noise, Synthetic, PAPER_SAMPLES};
 
 use super::error::ApiError;
@@ -119,6 +119,21 @@ impl TryFrom<JobRequest> for Submission {
     }
 }
 
+/// The options both swarm solvers take (population, max_iterations,
+/// velocity_limit), applied to `solver`.
+fn swarm_options<S: SwarmConfig>(mut solver: S, o: &JobOptions) -> Result<S, ApiError> {
+    if let Some(m) = o.population {
+        solver = solver.with_population(m as usize)?;
+    }
+    if let Some(t) = o.max_iterations {
+        solver = solver.with_max_iterations(t as usize)?;
+    }
+    if let Some(v) = o.velocity_limit {
+        solver = solver.with_velocity_limit(v)?;
+    }
+    Ok(solver)
+}
+
 /// The procedure's settings from `options`, for a cycle of `samples`
 /// samples, and the effective options.
 pub fn identify_config(
@@ -165,16 +180,7 @@ pub fn identify_config(
     let name = o.algorithm.unwrap_or(AlgorithmName::Cepso);
     let algorithm = match name {
         AlgorithmName::Cepso => {
-            let mut c = Cepso::new();
-            if let Some(m) = o.population {
-                c = c.with_population(m as usize)?;
-            }
-            if let Some(t) = o.max_iterations {
-                c = c.with_max_iterations(t as usize)?;
-            }
-            if let Some(v) = o.velocity_limit {
-                c = c.with_velocity_limit(v)?;
-            }
+            let mut c = swarm_options(Cepso::new(), o)?;
             if let Some(r) = o.inertia {
                 c = c.with_inertia(r.min, r.max)?;
             }
@@ -208,17 +214,7 @@ pub fn identify_config(
                     ));
                 }
             }
-            let mut p = Pso::new();
-            if let Some(m) = o.population {
-                p = p.with_population(m as usize)?;
-            }
-            if let Some(t) = o.max_iterations {
-                p = p.with_max_iterations(t as usize)?;
-            }
-            if let Some(v) = o.velocity_limit {
-                p = p.with_velocity_limit(v)?;
-            }
-            Algorithm::Pso(p)
+            Algorithm::Pso(swarm_options(Pso::new(), o)?)
         }
     };
     let mut config = IdentifyConfig::default().with_algorithm(algorithm);

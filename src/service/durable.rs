@@ -436,43 +436,7 @@ impl JobStore for RedbStore {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::service::wire::{Cycle, JobOptions};
-
-    fn job(well: &str, status: JobStatus, finished_at: Option<DateTime<Utc>>) -> (Job, JobRequest) {
-        let job = Job {
-            id: Uuid::new_v4(),
-            well_id: Some(well.to_string()),
-            status,
-            created_at: Utc::now(),
-            started_at: None,
-            finished_at,
-            options: JobOptions::default(),
-            progress: None,
-            result: None,
-            error: None,
-        };
-        let request = JobRequest {
-            well_id: job.well_id.clone(),
-            crank_radius_m: 1.12,
-            cycle: Cycle {
-                beam_angle_deg: vec![1.0, 2.5],
-                crank_angle_deg: vec![0.0, 180.0],
-                displacement_m: None,
-                stroke: None,
-            },
-            options: None,
-        };
-        (job, request)
-    }
-
-    fn counts(store: &RedbStore) -> Vec<usize> {
-        store
-            .count_by_status()
-            .unwrap()
-            .into_iter()
-            .map(|(_, n)| n)
-            .collect()
-    }
+    use crate::service::store::conformance::{self, job};
 
     #[test]
     fn jobs_requests_and_keys_survive_reopening_the_directory() {
@@ -495,7 +459,7 @@ mod tests {
         assert_eq!(store.request(id).unwrap(), Some(r));
         assert_eq!(store.job_for_key("key-1").unwrap(), Some(id));
         assert_eq!(store.job_for_key("key-2").unwrap(), None);
-        assert_eq!(counts(&store), vec![0, 1, 0, 0, 0]);
+        assert_eq!(store.count_by_status().unwrap()[1], (JobStatus::Running, 1));
         let unfinished = store.unfinished().unwrap();
         assert_eq!(unfinished.len(), 1);
         assert_eq!(unfinished[0].0.id, id);
@@ -504,89 +468,13 @@ mod tests {
     #[test]
     fn listing_runs_newest_first_with_filters_and_cursors() {
         let dir = tempfile::tempdir().unwrap();
-        let store = RedbStore::open(dir.path()).unwrap();
-        let ids: Vec<Uuid> = (0..5)
-            .map(|i| {
-                let (j, r) = job(if i % 2 == 0 { "a" } else { "b" }, JobStatus::Queued, None);
-                let id = j.id;
-                store.insert(j, r, None).unwrap();
-                id
-            })
-            .collect();
-        let all = ListFilter::default();
-        let p1 = store.list(&all, None, 2).unwrap();
-        assert_eq!(
-            p1.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
-            vec![ids[4], ids[3]]
-        );
-        let p2 = store.list(&all, p1.next_cursor.as_deref(), 2).unwrap();
-        assert_eq!(
-            p2.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
-            vec![ids[2], ids[1]]
-        );
-        let p3 = store.list(&all, p2.next_cursor.as_deref(), 2).unwrap();
-        assert_eq!(p3.jobs.iter().map(|j| j.id).collect::<Vec<_>>(), vec![ids[0]]);
-        assert_eq!(p3.next_cursor, None);
-        let a = ListFilter {
-            well_id: Some("a".into()),
-            status: None,
-        };
-        let pa = store.list(&a, None, 10).unwrap();
-        assert_eq!(
-            pa.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
-            vec![ids[4], ids[2], ids[0]]
-        );
-        assert!(matches!(
-            store.list(&all, Some("m1-3"), 2),
-            Err(StoreError::InvalidCursor)
-        ));
-        assert!(matches!(
-            store.insert(
-                store.get(ids[0]).unwrap().unwrap(),
-                job("a", JobStatus::Queued, None).1,
-                None
-            ),
-            Err(StoreError::Duplicate(_))
-        ));
+        conformance::listing(&RedbStore::open(dir.path()).unwrap());
     }
 
     #[test]
     fn the_purge_deletes_only_jobs_finished_before_the_cutoff_with_their_keys() {
         let dir = tempfile::tempdir().unwrap();
-        let store = RedbStore::open(dir.path()).unwrap();
-        let long_ago = Utc::now() - chrono::Duration::days(40);
-        let (old, r1) = job("w", JobStatus::Succeeded, Some(long_ago));
-        let (recent, r2) = job("w", JobStatus::Failed, Some(Utc::now()));
-        let (queued, r3) = job("w", JobStatus::Queued, None);
-        let (running, r4) = job("w", JobStatus::Queued, None);
-        let ids = [old.id, recent.id, queued.id, running.id];
-        store.insert(old, r1, Some("old-key")).unwrap();
-        store.insert(recent, r2, None).unwrap();
-        store.insert(queued, r3, None).unwrap();
-        store.insert(running, r4, None).unwrap();
-        store
-            .update(ids[3], &mut |j| j.status = JobStatus::Running)
-            .unwrap();
-        assert_eq!(counts(&store), vec![1, 1, 1, 1, 0]);
-        let cutoff = Utc::now() - chrono::Duration::days(30);
-        assert_eq!(store.purge_finished(cutoff).unwrap(), 1);
-        assert!(store.get(ids[0]).unwrap().is_none());
-        assert!(store.request(ids[0]).unwrap().is_none());
-        assert_eq!(store.job_for_key("old-key").unwrap(), None);
-        for id in &ids[1..] {
-            assert!(store.get(*id).unwrap().is_some());
-        }
-        assert_eq!(counts(&store), vec![1, 1, 0, 1, 0]);
-        // Even a cutoff in the future leaves the unfinished jobs alone.
-        assert_eq!(
-            store
-                .purge_finished(Utc::now() + chrono::Duration::days(1))
-                .unwrap(),
-            1
-        );
-        assert_eq!(counts(&store), vec![1, 1, 0, 0, 0]);
-        let listed = store.list(&ListFilter::default(), None, 10).unwrap();
-        assert_eq!(listed.jobs.len(), 2);
+        conformance::purge_and_keys(&RedbStore::open(dir.path()).unwrap());
     }
 
     #[test]

@@ -289,18 +289,7 @@ impl Runner {
             recovered += 1;
         }
         loop {
-            let next = {
-                let mut state = shared.lock();
-                if state.running.len() >= shared.workers {
-                    None
-                } else {
-                    let next = state.queue.pop_front();
-                    if let Some(n) = &next {
-                        state.running.insert(n.id, n.cancel.clone());
-                    }
-                    next
-                }
-            };
+            let next = take_next(&mut shared.lock(), shared.workers);
             match next {
                 Some(n) => spawn_job(shared.clone(), n),
                 None => break,
@@ -459,20 +448,23 @@ fn internal_error() -> JobError {
     }
 }
 
+/// The next queued job, now counted as running, if a worker is free and the
+/// runner is not shutting down.
+fn take_next(state: &mut State, workers: usize) -> Option<QueuedJob> {
+    if state.shutting_down || state.running.len() >= workers {
+        return None;
+    }
+    let next = state.queue.pop_front()?;
+    state.running.insert(next.id, next.cancel.clone());
+    Some(next)
+}
+
 /// Frees the job's worker slot and starts the next queued job, if any.
 fn finish_job(shared: &Arc<Shared>, id: Uuid) {
     let next = {
         let mut state = shared.lock();
         state.running.remove(&id);
-        if state.shutting_down {
-            None
-        } else {
-            let next = state.queue.pop_front();
-            if let Some(n) = &next {
-                state.running.insert(n.id, n.cancel.clone());
-            }
-            next
-        }
+        take_next(&mut state, shared.workers)
     };
     if let Some(n) = next {
         spawn_job(shared.clone(), n);

@@ -296,20 +296,22 @@ impl JobStore for MemoryStore {
     }
 }
 
+/// Checks that every [`JobStore`] must pass, run by the tests of each
+/// implementation.
 #[cfg(test)]
-mod tests {
+pub(crate) mod conformance {
     use super::*;
     use crate::service::wire::{Cycle, JobOptions};
-    use chrono::Utc;
 
-    fn job(well: &str) -> (Job, JobRequest) {
+    /// A job of `well` in `status` and the request it came from.
+    pub fn job(well: &str, status: JobStatus, finished_at: Option<DateTime<Utc>>) -> (Job, JobRequest) {
         let job = Job {
             id: Uuid::new_v4(),
             well_id: Some(well.to_string()),
-            status: JobStatus::Queued,
+            status,
             created_at: Utc::now(),
             started_at: None,
-            finished_at: None,
+            finished_at,
             options: JobOptions::default(),
             progress: None,
             result: None,
@@ -317,10 +319,10 @@ mod tests {
         };
         let request = JobRequest {
             well_id: job.well_id.clone(),
-            crank_radius_m: 1.0,
+            crank_radius_m: 1.12,
             cycle: Cycle {
-                beam_angle_deg: vec![],
-                crank_angle_deg: vec![],
+                beam_angle_deg: vec![1.0, 2.5],
+                crank_angle_deg: vec![0.0, 180.0],
                 displacement_m: None,
                 stroke: None,
             },
@@ -329,12 +331,25 @@ mod tests {
         (job, request)
     }
 
-    #[test]
-    fn pages_run_newest_first_and_end_without_a_cursor() {
-        let store = MemoryStore::new(100);
-        let ids: Vec<Uuid> = (0..5)
+    fn ids(page: &Page) -> Vec<Uuid> {
+        page.jobs.iter().map(|j| j.id).collect()
+    }
+
+    fn counts(store: &dyn JobStore) -> Vec<usize> {
+        store
+            .count_by_status()
+            .unwrap()
+            .into_iter()
+            .map(|(_, n)| n)
+            .collect()
+    }
+
+    /// Pages run newest first, filter, end without a cursor, and reject a
+    /// foreign cursor; ids are unique.
+    pub fn listing(store: &dyn JobStore) {
+        let made: Vec<Uuid> = (0..5)
             .map(|i| {
-                let (j, r) = job(if i % 2 == 0 { "a" } else { "b" });
+                let (j, r) = job(if i % 2 == 0 { "a" } else { "b" }, JobStatus::Queued, None);
                 let id = j.id;
                 store.insert(j, r, None).unwrap();
                 id
@@ -342,36 +357,95 @@ mod tests {
             .collect();
         let all = ListFilter::default();
         let p1 = store.list(&all, None, 2).unwrap();
-        assert_eq!(
-            p1.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
-            vec![ids[4], ids[3]]
-        );
+        assert_eq!(ids(&p1), vec![made[4], made[3]]);
         let p2 = store.list(&all, p1.next_cursor.as_deref(), 2).unwrap();
-        assert_eq!(
-            p2.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
-            vec![ids[2], ids[1]]
-        );
+        assert_eq!(ids(&p2), vec![made[2], made[1]]);
         let p3 = store.list(&all, p2.next_cursor.as_deref(), 2).unwrap();
-        assert_eq!(p3.jobs.iter().map(|j| j.id).collect::<Vec<_>>(), vec![ids[0]]);
+        assert_eq!(ids(&p3), vec![made[0]]);
         assert_eq!(p3.next_cursor, None);
         let a = ListFilter {
             well_id: Some("a".into()),
             status: None,
         };
         let pa = store.list(&a, None, 3).unwrap();
-        assert_eq!(
-            pa.jobs.iter().map(|j| j.id).collect::<Vec<_>>(),
-            vec![ids[4], ids[2], ids[0]]
-        );
+        assert_eq!(ids(&pa), vec![made[4], made[2], made[0]]);
         assert_eq!(pa.next_cursor, None, "exactly a full page has no next page");
         assert_eq!(store.list(&all, Some("bogus"), 2), Err(StoreError::InvalidCursor));
+        let again = store.get(made[0]).unwrap().unwrap();
+        assert_eq!(
+            store.insert(again, job("a", JobStatus::Queued, None).1, None),
+            Err(StoreError::Duplicate(made[0]))
+        );
+    }
+
+    /// The purge deletes only jobs finished before the cutoff, with their
+    /// requests and idempotency keys; counts follow every change.
+    pub fn purge_and_keys(store: &dyn JobStore) {
+        let long_ago = Utc::now() - chrono::Duration::days(40);
+        let (old, r1) = job("w", JobStatus::Succeeded, Some(long_ago));
+        let (recent, r2) = job("w", JobStatus::Failed, Some(Utc::now()));
+        let (queued, r3) = job("w", JobStatus::Queued, None);
+        let (running, r4) = job("w", JobStatus::Queued, None);
+        let made = [old.id, recent.id, queued.id, running.id];
+        store.insert(old, r1, Some("old-key")).unwrap();
+        store.insert(recent, r2, None).unwrap();
+        store.insert(queued, r3, None).unwrap();
+        store.insert(running, r4, None).unwrap();
+        store
+            .update(made[3], &mut |j| j.status = JobStatus::Running)
+            .unwrap();
+        assert_eq!(store.job_for_key("old-key").unwrap(), Some(made[0]));
+        assert_eq!(counts(store), vec![1, 1, 1, 1, 0]);
+        let unfinished: Vec<Uuid> = store.unfinished().unwrap().iter().map(|(j, _)| j.id).collect();
+        assert_eq!(unfinished, vec![made[2], made[3]], "oldest first");
+        assert_eq!(
+            store
+                .purge_finished(Utc::now() - chrono::Duration::days(30))
+                .unwrap(),
+            1
+        );
+        assert!(store.get(made[0]).unwrap().is_none());
+        assert!(store.request(made[0]).unwrap().is_none());
+        assert_eq!(store.job_for_key("old-key").unwrap(), None);
+        for id in &made[1..] {
+            assert!(store.get(*id).unwrap().is_some());
+        }
+        assert_eq!(counts(store), vec![1, 1, 0, 1, 0]);
+        // Even a cutoff in the future leaves the unfinished jobs alone.
+        assert_eq!(
+            store
+                .purge_finished(Utc::now() + chrono::Duration::days(1))
+                .unwrap(),
+            1
+        );
+        assert_eq!(counts(store), vec![1, 1, 0, 0, 0]);
+        assert_eq!(
+            store.list(&ListFilter::default(), None, 10).unwrap().jobs.len(),
+            2
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::conformance::{self, job};
+    use super::*;
+
+    #[test]
+    fn pages_run_newest_first_and_end_without_a_cursor() {
+        conformance::listing(&MemoryStore::new(100));
+    }
+
+    #[test]
+    fn the_purge_deletes_only_jobs_finished_before_the_cutoff_with_their_keys() {
+        conformance::purge_and_keys(&MemoryStore::new(100));
     }
 
     #[test]
     fn only_the_most_recently_finished_jobs_are_retained() {
         let store = MemoryStore::new(1);
-        let (a, ra) = job("w");
-        let (b, rb) = job("w");
+        let (a, ra) = job("w", JobStatus::Queued, None);
+        let (b, rb) = job("w", JobStatus::Queued, None);
         let (ida, idb) = (a.id, b.id);
         store.insert(a, ra, None).unwrap();
         store.insert(b, rb, None).unwrap();

@@ -6,9 +6,21 @@
 use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
+use bpu_ssp::service::config::{ServiceConfig, Storage};
 use serde_json::{json, Value};
 
 use super::TestApp;
+
+/// The service under load: two workers, room for every job in the queue,
+/// the durable store in `data_dir`.
+pub fn service_config(data_dir: &std::path::Path, jobs: usize) -> ServiceConfig {
+    ServiceConfig {
+        workers: 2,
+        queue_capacity: jobs,
+        storage: Storage::Directory(data_dir.to_path_buf()),
+        ..ServiceConfig::default()
+    }
+}
 
 /// What a load run measured.
 #[derive(Debug, Clone)]
