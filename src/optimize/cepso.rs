@@ -5,8 +5,8 @@
 //! (eqs 16-17).
 
 use super::{
-    drive, evaluate, latin_hypercube, rng_for, Bounds, ConfigError, CostFunction, Observer, Progress, Range,
-    RunReport, Solver, Swarm, SwarmConfig, SwarmSettings,
+    drive, evaluate, latin_hypercube, rng_for, start_swarm, Bounds, ConfigError, CostFunction, Observer,
+    Progress, Range, RunReport, Solver, Swarm, SwarmConfig, SwarmSettings,
 };
 use rand::Rng;
 use std::f64::consts::FRAC_PI_2;
@@ -173,10 +173,7 @@ impl Solver for Cepso {
         let mut rng = rng_for(seed, stream);
 
         let x = latin_hypercube(m, bounds, &mut rng);
-        let v: Vec<f64> = (0..m * d).map(|_| rng.random_range(-vmax..=vmax)).collect();
-        let mut cost = Vec::with_capacity(m);
-        evaluate(problem, &x, d, &mut cost);
-        let mut swarm = Swarm::new(d, x, v, cost);
+        let mut swarm = start_swarm(problem, x, vmax, &mut rng);
 
         let mut opposite = vec![0.0; m * d];
         let mut opposite_cost = Vec::with_capacity(m);

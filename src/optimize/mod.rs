@@ -286,6 +286,18 @@ impl Swarm {
     }
 }
 
+/// A swarm at positions `x` (rows of `problem.dim()` values) with
+/// velocities drawn uniform in `[-v_max, v_max]`, evaluated: the start both
+/// solvers share once they have placed their particles.
+pub(crate) fn start_swarm(problem: &dyn CostFunction, x: Vec<f64>, vmax: f64, rng: &mut ChaCha8Rng) -> Swarm {
+    use rand::Rng;
+    let d = problem.dim();
+    let v: Vec<f64> = (0..x.len()).map(|_| rng.random_range(-vmax..=vmax)).collect();
+    let mut cost = Vec::with_capacity(x.len() / d);
+    evaluate(problem, &x, d, &mut cost);
+    Swarm::new(d, x, v, cost)
+}
+
 /// The loop both solvers share: `step` advances the swarm by one iteration
 /// and returns the evaluations it made; the observer and target are checked
 /// after each.

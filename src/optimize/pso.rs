@@ -2,8 +2,8 @@
 //! coefficients), the baseline the paper compares CEPSO with (section 3.2).
 
 use super::{
-    drive, evaluate, rng_for, Bounds, ConfigError, CostFunction, Observer, Progress, RunReport, Solver,
-    Swarm, SwarmConfig, SwarmSettings,
+    drive, evaluate, rng_for, start_swarm, Bounds, ConfigError, CostFunction, Observer, Progress, RunReport,
+    Solver, SwarmConfig, SwarmSettings,
 };
 use rand::Rng;
 
@@ -105,10 +105,7 @@ impl Solver for Pso {
         let x: Vec<f64> = (0..m * d)
             .map(|k| rng.random_range(bounds.lower()[k % d]..=bounds.upper()[k % d]))
             .collect();
-        let v: Vec<f64> = (0..m * d).map(|_| rng.random_range(-vmax..=vmax)).collect();
-        let mut cost = Vec::with_capacity(m);
-        evaluate(problem, &x, d, &mut cost);
-        let mut swarm = Swarm::new(d, x, v, cost);
+        let mut swarm = start_swarm(problem, x, vmax, &mut rng);
         let (w, c1, c2) = self.coefficients();
         drive(
             &mut swarm,
