@@ -202,6 +202,27 @@ pub fn wrap_pi(x: f64) -> f64 {
     }
 }
 
+/// [`wrap_pi`] for an angle already within (-3 pi, 3 pi], by conditional
+/// steps of 2 pi instead of a division and a rounding (which is a library
+/// call on baseline x86-64): the objective's inner loop.
+#[inline(always)]
+pub fn wrap_pi_near(x: f64) -> f64 {
+    let mut y = x;
+    if y > PI {
+        y -= TAU;
+    }
+    if y > PI {
+        y -= TAU;
+    }
+    if y <= -PI {
+        y += TAU;
+    }
+    if y <= -PI {
+        y += TAU;
+    }
+    y
+}
+
 /// Reduces an angle to [0, 2 pi).
 #[inline]
 pub fn wrap_tau(x: f64) -> f64 {
@@ -221,9 +242,9 @@ pub fn wrap_tau(x: f64) -> f64 {
 #[derive(Debug, Clone, Copy)]
 pub struct InverseModel {
     r2_minus_l2: f64,
-    two_r: f64,
+    inv_two_r: f64,
     p2_minus_lb2: f64,
-    two_p: f64,
+    inv_two_p: f64,
     p2_plus_lb2: f64,
     two_p_lb: f64,
     cos_theta1: f64,
@@ -249,9 +270,9 @@ impl InverseModel {
         let phi0 = clamp_unit((p * p + rl * rl - lb * lb) / (2.0 * p * rl)).acos();
         InverseModel {
             r2_minus_l2: r * r - l * l,
-            two_r: 2.0 * r,
+            inv_two_r: 1.0 / (2.0 * r),
             p2_minus_lb2: p * p - lb * lb,
-            two_p: 2.0 * p,
+            inv_two_p: 1.0 / (2.0 * p),
             p2_plus_lb2: p * p + lb * lb,
             two_p_lb: 2.0 * p * lb,
             cos_theta1,
@@ -269,17 +290,26 @@ impl InverseModel {
     /// sine (precomputed per sample by the caller).
     #[inline(always)]
     pub fn crank_angle_cs(&self, cos_theta: f64, sin_theta: f64, stroke: Stroke) -> f64 {
+        wrap_tau(self.crank_angle_unreduced_cs(cos_theta, sin_theta, stroke))
+    }
+
+    /// The same angle before the reduction to [0, 2 pi): within
+    /// [-pi, 3 pi]. The objective wraps differences anyway, and `rem_euclid`
+    /// would cost as much as one of the two `acos`.
+    #[inline(always)]
+    pub fn crank_angle_unreduced_cs(&self, cos_theta: f64, sin_theta: f64, stroke: Stroke) -> f64 {
         // cos(theta + theta1), eq 2.
         let c = cos_theta * self.cos_theta1 - sin_theta * self.sin_theta1;
         let q2 = (self.p2_plus_lb2 - self.two_p_lb * c).max(0.0);
-        let q = q2.sqrt();
+        // One division per sample instead of two.
+        let inv_q = 1.0 / q2.sqrt();
         // Triangle O-O1-B: angle at O1 between O1->O and O1->B.
-        let gamma = clamp_unit((self.p2_minus_lb2 + q2) / (self.two_p * q)).acos();
+        let gamma = clamp_unit((self.p2_minus_lb2 + q2) * self.inv_two_p * inv_q).acos();
         // Triangle O1-A-B: angle at O1 between O1->B and O1->A (eq 1).
-        let delta = clamp_unit((self.r2_minus_l2 + q2) / (self.two_r * q)).acos();
+        let delta = clamp_unit((self.r2_minus_l2 + q2) * self.inv_two_r * inv_q).acos();
         match stroke {
-            Stroke::Up => wrap_tau(gamma + delta - self.phi0),
-            Stroke::Down => wrap_tau(TAU + gamma - delta - self.phi0),
+            Stroke::Up => gamma + delta - self.phi0,
+            Stroke::Down => TAU + gamma - delta - self.phi0,
         }
     }
 
@@ -536,6 +566,14 @@ mod tests {
                 assert!(m.crank_angle(theta, Stroke::Up).is_finite());
                 assert!(m.crank_angle(theta, Stroke::Down).is_finite());
             }
+        }
+    }
+
+    #[test]
+    fn the_fast_wrap_agrees_with_the_general_one_over_its_range() {
+        for i in -3000..=3000 {
+            let x = 3.0 * PI * f64::from(i) / 3000.0 * 0.9999;
+            assert!((wrap_pi_near(x) - wrap_pi(x)).abs() < 1e-12, "{x}");
         }
     }
 

@@ -3,7 +3,7 @@
 //! degrees, with each difference wrapped into (-180, 180] so that 359 deg
 //! against 1 deg counts as 2 deg.
 
-use crate::kinematics::{wrap_pi, InverseModel, Linkage, Stroke};
+use crate::kinematics::{wrap_pi, wrap_pi_near, InverseModel, Linkage, Stroke};
 use crate::optimize::CostFunction;
 
 /// Eq 11 for one cycle, as a cost over `xi = [R, L, P, H, L_B]`.
@@ -29,7 +29,8 @@ impl Samples {
     fn sum_abs_error(&self, model: &InverseModel, stroke: Stroke) -> f64 {
         let mut sum = 0.0;
         for ((c, s), p) in self.cos_theta.iter().zip(&self.sin_theta).zip(&self.phi_ref) {
-            sum += wrap_pi(p - model.crank_angle_cs(*c, *s, stroke)).abs();
+            // p in [0, 2 pi], the model's angle in [-pi, 3 pi].
+            sum += wrap_pi_near(p - model.crank_angle_unreduced_cs(*c, *s, stroke)).abs();
         }
         sum
     }
