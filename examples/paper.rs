@@ -218,8 +218,8 @@ fn main() -> Result<(), Box<dyn Error>> {
     let pso = repeated(&data, Algorithm::Pso(Pso::default()));
     let t = Linkage::TABLE1;
     println!(
-        "  {:<6}{:>10}{:>22}{:>20}{:>20}",
-        "SSP", "true (m)", "mean CEPSO (m) [err]", "mean PSO (m) [err]", ""
+        "  {:<6}{:>10}{:>24}{:>22}",
+        "SSP", "true (m)", "mean CEPSO (m) [err]", "mean PSO (m) [err]"
     );
     for (name, truth, c, p) in [
         ("L", t.link_length, cepso.mean.link_length, pso.mean.link_length),
@@ -228,7 +228,7 @@ fn main() -> Result<(), Box<dyn Error>> {
         ("H", t.height, cepso.mean.height, pso.mean.height),
     ] {
         println!(
-            "  {:<6}{:>10.3}{:>13.3} [{:>5.2}%]{:>11.3} [{:>5.2}%]",
+            "  {:<6}{:>10.3}{:>14.3} [{:>6.2}%]{:>12.3} [{:>6.2}%]",
             name,
             truth,
             c,
