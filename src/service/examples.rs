@@ -84,13 +84,7 @@ pub fn job_succeeded() -> Value {
         "created_at": "2025-01-01T08:00:00.000Z",
         "started_at": "2025-01-01T08:00:00.002Z",
         "finished_at": "2025-01-01T08:00:00.410Z",
-        "options": {
-            "algorithm": "cepso", "population": 100, "max_iterations": 200,
-            "tolerance_deg": 1.0, "max_restarts": 10, "bounds_m": {"min": 0.0, "max": 10.0},
-            "velocity_limit": 1.0, "inertia": {"min": 0.5, "max": 0.8},
-            "cognitive": {"min": 2.0, "max": 3.0}, "social": {"min": 1.0, "max": 2.0},
-            "opposition": true, "boundary_rebound": true, "refine": true, "seed": 42
-        },
+        "options": effective_options(),
         "progress": {"restart": 0, "iteration": 200, "best_objective_deg": 0.21},
         "result": {
             "ssp": {
@@ -107,6 +101,17 @@ pub fn job_succeeded() -> Value {
     })
 }
 
+/// The effective options of the example jobs: Table 2 with seed 42.
+fn effective_options() -> Value {
+    json!({
+        "algorithm": "cepso", "population": 100, "max_iterations": 200,
+        "tolerance_deg": 1.0, "max_restarts": 10, "bounds_m": {"min": 0.0, "max": 10.0},
+        "velocity_limit": 1.0, "inertia": {"min": 0.5, "max": 0.8},
+        "cognitive": {"min": 2.0, "max": 3.0}, "social": {"min": 1.0, "max": 2.0},
+        "opposition": true, "boundary_rebound": true, "refine": true, "seed": 42
+    })
+}
+
 /// A job just accepted.
 pub fn job_queued() -> Value {
     json!({
@@ -116,13 +121,7 @@ pub fn job_queued() -> Value {
         "created_at": "2025-01-01T08:00:00.000Z",
         "started_at": null,
         "finished_at": null,
-        "options": {
-            "algorithm": "cepso", "population": 100, "max_iterations": 200,
-            "tolerance_deg": 1.0, "max_restarts": 10, "bounds_m": {"min": 0.0, "max": 10.0},
-            "velocity_limit": 1.0, "inertia": {"min": 0.5, "max": 0.8},
-            "cognitive": {"min": 2.0, "max": 3.0}, "social": {"min": 1.0, "max": 2.0},
-            "opposition": true, "boundary_rebound": true, "refine": true, "seed": 42
-        },
+        "options": effective_options(),
         "progress": null,
         "result": null,
         "error": null

@@ -131,14 +131,7 @@ impl Modify for CommonResponses {
                 .insert(name.to_string(), RefOr::T(error_response(description, example)));
         }
         for item in openapi.paths.paths.values_mut() {
-            let ops = [
-                &mut item.get,
-                &mut item.post,
-                &mut item.put,
-                &mut item.delete,
-                &mut item.patch,
-            ];
-            for op in ops.into_iter().flatten() {
+            for op in operations(item) {
                 if op.request_body.is_some() {
                     add(op, "400", "MalformedJson");
                     add(op, "413", "PayloadTooLarge");
@@ -198,14 +191,7 @@ impl Modify for ApiKeySecurity {
             if !path.starts_with("/v1/") {
                 continue;
             }
-            let ops = [
-                &mut item.get,
-                &mut item.post,
-                &mut item.put,
-                &mut item.delete,
-                &mut item.patch,
-            ];
-            for op in ops.into_iter().flatten() {
+            for op in operations(item) {
                 op.security = Some(vec![SecurityRequirement::new(
                     API_KEY_SCHEME,
                     Vec::<String>::new(),
@@ -224,4 +210,20 @@ pub fn openapi_json() -> String {
         .expect("the OpenAPI document serialises");
     s.push('\n');
     s
+}
+
+/// The operations of a path, for the passes that add responses and security
+/// to each.
+fn operations(
+    item: &mut utoipa::openapi::PathItem,
+) -> impl Iterator<Item = &mut utoipa::openapi::path::Operation> {
+    [
+        &mut item.get,
+        &mut item.post,
+        &mut item.put,
+        &mut item.delete,
+        &mut item.patch,
+    ]
+    .into_iter()
+    .flatten()
 }
