@@ -7,7 +7,7 @@
 
 use crate::front_arm::{self, FrontArmEstimate};
 use crate::input::Measurements;
-use crate::kinematics::{theta_at_q, Kinematics, Linkage, Stroke};
+use crate::kinematics::{theta_at_q, Linkage, Stroke};
 use crate::objective::CrankAngleObjective;
 use crate::optimize::{Bounds, Cepso, ConfigError, Observer, Progress, Pso, Solver, Termination};
 use crate::refine;
@@ -309,13 +309,9 @@ pub fn identify(
     let front_arm = data.displacement_m().and_then(|s| {
         // theta_m (eq 14) from the identified model: the model is fitted to
         // the whole cycle, so its BDC angle is less noisy than any sample.
-        let (theta_bdc, theta_tdc) = match Kinematics::new(linkage) {
-            Ok(k) => (k.theta_bdc(), k.theta_tdc()),
-            Err(_) => (
-                theta_at_q(&linkage, linkage.link_length + linkage.crank_radius),
-                theta_at_q(&linkage, linkage.link_length - linkage.crank_radius),
-            ),
-        };
+        // The clamped dead-centre formula needs no checked linkage.
+        let theta_bdc = theta_at_q(&linkage, linkage.link_length + linkage.crank_radius);
+        let theta_tdc = theta_at_q(&linkage, linkage.link_length - linkage.crank_radius);
         let theta: Vec<f64> = data.beam_angle_deg().iter().map(|t| t.to_radians()).collect();
         let estimate = front_arm::estimate(&theta, s, theta_bdc, theta_tdc);
         if estimate.is_none() {

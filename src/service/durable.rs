@@ -198,13 +198,6 @@ impl RedbStore {
         // Plain integers: a panic elsewhere cannot leave them half-written.
         self.counts.lock().unwrap_or_else(|e| e.into_inner())
     }
-
-    fn read_job(&self, id: Uuid) -> Result<Option<Job>, StoreError> {
-        let txn = self.db.begin_read().map_err(backend)?;
-        let table = txn.open_table(JOBS).map_err(backend)?;
-        let bytes = table.get(id.as_u128()).map_err(backend)?;
-        bytes.map(|b| from_json(b.value(), "job")).transpose()
-    }
 }
 
 impl JobStore for RedbStore {
@@ -257,7 +250,10 @@ impl JobStore for RedbStore {
     }
 
     fn get(&self, id: Uuid) -> Result<Option<Job>, StoreError> {
-        self.read_job(id)
+        let txn = self.db.begin_read().map_err(backend)?;
+        let table = txn.open_table(JOBS).map_err(backend)?;
+        let bytes = table.get(id.as_u128()).map_err(backend)?;
+        bytes.map(|b| from_json(b.value(), "job")).transpose()
     }
 
     fn request(&self, id: Uuid) -> Result<Option<JobRequest>, StoreError> {
@@ -404,16 +400,16 @@ impl JobStore for RedbStore {
             for k in old {
                 finished.remove(k).map_err(backend)?;
                 let id = k.1;
-                let Some(bytes) = jobs.remove(id).map_err(backend)? else {
+                let Some(bytes) = jobs.get(id).map_err(backend)? else {
                     continue;
                 };
                 let job: Job = from_json(bytes.value(), "job")?;
                 drop(bytes);
                 if !job.status.is_finished() {
-                    // Never purge an unfinished job; put it back untouched.
-                    jobs.insert(id, to_json(&job)?.as_slice()).map_err(backend)?;
+                    // Never purge an unfinished job.
                     continue;
                 }
+                jobs.remove(id).map_err(backend)?;
                 requests.remove(id).map_err(backend)?;
                 if let Some(seq) = seq_of.remove(id).map_err(backend)? {
                     order.remove(seq.value()).map_err(backend)?;

@@ -115,6 +115,18 @@ struct QueuedJob {
     cancel: Arc<AtomicBool>,
 }
 
+impl QueuedJob {
+    /// Job `id` to run on `measurements` with `config`, not cancelled.
+    fn new(id: Uuid, measurements: Measurements, config: IdentifyConfig) -> Self {
+        QueuedJob {
+            id,
+            measurements,
+            config,
+            cancel: Arc::new(AtomicBool::new(false)),
+        }
+    }
+}
+
 #[derive(Default)]
 struct State {
     queue: VecDeque<QueuedJob>,
@@ -223,16 +235,17 @@ impl Runner {
         }
         let id = job.id;
         let accepted = job.clone();
+        let Submission {
+            request,
+            measurements,
+            config,
+            ..
+        } = submission;
         shared
             .store
-            .insert(job, submission.request, idempotency_key)
+            .insert(job, request, idempotency_key)
             .map_err(SubmitError::Store)?;
-        let queued = QueuedJob {
-            id,
-            measurements: submission.measurements,
-            config: submission.config,
-            cancel: Arc::new(AtomicBool::new(false)),
-        };
+        let queued = QueuedJob::new(id, measurements, config);
         if start_now {
             state.running.insert(id, queued.cancel.clone());
             drop(state);
@@ -280,12 +293,10 @@ impl Runner {
                 j.started_at = None;
                 j.progress = None;
             })?;
-            shared.lock().queue.push_back(QueuedJob {
-                id,
-                measurements: submission.measurements,
-                config: submission.config,
-                cancel: Arc::new(AtomicBool::new(false)),
-            });
+            shared
+                .lock()
+                .queue
+                .push_back(QueuedJob::new(id, submission.measurements, submission.config));
             recovered += 1;
         }
         loop {
