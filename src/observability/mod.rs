@@ -16,20 +16,35 @@ pub enum LogFormat {
 }
 
 /// Sets up logging: `RUST_LOG` if set, else `level`; text or JSON lines.
+///
+/// A filter is a default level and `target=level` pairs, comma-separated
+/// (`info`, `warn,bpu_ssp=debug`); a target matches its module paths by
+/// prefix.
 pub fn init_tracing(level: &str, format: LogFormat) -> Result<(), String> {
-    use tracing_subscriber::EnvFilter;
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    use tracing_subscriber::Layer;
+
     let filter = match std::env::var("RUST_LOG") {
-        Ok(v) if !v.is_empty() => EnvFilter::try_new(&v).map_err(|e| format!("RUST_LOG={v:?}: {e}"))?,
-        _ => EnvFilter::try_new(level).map_err(|e| format!("--log-level {level:?}: {e}"))?,
+        Ok(v) if !v.is_empty() => log_filter("RUST_LOG=", &v)?,
+        _ => log_filter("--log-level ", level)?,
     };
     // Colours only on a terminal: log files and collectors get plain text.
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stdout());
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(ansi);
-    let result = match format {
-        LogFormat::Text => builder.try_init(),
-        LogFormat::Json => builder.json().try_init(),
+    let lines = tracing_subscriber::fmt::layer().with_ansi(ansi);
+    let lines = match format {
+        LogFormat::Text => lines.with_filter(filter).boxed(),
+        LogFormat::Json => lines.json().with_filter(filter).boxed(),
     };
-    result.map_err(|e| e.to_string())
+    tracing_subscriber::registry()
+        .with(lines)
+        .try_init()
+        .map_err(|e| e.to_string())
+}
+
+/// Parses a log filter; an error names where it came from (`source`).
+fn log_filter(source: &str, value: &str) -> Result<tracing_subscriber::filter::Targets, String> {
+    value.parse().map_err(|e| format!("{source}{value:?}: {e}"))
 }
 
 /// The address to reach a service listening on `bind`: an unspecified
@@ -53,4 +68,24 @@ pub async fn healthcheck(bind: SocketAddr, timeout: Duration) -> bool {
         return false;
     };
     matches!(client.get(url).send().await, Ok(r) if r.status() == reqwest::StatusCode::OK)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tracing::Level;
+
+    #[test]
+    fn a_log_filter_sets_a_default_level_and_levels_per_target() {
+        let f = log_filter("--log-level ", "warn,bpu_ssp=debug").unwrap();
+        assert!(f.would_enable("bpu_ssp::http", &Level::DEBUG));
+        assert!(!f.would_enable("tower_http::trace", &Level::INFO));
+        assert!(f.would_enable("tower_http::trace", &Level::WARN));
+    }
+
+    #[test]
+    fn a_log_filter_with_an_unknown_level_is_refused_naming_its_source() {
+        let e = log_filter("RUST_LOG=", "bpu_ssp=loud").unwrap_err();
+        assert!(e.starts_with("RUST_LOG=\"bpu_ssp=loud\""), "{e}");
+    }
 }
