@@ -61,7 +61,7 @@ async fn two_instances_share_one_queue_and_finish_every_job_once_after_one_is_ki
     // A job long enough to be caught mid-run on the first instance.
     let long = with_options(
         record.clone(),
-        json!({"preset": "paper", "population": 200, "max_iterations": 2000, "max_restarts": 0, "seed": 100}),
+        json!({"preset": "paper", "population": 100, "max_iterations": 2000, "max_restarts": 0, "seed": 100}),
     );
     let long_id = a.submit(&long).await;
     a.wait(&long_id, |j| {

@@ -103,9 +103,11 @@ fn cepso_reaches_a_lower_mean_final_objective_than_pso_over_ten_seeded_runs() {
 fn the_same_seed_gives_bit_identical_results_on_one_and_on_four_threads() {
     let (_, c) = field_record(units()[1], 42, true);
     let data = c.measurements(false).unwrap();
+    // Two restarts are enough to cross restart boundaries; the paper's full
+    // budget of ten on a record it cannot fit only repeats them.
     for config in [
         IdentifyConfig::default().with_seed(42),
-        IdentifyConfig::paper().with_seed(42),
+        IdentifyConfig::paper().with_seed(42).with_max_restarts(2).unwrap(),
     ] {
         let run_on = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
@@ -211,7 +213,12 @@ fn a_clean_record_is_good_and_a_shuffled_one_is_not() {
         noisy.unit.linkage.crank_radius,
     )
     .unwrap();
-    for config in [IdentifyConfig::default(), IdentifyConfig::paper()] {
+    // The paper preset restarts to its budget on a record nothing fits;
+    // two restarts judge it as well as ten.
+    for config in [
+        IdentifyConfig::default(),
+        IdentifyConfig::paper().with_max_restarts(2).unwrap(),
+    ] {
         let r = identify_quietly(&shuffled, &config).unwrap();
         assert_eq!(
             r.quality.verdict,
