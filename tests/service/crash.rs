@@ -45,7 +45,7 @@ async fn jobs_interrupted_by_sigkill_finish_after_a_restart_with_the_uninterrupt
     let long = |seed: u64| {
         with_options(
             cycle.clone(),
-            json!({"preset": "paper", "population": 100, "max_iterations": 600, "max_restarts": 0, "seed": seed}),
+            json!({"preset": "paper", "population": 100, "max_iterations": 300, "max_restarts": 0, "seed": seed}),
         )
     };
     let done_id = server.post("/v1/jobs", &quick).await["id"]
