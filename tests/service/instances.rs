@@ -91,9 +91,13 @@ async fn two_instances_share_one_queue_and_finish_every_job_once_after_one_is_ki
     assert_eq!(listed.len(), 60, "every job listed once");
     assert_eq!(ids, bodies.keys().cloned().collect::<BTreeSet<_>>());
     assert!(listed.iter().all(|j| j["status"] == "succeeded"));
-    // Each result is the one an uninterrupted run gives.
+    // Each result is the one an uninterrupted run gives (the reruns are
+    // all queued first, so that both of b's workers run them).
+    let mut reruns = Vec::new();
     for (id, body) in &bodies {
-        let again = b.submit(body).await;
+        reruns.push((id, b.submit(body).await));
+    }
+    for (id, again) in reruns {
         let reference = b.wait_succeeded(&again).await;
         assert_eq!(computed(&b.job(id).await), computed(&reference), "job {id}");
     }
