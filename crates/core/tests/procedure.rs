@@ -107,7 +107,10 @@ fn the_same_seed_gives_bit_identical_results_on_one_and_on_four_threads() {
     // budget of ten on a record it cannot fit only repeats them.
     for config in [
         IdentifyConfig::default().with_seed(42),
-        IdentifyConfig::paper().with_seed(42).with_max_restarts(2).unwrap(),
+        IdentifyConfig::paper()
+            .with_seed(42)
+            .with_max_restarts(2)
+            .unwrap(),
     ] {
         let run_on = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
