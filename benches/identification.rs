@@ -8,7 +8,8 @@
 //! - the paper preset (section 2.3 exactly) on the paper's idealised
 //!   record (zero at BDC, the paper's direction).
 //!
-//! Run with `cargo bench --bench identification`.
+//! Run with `cargo bench --features bench --bench identification` (the
+//! `bench` feature brings in criterion).
 
 use bpu_ssp_core::identify::objective::{BeamAngleObjective, CrankAngleObjective, ShiftedObjective};
 use bpu_ssp_core::identify::stroke;
