@@ -101,10 +101,11 @@ async fn requests_to_no_route_are_counted_as_unmatched_with_their_status() {
     let app = spawn_app().await;
     let series = r#"bpu_ssp_http_requests_total{method="GET",route="unmatched",status="404"}"#;
     let before = sample(&scrape(&app).await, series).unwrap_or(0.0);
-    assert_eq!(app.get("/no/such/route/4242").await.status(), 404);
+    assert_eq!(app.get("/no/such/route/probe").await.status(), 404);
     let after = scrape(&app).await;
     assert!(sample(&after, series).unwrap_or(0.0) >= before + 1.0, "{after}");
-    assert!(!after.contains("4242"), "{after}");
+    // A path of letters: digits could turn up in any sample's value.
+    assert!(!after.contains("no/such/route"), "{after}");
 
     // A known route with the wrong method keeps its template.
     let series = r#"bpu_ssp_http_requests_total{method="PUT",route="/v1/jobs",status="405"}"#;
