@@ -475,6 +475,16 @@ fn consistent_with_siblings(name: &str) -> bool {
 #[tokio::test]
 async fn the_torque_factor_at_90_deg_matches_the_published_factors_of_thirteen_units() {
     let app = spawn_app().await;
+    // The table gives two decimals. Two entries disagree with the table
+    // itself: the torque factor is proportional to A, and units that differ
+    // only in A must list factors in proportion. Those are held to the
+    // margin by which they disagree (0.3 %).
+    let inconsistent: Vec<&str> = PUBLISHED
+        .iter()
+        .map(|(n, _, _)| *n)
+        .filter(|n| !consistent_with_siblings(n))
+        .collect();
+    assert_eq!(inconsistent, ["C-57D-89-42", "C-40D-89-36"]);
     let mut checked = 0;
     for (name, [a, c, i, p, h, g, r], published) in PUBLISHED {
         let body = json!({
@@ -485,15 +495,7 @@ async fn the_torque_factor_at_90_deg_matches_the_published_factors_of_thirteen_u
         let tf = answer["torque_factor_api_in"][0]
             .as_f64()
             .unwrap_or_else(|| panic!("{name}: {answer}"));
-        // The table gives two decimals. Two entries disagree with the
-        // table itself: the torque factor is proportional to A, and units
-        // that differ only in A must list factors in proportion. Those are
-        // held to the margin by which they disagree (0.3 %).
-        let tolerance = if consistent_with_siblings(name) {
-            0.015
-        } else {
-            0.07
-        };
+        let tolerance = if inconsistent.contains(&name) { 0.07 } else { 0.015 };
         assert!(
             (tf - published).abs() <= tolerance,
             "{name}: {tf:.3} in, published {published} in"
@@ -501,10 +503,4 @@ async fn the_torque_factor_at_90_deg_matches_the_published_factors_of_thirteen_u
         checked += 1;
     }
     assert_eq!(checked, PUBLISHED.len());
-    let inconsistent: Vec<&str> = PUBLISHED
-        .iter()
-        .map(|(n, _, _)| *n)
-        .filter(|n| !consistent_with_siblings(n))
-        .collect();
-    assert_eq!(inconsistent, ["C-57D-89-42", "C-40D-89-36"]);
 }
