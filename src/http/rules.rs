@@ -14,7 +14,7 @@ use bpu_ssp_core::identify::input::{
     MAX_SAMPLES, MIN_SAMPLES,
 };
 use bpu_ssp_core::model::api11e::inches;
-use bpu_ssp_core::model::linkage::{MAX_CRANK_RADIUS_M, MAX_LENGTH_M};
+use bpu_ssp_core::model::linkage::{MAX_CRANK_RADIUS_M, MAX_LENGTH_M, MIN_LENGTH_M};
 use bpu_ssp_core::optimize::{
     MAX_COEFFICIENT, MAX_ITERATIONS, MAX_POPULATION, MAX_VELOCITY_LIMIT, MIN_POPULATION,
 };
@@ -90,7 +90,11 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
     };
     vec![
         ("JobRequest", "well_id", Rule::WellId),
-        ("JobRequest", "crank_radius_m", positive_up_to(MAX_CRANK_RADIUS_M)),
+        (
+            "JobRequest",
+            "crank_radius_m",
+            range(MIN_LENGTH_M, MAX_CRANK_RADIUS_M),
+        ),
         (
             "JobRequest",
             "crank_radius_std_m",
@@ -121,12 +125,12 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("JobOptions", "inertia", Rule::Pair(0.0, MAX_COEFFICIENT)),
         ("JobOptions", "cognitive", Rule::Pair(0.0, MAX_COEFFICIENT)),
         ("JobOptions", "social", Rule::Pair(0.0, MAX_COEFFICIENT)),
-        ("Ssp", "crank_radius_m", positive_up_to(MAX_CRANK_RADIUS_M)),
-        ("Ssp", "link_length_m", positive_up_to(MAX_LENGTH_M)),
-        ("Ssp", "base_length_m", positive_up_to(MAX_LENGTH_M)),
+        ("Ssp", "crank_radius_m", range(MIN_LENGTH_M, MAX_CRANK_RADIUS_M)),
+        ("Ssp", "link_length_m", range(MIN_LENGTH_M, MAX_LENGTH_M)),
+        ("Ssp", "base_length_m", range(MIN_LENGTH_M, MAX_LENGTH_M)),
         ("Ssp", "height_m", range(0.0, MAX_LENGTH_M)),
-        ("Ssp", "rear_arm_m", positive_up_to(MAX_LENGTH_M)),
-        ("Ssp", "front_arm_m", positive_up_to(MAX_LENGTH_M)),
+        ("Ssp", "rear_arm_m", range(MIN_LENGTH_M, MAX_LENGTH_M)),
+        ("Ssp", "front_arm_m", range(MIN_LENGTH_M, MAX_LENGTH_M)),
         ("SimulateRequest", "well_id", Rule::WellId),
         (
             "SimulateRequest",
@@ -146,11 +150,15 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("NoiseSpec", "displacement_m", range(0.0, noise_s)),
         ("SpikeSpec", "size_deg", Rule::Pair(0.0, MAX_SPIKE_DEG)),
         ("SimulateRequest", "seed", range(0.0, MAX_SEED as f64)),
-        ("Api11eIn", "R", positive_up_to(inches(MAX_CRANK_RADIUS_M))),
-        ("Api11eIn", "A", positive_up_to(inches(MAX_LENGTH_M))),
-        ("Api11eIn", "C", positive_up_to(inches(MAX_LENGTH_M))),
-        ("Api11eIn", "P", positive_up_to(inches(MAX_LENGTH_M))),
-        ("Api11eIn", "K", positive_up_to(inches(MAX_LENGTH_M))),
+        (
+            "Api11eIn",
+            "R",
+            range(inches(MIN_LENGTH_M), inches(MAX_CRANK_RADIUS_M)),
+        ),
+        ("Api11eIn", "A", range(inches(MIN_LENGTH_M), inches(MAX_LENGTH_M))),
+        ("Api11eIn", "C", range(inches(MIN_LENGTH_M), inches(MAX_LENGTH_M))),
+        ("Api11eIn", "P", range(inches(MIN_LENGTH_M), inches(MAX_LENGTH_M))),
+        ("Api11eIn", "K", range(inches(MIN_LENGTH_M), inches(MAX_LENGTH_M))),
         ("Api11eIn", "I", positive_up_to(inches(MAX_LENGTH_M))),
         ("Api11eIn", "H_minus_G", range(0.0, inches(MAX_LENGTH_M))),
         (

@@ -187,8 +187,15 @@ pub struct Progress {
     pub run: u32,
     /// Iteration within the run, from 1.
     pub iteration: u32,
-    /// Best objective so far in this run (deg).
-    pub best_objective_deg: f64,
+    /// Best objective so far in this run (deg), by [`best_objective`].
+    pub best_objective_deg: Option<f64>,
+}
+
+/// A best objective (deg) as jobs keep and report it: `None` while no
+/// linkage the swarm has tried assembles (the solver counts those as an
+/// infinite cost, which JSON has no number for).
+pub fn best_objective(cost: f64) -> Option<f64> {
+    cost.is_finite().then_some(cost)
 }
 
 /// The outcome of a succeeded job.

@@ -32,7 +32,8 @@ use chrono::Utc;
 use tokio::sync::watch;
 
 use super::model::{
-    Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus, NewJob, Outcome, Progress,
+    best_objective, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus, NewJob, Outcome,
+    Progress,
 };
 use crate::jobs::store::{Cancelled, Claimed, Inserted, JobStore, Lease, StatusCounts, StoreError};
 use crate::observability::metrics;
@@ -466,7 +467,7 @@ impl Inner {
             let progress = Progress {
                 run: p.restart as u32,
                 iteration: p.iteration as u32,
-                best_objective_deg: p.best_objective_deg,
+                best_objective_deg: best_objective(p.best_objective_deg),
             };
             latest = Some(progress);
             if last_beat.elapsed() >= beat || p.iteration == 1 {

@@ -20,7 +20,8 @@ use serde::{Deserialize, Serialize};
 use uuid::Uuid;
 
 use crate::jobs::model::{
-    Fingerprint, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus, Progress,
+    best_objective, Fingerprint, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus,
+    Progress,
 };
 use crate::jobs::store::StoreError;
 
@@ -123,8 +124,8 @@ pub struct ProgressRecord {
     pub run: u32,
     /// Iteration.
     pub iteration: u32,
-    /// Best objective (deg).
-    pub best_objective_deg: f64,
+    /// Best objective (deg); none while no linkage tried assembled.
+    pub best_objective_deg: Option<f64>,
 }
 
 /// A job's error.
@@ -177,8 +178,9 @@ pub struct ResultRecord {
     pub tolerance_met: bool,
     /// Restarts, iterations, evaluations.
     pub counts: (usize, usize, usize),
-    /// The convergence curve.
-    pub convergence: Vec<f64>,
+    /// The convergence curve; none where no linkage tried had assembled
+    /// (an infinite best objective).
+    pub convergence: Vec<Option<f64>>,
     /// Refined.
     pub refined: bool,
     /// How the last run ended.
@@ -331,7 +333,7 @@ impl From<&JobResult> for ResultRecord {
             scale: i.scale,
             tolerance_met: i.tolerance_met,
             counts: (i.restarts, i.iterations, i.evaluations),
-            convergence: i.convergence.clone(),
+            convergence: i.convergence.iter().map(|c| best_objective(*c)).collect(),
             refined: i.refined,
             termination: i.termination.as_str().into(),
             strokes_detected: i.strokes_detected,
@@ -389,7 +391,11 @@ impl ResultRecord {
                 restarts: self.counts.0,
                 iterations: self.counts.1,
                 evaluations: self.counts.2,
-                convergence: self.convergence.clone(),
+                convergence: self
+                    .convergence
+                    .iter()
+                    .map(|c| c.unwrap_or(f64::INFINITY))
+                    .collect(),
                 refined: self.refined,
                 termination: parse("termination", &self.termination, Termination::parse)?,
                 strokes_detected: self.strokes_detected,
@@ -591,9 +597,38 @@ mod tests {
         job.progress = Some(Progress {
             run: 1,
             iteration: 3,
-            best_objective_deg: 0.5,
+            best_objective_deg: Some(0.5),
         });
         let (back, invalid) = decode_job(&encode_job(&job)).unwrap();
+        assert_eq!(invalid, None);
+        assert_eq!(back, job);
+    }
+
+    #[test]
+    fn infinite_best_objectives_are_kept_as_nulls_and_read_back_as_infinite() {
+        let c = Synthetic::table1().generate().unwrap();
+        let config = IdentifyConfig::default().with_seed(9);
+        let mut identification = identify_quietly(&c.measurements(false).unwrap(), &config).unwrap();
+        // A run whose first iterations found no linkage that assembles.
+        identification.convergence[0] = f64::INFINITY;
+        identification.convergence[1] = f64::INFINITY;
+        let mut job = Job::queued(None, config, Fingerprint([5; 32]));
+        job.status = JobStatus::Succeeded;
+        job.result = Some(Box::new(JobResult {
+            identification,
+            elapsed_ms: 1,
+        }));
+        job.progress = Some(Progress {
+            run: 0,
+            iteration: 1,
+            best_objective_deg: None,
+        });
+        let bytes = encode_job(&job);
+        let record: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+        assert!(record["result"]["convergence"][0].is_null());
+        assert!(record["result"]["convergence"][2].is_f64());
+        assert!(record["progress"]["best_objective_deg"].is_null());
+        let (back, invalid) = decode_job(&bytes).unwrap();
         assert_eq!(invalid, None);
         assert_eq!(back, job);
     }

@@ -434,6 +434,31 @@ async fn bad_simulate_requests_are_422s_naming_the_field() {
     ssp["rear_arm_m"] = json!(0.0);
     let r = app.post("/v1/simulate", &json!({"ssp": ssp})).await;
     assert_error(r, 422, "invalid_field", Some("ssp.rear_arm_m")).await;
+    // A working unit scaled down to where the model's arithmetic underflows
+    // is refused (naming the first length), never answered with nulls.
+    let tiny: serde_json::Map<String, Value> = table1()
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, v)| (k.clone(), json!(v.as_f64().unwrap() * 1e-300)))
+        .collect();
+    for (path, body) in [
+        ("/v1/simulate", json!({"ssp": tiny})),
+        (
+            "/v1/kinematics",
+            json!({"ssp": tiny, "crank_angle_deg": [0.0, 90.0]}),
+        ),
+    ] {
+        let r = app.post(path, &body).await;
+        let e = assert_error(r, 422, "invalid_field", Some("ssp.crank_radius_m")).await;
+        assert!(
+            e["error"]["message"]
+                .as_str()
+                .unwrap()
+                .contains("at least 0.01 m"),
+            "{e}"
+        );
+    }
 }
 
 #[tokio::test]
@@ -580,6 +605,8 @@ async fn unequal_lengths_sample_counts_angles_and_radius_are_checked_per_field()
         ),
         (edit(&|b| b["crank_radius_m"] = json!(0.0)), "crank_radius_m"),
         (edit(&|b| b["crank_radius_m"] = json!(-1.12)), "crank_radius_m"),
+        // Positive but below any unit's: its search box would underflow.
+        (edit(&|b| b["crank_radius_m"] = json!(4e-299)), "crank_radius_m"),
         (edit(&|b| b["well_id"] = json!("")), "well_id"),
         (edit(&|b| b["well_id"] = json!("x".repeat(129))), "well_id"),
     ];

@@ -99,7 +99,7 @@ pub fn queue_and_leases(store: &dyn JobStore) {
     let progress = Progress {
         run: 0,
         iteration: 3,
-        best_objective_deg: 0.5,
+        best_objective_deg: Some(0.5),
     };
     assert_eq!(
         store.heartbeat(ida, "one", Some(progress), LEASE).unwrap(),

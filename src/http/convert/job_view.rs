@@ -9,7 +9,7 @@ use crate::http::wire::{
     Api11eStdError, Api11eView, CrankFrameView, IdentifiedSsp, Job as WireJob, JobError, JobProgress,
     JobResult as WireResult, JobStatusName, NoiseView, QualityName, Source, SspIntervals,
 };
-use crate::jobs::model::{Job, JobResult, JobStatus};
+use crate::jobs::model::{best_objective, Job, JobResult, JobStatus};
 
 impl From<JobStatus> for JobStatusName {
     fn from(s: JobStatus) -> Self {
@@ -136,7 +136,7 @@ pub fn result(r: &JobResult) -> WireResult {
         iterations: id.iterations as u64,
         evaluations: id.evaluations as u64,
         elapsed_ms: r.elapsed_ms,
-        convergence: id.convergence.clone(),
+        convergence: id.convergence.iter().map(|c| best_objective(*c)).collect(),
         refined: id.refined,
         strokes_detected: id.strokes_detected,
         scale_factor: id.scale,

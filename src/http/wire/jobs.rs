@@ -263,8 +263,9 @@ pub struct JobProgress {
     pub restart: u32,
     /// Iteration within the run, from 1.
     pub iteration: u32,
-    /// Best objective so far in this run (deg).
-    pub best_objective_deg: f64,
+    /// Best objective so far in this run (deg); null while no linkage the
+    /// swarm has tried assembles.
+    pub best_objective_deg: Option<f64>,
 }
 
 /// The identified structural size parameters (m); R equals R_m.
@@ -403,8 +404,9 @@ pub struct JobResult {
     /// Wall time of the identification (ms).
     pub elapsed_ms: u64,
     /// Best objective after each iteration of the run that gave the result
-    /// (deg): the convergence curve.
-    pub convergence: Vec<f64>,
+    /// (deg): the convergence curve; null where no linkage the swarm had
+    /// tried by then assembled.
+    pub convergence: Vec<Option<f64>>,
     /// Whether the beam-angle fit refined the global stage's result.
     pub refined: bool,
     /// Whether the strokes were derived from the data (no `cycle.stroke`).

@@ -9,7 +9,8 @@
 //! from about one turn to many: every turn adds information.
 
 use crate::model::angles::wrap_360;
-use crate::model::units::{unit_hint, PLAUSIBLE_CRANK_RADIUS_M};
+use crate::model::linkage::check_length;
+use crate::model::units::PLAUSIBLE_CRANK_RADIUS_M;
 use crate::model::{Rotation, Stroke};
 
 /// Fewest samples accepted in one record: enough for the stroke detector's
@@ -24,8 +25,8 @@ pub const MAX_BEAM_ANGLE_DEG: f64 = 80.0;
 pub const MAX_CRANK_READING_DEG: f64 = 1.0e6;
 /// Largest accepted |displacement| (m).
 pub const MAX_DISPLACEMENT_M: f64 = 50.0;
-/// Largest accepted measured crank radius (m): the same as a unit's.
-pub use crate::model::linkage::MAX_CRANK_RADIUS_M;
+/// Range of an accepted measured crank radius (m): the same as a unit's.
+pub use crate::model::linkage::{MAX_CRANK_RADIUS_M, MIN_LENGTH_M};
 /// Largest gap (deg) allowed between consecutive crank angles around the
 /// circle: the data must cover (nearly) a whole turn.
 pub const MAX_CRANK_GAP_DEG: f64 = 45.0;
@@ -121,20 +122,12 @@ fn check_samples(
     Ok(())
 }
 
-/// Checks a measured crank radius (m).
+/// Checks a measured crank radius (m): within [`MIN_LENGTH_M`,
+/// `MAX_CRANK_RADIUS_M`], the range of a unit's crank given by its
+/// dimensions.
 pub fn check_crank_radius(field: &'static str, r: f64) -> Result<f64, InputError> {
-    if !r.is_finite() || r <= 0.0 || r > MAX_CRANK_RADIUS_M {
-        let hint = (r > MAX_CRANK_RADIUS_M)
-            .then(|| unit_hint(r, &PLAUSIBLE_CRANK_RADIUS_M))
-            .flatten();
-        return Err(InputError::new(
-            field,
-            format!(
-                "must be greater than 0 and at most {MAX_CRANK_RADIUS_M} m, got {r}{}",
-                hint.unwrap_or_default()
-            ),
-        ));
-    }
+    check_length(r, MAX_CRANK_RADIUS_M, &PLAUSIBLE_CRANK_RADIUS_M)
+        .map_err(|rule| InputError::new(field, rule))?;
     Ok(r)
 }
 
@@ -145,7 +138,8 @@ impl Measurements {
     /// crank-angle readings within +-`MAX_CRANK_READING_DEG` (taken modulo
     /// 360) covering the turn with no gap over `MAX_CRANK_GAP_DEG`;
     /// displacement within +-`MAX_DISPLACEMENT_M`; stroke flags, if given,
-    /// containing both strokes; crank radius in (0, `MAX_CRANK_RADIUS_M`] m.
+    /// containing both strokes; crank radius in [`MIN_LENGTH_M`,
+    /// `MAX_CRANK_RADIUS_M`] m.
     pub fn new(
         beam_angle_deg: Vec<f64>,
         crank_angle_deg: Vec<f64>,
@@ -381,6 +375,11 @@ mod tests {
         let (t, p) = circle(64);
         let e = Measurements::new(t.clone(), p.clone(), None, None, 0.0).unwrap_err();
         assert_eq!(e.field, "crank_radius_m");
+        // A radius whose search box would underflow the model's arithmetic.
+        let e = Measurements::new(t.clone(), p.clone(), None, None, 4e-299).unwrap_err();
+        assert_eq!(e.field, "crank_radius_m");
+        assert!(e.rule.contains("at least 0.01 m"), "{e}");
+        assert!(Measurements::new(t.clone(), p.clone(), None, None, MIN_LENGTH_M).is_ok());
         let e = Measurements::new(t[..10].to_vec(), p[..10].to_vec(), None, None, 1.0).unwrap_err();
         assert_eq!(e.field, "cycle.beam_angle_deg");
         let e = Measurements::new(t.clone(), p[..63].to_vec(), None, None, 1.0).unwrap_err();

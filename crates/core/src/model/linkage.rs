@@ -2,6 +2,7 @@
 //! the check that they make a working unit.
 
 use std::fmt;
+use std::ops::RangeInclusive;
 
 use super::units;
 
@@ -156,6 +157,11 @@ pub const GRASHOF_RULES: [(&str, &str); 3] = [
     ("R + L_B < P + L", "R + C < K + P"),
 ];
 
+/// Shortest crank radius or other length (but H) of a unit given by its
+/// dimensions (m): a tenth of the shortest crank of any real unit, and far
+/// from where the model's squared lengths would underflow to zero and its
+/// arithmetic give NaN.
+pub const MIN_LENGTH_M: f64 = 0.01;
 /// Largest crank radius of a unit given by its dimensions (m).
 pub const MAX_CRANK_RADIUS_M: f64 = 10.0;
 /// Largest other length of a unit given by its dimensions (m).
@@ -188,8 +194,9 @@ impl PumpingUnit {
         front_arm: 3.640,
     };
 
-    /// Checks every dimension's range (R in (0, `MAX_CRANK_RADIUS_M`], the
-    /// other lengths in (0, `MAX_LENGTH_M`], H in [0, `MAX_LENGTH_M`]) and
+    /// Checks every dimension's range (R in [`MIN_LENGTH_M`,
+    /// `MAX_CRANK_RADIUS_M`], the other lengths in [`MIN_LENGTH_M`,
+    /// `MAX_LENGTH_M`], H in [0, `MAX_LENGTH_M`]) and
     /// that the linkage works ([`Linkage::check`]).
     pub fn new(linkage: Linkage, front_arm: f64) -> Result<Self, UnitError> {
         let l = &linkage;
@@ -201,20 +208,10 @@ impl PumpingUnit {
             ("rear_arm_m", l.rear_arm, MAX_LENGTH_M, length),
             ("front_arm_m", front_arm, MAX_LENGTH_M, length),
         ] {
-            if !(value > 0.0 && value <= max) {
-                let hint = if value > max {
-                    units::unit_hint(value, plausible)
-                } else {
-                    None
-                };
-                return Err(UnitError {
-                    field: Some(field),
-                    rule: format!(
-                        "must be greater than 0 and at most {max} m, got {value}{}",
-                        hint.unwrap_or_default()
-                    ),
-                });
-            }
+            check_length(value, max, plausible).map_err(|rule| UnitError {
+                field: Some(field),
+                rule,
+            })?;
         }
         if !(l.height >= 0.0 && l.height <= MAX_LENGTH_M) {
             let hint = (l.height > MAX_LENGTH_M)
@@ -238,6 +235,24 @@ impl PumpingUnit {
         })?;
         Ok(PumpingUnit { linkage, front_arm })
     }
+}
+
+/// Checks one length given in metres against [`MIN_LENGTH_M`] and `max`;
+/// the rule broken, with the value (and the unit it was plausibly given in
+/// when it is too long), otherwise.
+pub fn check_length(value: f64, max: f64, plausible: &RangeInclusive<f64>) -> Result<(), String> {
+    if value >= MIN_LENGTH_M && value <= max {
+        return Ok(());
+    }
+    let hint = if value > max {
+        units::unit_hint(value, plausible)
+    } else {
+        None
+    };
+    Err(format!(
+        "must be at least {MIN_LENGTH_M} m and at most {max} m, got {value}{}",
+        hint.unwrap_or_default()
+    ))
 }
 
 /// Why a set of lengths is not a working pumping unit.
@@ -316,6 +331,52 @@ mod tests {
         let mut bad = Linkage::TABLE1;
         bad.rear_arm = f64::NAN;
         assert!(matches!(bad.check(), Err(GeometryError::NotFinite { .. })));
+    }
+
+    #[test]
+    fn a_unit_scaled_down_below_a_centimetre_is_refused_before_the_model_underflows() {
+        let l = Linkage::TABLE1;
+        // Each length alone, and the whole unit scaled to where the squares
+        // of its lengths underflow: every one is named with the floor.
+        for (field, tiny) in [
+            (
+                "crank_radius_m",
+                Linkage {
+                    crank_radius: 4e-299,
+                    ..l
+                },
+            ),
+            (
+                "link_length_m",
+                Linkage {
+                    link_length: 0.009,
+                    ..l
+                },
+            ),
+            (
+                "base_length_m",
+                Linkage {
+                    base_length: 1e-200,
+                    ..l
+                },
+            ),
+            ("rear_arm_m", Linkage { rear_arm: 0.0, ..l }),
+            ("crank_radius_m", l.scaled(1e-299)),
+        ] {
+            let e = PumpingUnit::new(tiny, 3.64).unwrap_err();
+            assert_eq!(e.field, Some(field));
+            assert!(
+                e.rule.starts_with("must be at least 0.01 m and at most"),
+                "{}",
+                e.rule
+            );
+        }
+        let e = PumpingUnit::new(l, 1e-300).unwrap_err();
+        assert_eq!(e.field, Some("front_arm_m"));
+        // The floor itself is a unit's length, and a small unit (a laboratory
+        // model at a tenth of Table 1) is accepted.
+        assert!(PumpingUnit::new(l.scaled(0.1), 0.364).is_ok());
+        assert!(check_length(MIN_LENGTH_M, MAX_LENGTH_M, &units::PLAUSIBLE_LENGTH_M).is_ok());
     }
 
     #[test]
