@@ -604,20 +604,27 @@ mod tests {
         assert_eq!(back, job);
     }
 
-    #[test]
-    fn infinite_best_objectives_are_kept_as_nulls_and_read_back_as_infinite() {
+    /// A succeeded job of the Table 1 unit's clean record (seed 9).
+    fn succeeded_table1_job(fingerprint: u8) -> Job {
         let c = Synthetic::table1().generate().unwrap();
         let config = IdentifyConfig::default().with_seed(9);
-        let mut identification = identify_quietly(&c.measurements(false).unwrap(), &config).unwrap();
-        // A run whose first iterations found no linkage that assembles.
-        identification.convergence[0] = f64::INFINITY;
-        identification.convergence[1] = f64::INFINITY;
-        let mut job = Job::queued(None, config, Fingerprint([5; 32]));
+        let identification = identify_quietly(&c.measurements(false).unwrap(), &config).unwrap();
+        let mut job = Job::queued(None, config, Fingerprint([fingerprint; 32]));
         job.status = JobStatus::Succeeded;
         job.result = Some(Box::new(JobResult {
             identification,
             elapsed_ms: 1,
         }));
+        job
+    }
+
+    #[test]
+    fn infinite_best_objectives_are_kept_as_nulls_and_read_back_as_infinite() {
+        let mut job = succeeded_table1_job(5);
+        // A run whose first iterations found no linkage that assembles.
+        let convergence = &mut job.result.as_mut().unwrap().identification.convergence;
+        convergence[0] = f64::INFINITY;
+        convergence[1] = f64::INFINITY;
         job.progress = Some(Progress {
             run: 0,
             iteration: 1,
@@ -635,16 +642,9 @@ mod tests {
 
     #[test]
     fn a_result_kept_without_the_standard_error_of_i_reads_back_without_it() {
-        let c = Synthetic::table1().generate().unwrap();
-        let config = IdentifyConfig::default().with_seed(9);
-        let identification = identify_quietly(&c.measurements(false).unwrap(), &config).unwrap();
+        let job = succeeded_table1_job(3);
+        let identification = &job.result.as_ref().unwrap().identification;
         assert!(identification.uncertainty.unwrap().horizontal_offset.is_some());
-        let mut job = Job::queued(None, config, Fingerprint([3; 32]));
-        job.status = JobStatus::Succeeded;
-        job.result = Some(Box::new(JobResult {
-            identification,
-            elapsed_ms: 1,
-        }));
         let mut record: serde_json::Value = serde_json::from_slice(&encode_job(&job)).unwrap();
         assert!(record["result"]["horizontal_offset_std_m"].is_f64());
         record["result"]
