@@ -451,13 +451,7 @@ async fn bad_simulate_requests_are_422s_naming_the_field() {
     ] {
         let r = app.post(path, &body).await;
         let e = assert_error(r, 422, "invalid_field", Some("ssp.crank_radius_m")).await;
-        assert!(
-            e["error"]["message"]
-                .as_str()
-                .unwrap()
-                .contains("at least 0.01 m"),
-            "{e}"
-        );
+        assert!(error_message(&e).contains("at least 0.01 m"), "{e}");
     }
 }
 
@@ -621,7 +615,7 @@ async fn unequal_lengths_sample_counts_angles_and_radius_are_checked_per_field()
     });
     let r = app.post("/v1/jobs", &half_turn).await;
     let e = assert_error(r, 422, "invalid_field", Some("cycle.crank_angle_deg")).await;
-    assert!(e["error"]["message"].as_str().unwrap().contains("gap"), "{e}");
+    assert!(error_message(&e).contains("gap"), "{e}");
 }
 
 #[tokio::test]

@@ -72,13 +72,7 @@ async fn the_same_idempotency_key_with_a_different_body_is_a_422() {
     other["crank_radius_m"] = serde_json::json!(1.2);
     let r = post_with_key(&app, "k-42", &other).await;
     let e = assert_error(r, 422, "idempotency_key_reused", Some("Idempotency-Key")).await;
-    assert!(
-        e["error"]["message"]
-            .as_str()
-            .unwrap()
-            .contains("different request"),
-        "{e}"
-    );
+    assert!(error_message(&e).contains("different request"), "{e}");
 }
 
 #[tokio::test]

@@ -115,7 +115,7 @@ async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() 
     assert!(r.headers().contains_key("retry-after"));
     let e = assert_error(r, 503, "store_unavailable", None).await;
     assert!(
-        !e["error"]["message"].as_str().unwrap().contains("disk full"),
+        !error_message(&e).contains("disk full"),
         "5xx bodies say little: {e}"
     );
     assert_error(

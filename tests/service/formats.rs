@@ -2,7 +2,7 @@
 
 use serde_json::{json, Value};
 
-use crate::common::{assert_error, spawn_app, table1, TestApp};
+use crate::common::{assert_error, error_message, spawn_app, table1, TestApp};
 
 /// A simulated record of the Table 1 unit with noise, as a job body.
 async fn record(app: &TestApp) -> Value {
@@ -140,13 +140,7 @@ async fn a_bad_csv_line_is_a_400_naming_the_line_and_the_column_and_nothing_is_s
     lines[9] = format!("{},{},{},400", cells[0], cells[1], cells[2]);
     let r = post_csv(&app, "crank_radius_m=1.12", &lines.join("\n")).await;
     let e = assert_error(r, 422, "invalid_field", Some("cycle.beam_angle_deg[7]")).await;
-    assert!(
-        e["error"]["message"]
-            .as_str()
-            .unwrap()
-            .ends_with("(line 10 of the CSV)"),
-        "{e}"
-    );
+    assert!(error_message(&e).ends_with("(line 10 of the CSV)"), "{e}");
     // A CSV without its crank radius.
     let r = post_csv(&app, "", &csv).await;
     assert_error(r, 422, "invalid_field", Some("crank_radius_m")).await;
@@ -154,10 +148,7 @@ async fn a_bad_csv_line_is_a_400_naming_the_line_and_the_column_and_nothing_is_s
         .post_raw("/v1/jobs", Some("text/plain"), csv.into_bytes())
         .await;
     let e = assert_error(r, 415, "unsupported_media_type", None).await;
-    assert!(
-        e["error"]["message"].as_str().unwrap().contains("text/csv"),
-        "{e}"
-    );
+    assert!(error_message(&e).contains("text/csv"), "{e}");
 
     let list: Value = app.get("/v1/jobs").await.json().await.unwrap();
     assert_eq!(list["jobs"], json!([]), "nothing refused was stored");
@@ -201,7 +192,7 @@ async fn wrong_types_say_what_was_expected_and_echo_the_value_without_positions(
         .post_raw("/v1/jobs", Some("application/json"), broken.into_bytes())
         .await;
     let e = assert_error(r, 400, "malformed_json", None).await;
-    let m = e["error"]["message"].as_str().unwrap();
+    let m = error_message(&e);
     assert!(m.contains("near \"") && m.contains("] \\\"crank"), "{m}");
     assert!(!m.contains("column"), "{m}");
 }
@@ -218,13 +209,13 @@ async fn a_length_plausibly_in_the_wrong_unit_is_named_as_such() {
         Some("crank_radius_m"),
     )
     .await;
-    let m = e["error"]["message"].as_str().unwrap();
+    let m = error_message(&e);
     assert!(m.contains("1120 looks like millimetres (1.1200 m)"), "{m}");
 
     let mut ssp = table1();
     ssp["link_length_m"] = json!(133.86);
     let r = app.post("/v1/simulate", &json!({"ssp": ssp})).await;
     let e = assert_error(r, 422, "invalid_field", Some("ssp.link_length_m")).await;
-    let m = e["error"]["message"].as_str().unwrap();
+    let m = error_message(&e);
     assert!(m.contains("looks like inches (3.4000 m)"), "{m}");
 }

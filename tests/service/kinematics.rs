@@ -267,10 +267,7 @@ async fn both_or_neither_of_ssp_and_api_11e_in_is_a_422_naming_the_field() {
             .post(path, &json!({"ssp": table1(), "api_11e_in": table1_letters()}))
             .await;
         let body = assert_error(r, 422, "invalid_field", Some("api_11e_in")).await;
-        assert!(
-            body["error"]["message"].as_str().unwrap().contains("not both"),
-            "{body}"
-        );
+        assert!(error_message(&body).contains("not both"), "{body}");
         let neither = if path == "/v1/simulate" {
             json!({"samples": 64})
         } else {
@@ -278,10 +275,7 @@ async fn both_or_neither_of_ssp_and_api_11e_in_is_a_422_naming_the_field() {
         };
         let r = app.post(path, &neither).await;
         let body = assert_error(r, 422, "invalid_field", Some("ssp")).await;
-        assert!(
-            body["error"]["message"].as_str().unwrap().contains("api_11e_in"),
-            "{body}"
-        );
+        assert!(error_message(&body).contains("api_11e_in"), "{body}");
     }
     let letters = |edit: &dyn Fn(&mut Value)| {
         let mut l = table1_letters();
@@ -314,7 +308,7 @@ async fn both_or_neither_of_ssp_and_api_11e_in_is_a_422_naming_the_field() {
         let r = app.post("/v1/kinematics", &body).await;
         let answer = assert_error(r, 422, "invalid_field", Some(field)).await;
         if field == "api_11e_in" {
-            let m = answer["error"]["message"].as_str().unwrap();
+            let m = error_message(&answer);
             assert!(m.contains("R + K < P + C") && m.contains(" in"), "{m}");
         }
     }

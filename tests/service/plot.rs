@@ -165,7 +165,7 @@ async fn queued_running_and_cancelled_jobs_have_no_plot_and_a_deleted_one_is_not
             None,
         )
         .await;
-        let message = e["error"]["message"].as_str().unwrap();
+        let message = error_message(&e);
         assert!(message.contains(status) && message.contains("poll"), "{message}");
     }
     for id in [&running, &queued] {
@@ -177,10 +177,7 @@ async fn queued_running_and_cancelled_jobs_have_no_plot_and_a_deleted_one_is_not
             None,
         )
         .await;
-        assert!(
-            e["error"]["message"].as_str().unwrap().contains("cancelled"),
-            "{e}"
-        );
+        assert!(error_message(&e).contains("cancelled"), "{e}");
     }
 
     let (done, _) = succeeded(&app, table1_simulation(256)).await;

@@ -279,6 +279,13 @@ pub fn quick_options() -> Value {
 }
 
 /// Asserts an error answer: status, code and (if given) field.
+/// The message of an error body (every error body has one).
+pub fn error_message(body: &Value) -> &str {
+    body["error"]["message"]
+        .as_str()
+        .expect("an error body has a message")
+}
+
 pub async fn assert_error(r: reqwest::Response, status: u16, code: &str, field: Option<&str>) -> Value {
     let got = r.status().as_u16();
     let ct = r
