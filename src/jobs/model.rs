@@ -243,6 +243,9 @@ pub struct Job {
     /// Where the job's view is POSTed once it has ended, and how that
     /// delivery stands; none without a `callback_url`.
     pub callback: Option<Callback>,
+    /// The tenant that submitted it; none for the default tenant (and for
+    /// the jobs of builds before tenants).
+    pub owner: Option<String>,
 }
 
 impl Job {
@@ -261,6 +264,7 @@ impl Job {
             error: None,
             fingerprint,
             callback: None,
+            owner: None,
         }
     }
 
@@ -321,7 +325,8 @@ pub struct NewJob {
     pub job: Job,
     /// Its measurements.
     pub input: JobInput,
-    /// The client's `Idempotency-Key`, if it sent one.
+    /// The client's `Idempotency-Key`, if it sent one, scoped to the job's
+    /// owner (see `crate::http::auth::scoped_idempotency_key`).
     pub idempotency_key: Option<String>,
 }
 

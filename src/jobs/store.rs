@@ -111,6 +111,9 @@ pub struct ListFilter {
     pub well_id: Option<String>,
     /// Only jobs in this status.
     pub status: Option<JobStatus>,
+    /// Only jobs of this owner: `Some(None)` passes the jobs without one
+    /// (the default tenant's); `None` passes every job.
+    pub owner: Option<Option<String>>,
 }
 
 impl ListFilter {
@@ -120,6 +123,7 @@ impl ListFilter {
             .as_ref()
             .is_none_or(|w| job.well_id.as_ref() == Some(w))
             && self.status.is_none_or(|s| job.status == s)
+            && self.owner.as_ref().is_none_or(|o| job.owner == *o)
     }
 }
 

@@ -73,6 +73,13 @@ CREATE INDEX bpu_ssp_jobs_well ON bpu_ssp_jobs (well_id, seq);
 ALTER TABLE bpu_ssp_jobs ADD COLUMN callback_due timestamptz;
 CREATE INDEX bpu_ssp_jobs_callback_due ON bpu_ssp_jobs (callback_due) WHERE callback_due IS NOT NULL;
 "#,
+    // Tenants. The job's owner as its record has it (`owner` is the lease's
+    // holder); null for the default tenant, as in every row from before,
+    // whose jobs are the default tenant's.
+    r#"
+ALTER TABLE bpu_ssp_jobs ADD COLUMN tenant text;
+CREATE INDEX bpu_ssp_jobs_tenant ON bpu_ssp_jobs (tenant, seq);
+"#,
 ];
 
 /// Advisory lock keys: migrations, admission.
@@ -353,14 +360,15 @@ impl JobStore for PostgresStore {
                 ..new.job
             };
             txn.execute(
-                "INSERT INTO bpu_ssp_jobs (id, well_id, status, record, input, idempotency_key) \
-                 VALUES ($1, $2, 'queued', $3, $4, $5)",
+                "INSERT INTO bpu_ssp_jobs (id, well_id, status, record, input, idempotency_key, tenant) \
+                 VALUES ($1, $2, 'queued', $3, $4, $5, $6)",
                 &[
                     &job.id.0,
                     &job.well_id,
                     &encode_job(&job),
                     &encode_input(&new.input),
                     &new.idempotency_key,
+                    &job.owner,
                 ],
             )
             .await
@@ -404,12 +412,18 @@ impl JobStore for PostgresStore {
         self.run(async {
             let client = self.pool.get().await.map_err(unavailable)?;
             let status = filter.status.map(JobStatus::as_str);
+            // The statement is prepared for this one run, so it is planned
+            // with the values: the owner's test folds to `tenant = $6` or
+            // `tenant IS NULL`, both served by the (tenant, seq) index.
+            let by_owner = filter.owner.is_some();
+            let owner = filter.owner.clone().flatten();
             let rows = client
                 .query(
                     "SELECT seq, record FROM bpu_ssp_jobs WHERE seq < $1 \
                      AND ($2::text IS NULL OR well_id = $2) AND ($3::text IS NULL OR status = $3) \
+                     AND (NOT $5 OR ($6::text IS NULL AND tenant IS NULL) OR tenant = $6) \
                      ORDER BY seq DESC LIMIT $4",
-                    &[&before, &filter.well_id, &status, &(limit as i64 + 1)],
+                    &[&before, &filter.well_id, &status, &(limit as i64 + 1), &by_owner, &owner],
                 )
                 .await
                 .map_err(unavailable)?;

@@ -68,6 +68,11 @@ pub struct JobRecord {
     /// the records of builds before callbacks, which read back without.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub callback: Option<CallbackRecord>,
+    /// The tenant that submitted the job; absent for the default tenant and
+    /// from the records of builds before tenants, which read back as the
+    /// default tenant's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub owner: Option<String>,
 }
 
 /// A job's callback and its delivery (see [`Callback`]).
@@ -545,6 +550,7 @@ impl From<&Job> for JobRecord {
             }),
             fingerprint: hex(&j.fingerprint.0),
             callback: j.callback.as_ref().map(CallbackRecord::from),
+            owner: j.owner.clone(),
         }
     }
 }
@@ -598,6 +604,7 @@ impl JobRecord {
                 unhex(&self.fingerprint).ok_or_else(|| corrupt("fingerprint", "not 64 hex digits"))?,
             ),
             callback: self.callback.as_ref().map(|c| c.to_callback()).transpose()?,
+            owner: self.owner.clone(),
         };
         Ok((job, invalid))
     }
@@ -823,6 +830,17 @@ mod tests {
             record.get("callback").is_none(),
             "records without a callback are as before"
         );
+    }
+
+    #[test]
+    fn an_owner_round_trips_and_a_record_without_one_reads_back_as_the_default_tenants() {
+        let mut job = Job::queued(Some("W-3".into()), IdentifyConfig::paper(), Fingerprint([2; 32]));
+        let plain: serde_json::Value = serde_json::from_slice(&encode_job(&job)).unwrap();
+        assert!(plain.get("owner").is_none(), "records without an owner are as before");
+        assert_eq!(decode_job(&serde_json::to_vec(&plain).unwrap()).unwrap().0.owner, None);
+        job.owner = Some("ops-north".into());
+        let (back, _) = decode_job(&encode_job(&job)).unwrap();
+        assert_eq!(back, job);
     }
 
     #[test]

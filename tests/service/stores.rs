@@ -197,14 +197,14 @@ pub fn listing(store: &dyn JobStore) {
     assert_eq!(p3.next_cursor, None);
     let a = ListFilter {
         well_id: Some("a".into()),
-        status: None,
+        ..ListFilter::default()
     };
     let pa = store.list(&a, None, 3).unwrap();
     assert_eq!(ids(&pa), vec![made[4], made[2], made[0]]);
     assert_eq!(pa.next_cursor, None, "exactly a full page has no next page");
     let running = ListFilter {
-        well_id: None,
         status: Some(JobStatus::Running),
+        ..ListFilter::default()
     };
     assert!(store.list(&running, None, 10).unwrap().jobs.is_empty());
     assert_eq!(store.list(&all, Some("bogus"), 2), Err(StoreError::InvalidCursor));
