@@ -157,13 +157,23 @@ pub struct ServeArgs {
     #[arg(long, env = "BPU_SSP_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text, global = true)]
     pub log_format: LogFormat,
     /// An API key that every /v1 route then requires as `Authorization:
-    /// Bearer <key>`; repeat the flag for several keys. The environment
-    /// variable takes a comma-separated list (the flag, if given, replaces
-    /// it). At least 16 visible ASCII characters, no commas. Without any
-    /// key the API is open: configure keys in production.
-    #[arg(long = "api-key", value_name = "KEY", env = "BPU_SSP_API_KEYS", hide_env_values = true,
-          value_delimiter = ',', value_parser = ApiKeyParser, global = true)]
+    /// Bearer <key>`; repeat the flag for several keys. `NAME=KEY` gives the
+    /// key to the tenant NAME (lowercase letters, digits, `-`, `_`, `.`):
+    /// a tenant's keys see only its jobs, and a tenant may have several keys
+    /// (to rotate them). A plain KEY belongs to the default tenant. The
+    /// environment variable takes a comma-separated list (the flag, if
+    /// given, replaces it). At least 16 visible ASCII characters, no commas.
+    /// Without any key the API is open: configure keys in production.
+    #[arg(long = "api-key", value_name = "[NAME=]KEY", env = "BPU_SSP_API_KEYS", hide_env_values = true,
+          value_delimiter = ',', value_parser = ApiKeyParser::default(), global = true)]
     pub api_keys: Vec<ApiKey>,
+    /// An admin API key: it sees and manages every tenant's jobs (and may
+    /// filter the list by owner); the jobs it submits belong to the default
+    /// tenant. Repeat the flag for several; the environment variable takes
+    /// a comma-separated list. The same rules as --api-key, without a NAME.
+    #[arg(long = "admin-api-key", value_name = "KEY", env = "BPU_SSP_ADMIN_API_KEYS", hide_env_values = true,
+          value_delimiter = ',', value_parser = ApiKeyParser::ADMIN, global = true)]
+    pub admin_api_keys: Vec<ApiKey>,
     /// A web origin (`https://scada.example.com`) whose pages may call the
     /// API from a browser (CORS), or `*` for any; repeat the flag for
     /// several. The environment variable takes a comma-separated list.
@@ -231,9 +241,11 @@ pub struct ServiceConfig {
     pub retention: Duration,
     /// How long a running job's lease lasts.
     pub lease: Duration,
-    /// Keys that `/v1` routes require; none: open (their `Debug` is
-    /// redacted).
+    /// Tenants' keys that `/v1` routes require; none (and no admin key):
+    /// open (their `Debug` is redacted).
     pub api_keys: Vec<ApiKey>,
+    /// Keys that see and manage every tenant's jobs.
+    pub admin_api_keys: Vec<ApiKey>,
     /// Web origins allowed to call the API from a browser; none: no CORS.
     pub cors_allow_origins: Vec<CorsOrigin>,
     /// Time a client has to send a request's headers.
@@ -260,6 +272,7 @@ impl Default for ServiceConfig {
             retention: parse_duration(DEFAULT_RETENTION).expect("a valid default"),
             lease: parse_duration(DEFAULT_LEASE).expect("a valid default"),
             api_keys: Vec::new(),
+            admin_api_keys: Vec::new(),
             cors_allow_origins: Vec::new(),
             header_read_timeout: Duration::from_secs(DEFAULT_HEADER_READ_TIMEOUT_SECS),
             max_connections: DEFAULT_MAX_CONNECTIONS,
@@ -290,6 +303,7 @@ impl From<&ServeArgs> for ServiceConfig {
             retention: a.retention,
             lease: a.lease,
             api_keys: a.api_keys.clone(),
+            admin_api_keys: a.admin_api_keys.clone(),
             cors_allow_origins: a.cors_allow_origins.clone(),
             header_read_timeout: Duration::from_secs(a.header_read_timeout_secs),
             max_connections: a.max_connections,
@@ -478,6 +492,35 @@ mod tests {
         let message = e.to_string();
         assert!(message.contains("at least 16 characters"), "{message}");
         assert!(!message.contains(secret), "{message}");
+    }
+
+    #[test]
+    fn keys_may_name_their_tenant_and_admin_keys_are_read_whole() {
+        let (north, plain, admin) = (
+            "ops-north=key-aaaaaaaaaaaaaaaa",
+            "key-bbbbbbbbbbbbbbbb",
+            "ops=key-cccccccccccccccc",
+        );
+        let cli = Cli::try_parse_from([
+            "bpu-ssp",
+            "--api-key",
+            &format!("{north},{plain}"),
+            "--admin-api-key",
+            admin,
+        ])
+        .unwrap();
+        let c = ServiceConfig::from(&cli.serve);
+        let tenants: Vec<Option<&str>> = c
+            .api_keys
+            .iter()
+            .map(|k| k.tenant().map(|t| t.as_str()))
+            .collect();
+        assert_eq!(tenants, [Some("ops-north"), None]);
+        assert_eq!(c.admin_api_keys, [ApiKey::new(admin).unwrap()]);
+        assert!(ServiceConfig::default().admin_api_keys.is_empty());
+        let e = Cli::try_parse_from(["bpu-ssp", "--admin-api-key", "short-admin"]).unwrap_err();
+        assert!(e.to_string().contains("an admin API key"), "{e}");
+        assert!(!e.to_string().contains("short-admin"), "{e}");
     }
 
     #[test]

@@ -69,6 +69,7 @@ pub async fn open_store_async(config: &ServiceConfig) -> Result<Arc<dyn JobStore
 /// on a thread of a tokio runtime's blocking pool, where the callback worker
 /// starts.
 pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppState, String> {
+    let api_keys = auth::ApiKeys::new(&config.api_keys, &config.admin_api_keys).map_err(|e| e.to_string())?;
     let instance = instance_name();
     let (runner, requeued) = Runner::start(
         RunnerConfig {
@@ -102,11 +103,7 @@ pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppStat
             "unfinished jobs from the last run are queued again"
         );
     }
-    Ok(AppState::new(
-        runner,
-        config.max_body_bytes,
-        auth::ApiKeys::new(&config.api_keys),
-    )
+    Ok(AppState::new(runner, config.max_body_bytes, api_keys)
     .with_cors_origins(config.cors_allow_origins.clone())
     .with_callbacks(policy, deliverer))
 }

@@ -8,17 +8,24 @@
 //! each of them in constant time (the digests have one length, so neither
 //! a key's content nor its length shows in the timing). A key never appears
 //! in a log line, a span, a `Debug` output or an error message.
+//!
+//! Tenants: a key belongs to a named tenant (`--api-key NAME=KEY`) or, as a
+//! plain key, to the default tenant; a job belongs to the tenant whose key
+//! submitted it, and other tenants' keys see no trace of it (404, as for no
+//! job). Admin keys (`--admin-api-key`) see and manage every job. Without
+//! any key configured, everyone is one tenant that sees every job.
 
 use std::ffi::OsStr;
 use std::fmt;
 use std::sync::Arc;
 
-use axum::extract::{Request, State};
+use axum::extract::{FromRequestParts, Request, State};
+use axum::http::request::Parts;
 use axum::http::{header, HeaderMap};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use sha2::{Digest, Sha256};
-use subtle::{Choice, ConstantTimeEq};
+use subtle::{Choice, ConditionallySelectable, ConstantTimeEq};
 
 use super::error::{ApiError, AuthFailure};
 
@@ -26,15 +33,74 @@ use super::error::{ApiError, AuthFailure};
 pub const MIN_KEY_LEN: usize = 16;
 /// Most characters of a key.
 pub const MAX_KEY_LEN: usize = 1024;
+/// Most characters of a tenant's name.
+pub const MAX_TENANT_LEN: usize = 64;
 
-/// One configured API key. Its `Debug` output never shows it.
+/// The rule of a tenant's name, for messages and the docs.
+pub const TENANT_RULE: &str =
+    "1 to 64 lowercase ASCII letters, digits, `-`, `_` or `.`, starting with a letter or a digit";
+
+/// The name of a tenant: the operator that owns the jobs its keys submit.
+/// Jobs are stored under this name, never under a key, so that a tenant's
+/// keys can be replaced without losing its jobs.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct Tenant(String);
+
+impl Tenant {
+    /// A name of [`TENANT_RULE`]'s form. It cannot contain a space, which
+    /// [`scoped_idempotency_key`] relies on.
+    pub fn new(name: impl Into<String>) -> Result<Self, String> {
+        let name = name.into();
+        let first_ok = name
+            .bytes()
+            .next()
+            .is_some_and(|b| b.is_ascii_lowercase() || b.is_ascii_digit());
+        let rest_ok = name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || matches!(b, b'-' | b'_' | b'.'));
+        if !first_ok || !rest_ok || name.len() > MAX_TENANT_LEN {
+            return Err(format!("a tenant's name must be {TENANT_RULE}, got {name:?}"));
+        }
+        Ok(Tenant(name))
+    }
+
+    /// The name.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl fmt::Display for Tenant {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// The `Idempotency-Key` as stored for a job of `owner`: a named tenant's
+/// keys are prefixed with its name and a space, which neither a key nor a
+/// name can contain, so that two tenants using the same key get two jobs.
+/// Keys of the default tenant are stored as sent, as earlier builds stored
+/// them, so that a retry across an upgrade still finds its job.
+pub fn scoped_idempotency_key(owner: Option<&str>, key: &str) -> String {
+    match owner {
+        Some(tenant) => format!("{tenant} {key}"),
+        None => key.to_string(),
+    }
+}
+
+/// One configured API key, with the tenant it belongs to (none: the
+/// default tenant). Its `Debug` output never shows the key.
 #[derive(Clone, PartialEq, Eq)]
-pub struct ApiKey(String);
+pub struct ApiKey {
+    tenant: Option<Tenant>,
+    key: String,
+}
 
 impl ApiKey {
-    /// A key of [`MIN_KEY_LEN`] to [`MAX_KEY_LEN`] visible ASCII characters
-    /// other than `,` (the separator of `BPU_SSP_API_KEYS`). The error says
-    /// which rule the key breaks, never the key.
+    /// A key of the default tenant: [`MIN_KEY_LEN`] to [`MAX_KEY_LEN`]
+    /// visible ASCII characters other than `,` (the separator of
+    /// `BPU_SSP_API_KEYS`). The error says which rule the key breaks, never
+    /// the key.
     pub fn new(key: impl Into<String>) -> Result<Self, String> {
         let key = key.into();
         if !key.bytes().all(|b| b.is_ascii_graphic() && b != b',') {
@@ -48,21 +114,58 @@ impl ApiKey {
         if key.len() > MAX_KEY_LEN {
             return Err(format!("must be at most {MAX_KEY_LEN} characters long"));
         }
-        Ok(ApiKey(key))
+        Ok(ApiKey { tenant: None, key })
+    }
+
+    /// A key of `tenant`, by the rules of [`ApiKey::new`].
+    pub fn for_tenant(tenant: Tenant, key: impl Into<String>) -> Result<Self, String> {
+        Ok(ApiKey {
+            tenant: Some(tenant),
+            ..ApiKey::new(key)?
+        })
+    }
+
+    /// A key as `--api-key` takes it: `NAME=KEY` when the text before the
+    /// first `=` is a tenant's name ([`TENANT_RULE`]), else a plain key of
+    /// the default tenant. Keys from `openssl rand -hex 32` or `-base64 32`
+    /// read as plain keys: hex has no `=`, and base64 before its padding
+    /// has capitals, `+` or `/`, which no name has.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s.split_once('=').map(|(name, key)| (Tenant::new(name), key)) {
+            Some((Ok(tenant), key)) => ApiKey::for_tenant(tenant, key),
+            _ => ApiKey::new(s),
+        }
+    }
+
+    /// The tenant the key belongs to; none for the default tenant.
+    pub fn tenant(&self) -> Option<&Tenant> {
+        self.tenant.as_ref()
     }
 }
 
 impl fmt::Debug for ApiKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("ApiKey(<redacted>)")
+        match &self.tenant {
+            Some(t) => write!(f, "ApiKey({t}=<redacted>)"),
+            None => f.write_str("ApiKey(<redacted>)"),
+        }
     }
 }
 
-/// Parses `--api-key` and `BPU_SSP_API_KEYS` into [`ApiKey`]s. Unlike a
-/// plain value parser, whose error would quote the value, its error names
-/// the rule only.
+/// Parses `--api-key` and `BPU_SSP_API_KEYS` ([`ApiKey::parse`], `NAME=KEY`
+/// or a plain key), or with [`ApiKeyParser::ADMIN`] `--admin-api-key` and
+/// `BPU_SSP_ADMIN_API_KEYS` (plain keys only). Unlike a plain value parser,
+/// whose error would quote the value, its error names the rule only.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct ApiKeyParser;
+pub struct ApiKeyParser {
+    admin: bool,
+}
+
+impl ApiKeyParser {
+    /// The parser of admin keys, which belong to no tenant: the whole
+    /// value is the key.
+    pub const ADMIN: ApiKeyParser = ApiKeyParser { admin: true };
+}
 
 impl clap::builder::TypedValueParser for ApiKeyParser {
     type Value = ApiKey;
@@ -74,23 +177,100 @@ impl clap::builder::TypedValueParser for ApiKeyParser {
         value: &OsStr,
     ) -> Result<ApiKey, clap::Error> {
         let parsed = match value.to_str() {
-            Some(s) => ApiKey::new(s),
+            Some(s) if self.admin => ApiKey::new(s),
+            Some(s) => ApiKey::parse(s),
             None => Err("must consist of visible ASCII characters".into()),
+        };
+        let what = if self.admin {
+            "an admin API key (--admin-api-key or BPU_SSP_ADMIN_API_KEYS)"
+        } else {
+            "an API key (--api-key or BPU_SSP_API_KEYS)"
         };
         parsed.map_err(|rule| {
             clap::Error::raw(
                 clap::error::ErrorKind::ValueValidation,
-                format!("an API key (--api-key or BPU_SSP_API_KEYS) {rule}; the value is not shown\n"),
+                format!("{what} {rule}; the value is not shown\n"),
             )
             .with_cmd(cmd)
         })
     }
 }
 
-/// The configured keys, as digests; cheap to clone.
+/// Who a request comes from, as its key says; the `/v1` middleware puts it
+/// in the request's extensions, where handlers take it from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Caller {
+    /// No key is configured: everyone is one tenant, which sees every job.
+    Open,
+    /// An admin key: sees and manages every job; the jobs it submits
+    /// belong to the default tenant.
+    Admin,
+    /// A tenant's key: its own jobs only. `None` is the default tenant, of
+    /// the plain keys, which also owns the jobs stored without an owner
+    /// (those of builds before tenants).
+    Tenant(Option<Tenant>),
+}
+
+impl Caller {
+    /// The owner of the jobs it submits (none: the default tenant).
+    pub fn owner(&self) -> Option<&str> {
+        match self {
+            Caller::Tenant(Some(t)) => Some(t.as_str()),
+            _ => None,
+        }
+    }
+
+    /// Whether it sees every job (and may filter the list by owner).
+    pub fn sees_all(&self) -> bool {
+        matches!(self, Caller::Open | Caller::Admin)
+    }
+
+    /// Whether it may see and manage a job of `owner`.
+    pub fn may_access(&self, owner: Option<&str>) -> bool {
+        self.sees_all() || self.owner() == owner
+    }
+
+    /// Whose jobs its list shows: all (none), or only those of one owner.
+    pub fn list_scope(&self) -> Option<Option<String>> {
+        (!self.sees_all()).then(|| self.owner().map(str::to_string))
+    }
+}
+
+impl<S: Send + Sync> FromRequestParts<S> for Caller {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, _state: &S) -> Result<Self, Self::Rejection> {
+        parts
+            .extensions
+            .get::<Caller>()
+            .cloned()
+            .ok_or_else(|| ApiError::Internal("a /v1 route without the API key middleware".into()))
+    }
+}
+
+/// The same key configured for two callers: which one a request is from
+/// would be undefined, so the service does not start.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("one API key is configured as {first} and as {second}; a key must belong to one tenant (or be an admin key)")]
+pub struct KeyConflict {
+    first: String,
+    second: String,
+}
+
+fn describe(caller: &Caller) -> String {
+    match caller {
+        Caller::Tenant(Some(t)) => format!("a key of tenant {t:?}"),
+        Caller::Tenant(None) => "a plain key".into(),
+        Caller::Admin | Caller::Open => "an admin key".into(),
+    }
+}
+
+/// The configured keys, as digests with the caller each stands for; cheap
+/// to clone.
 #[derive(Clone, Default)]
 pub struct ApiKeys {
     digests: Arc<[[u8; 32]]>,
+    callers: Arc<[Caller]>,
 }
 
 fn digest(bytes: &[u8]) -> [u8; 32] {
@@ -98,11 +278,36 @@ fn digest(bytes: &[u8]) -> [u8; 32] {
 }
 
 impl ApiKeys {
-    /// The checker for `keys`; with none, every request passes.
-    pub fn new(keys: &[ApiKey]) -> Self {
-        ApiKeys {
-            digests: keys.iter().map(|k| digest(k.0.as_bytes())).collect(),
+    /// The checker for tenants' `keys` and `admin` keys; with none, every
+    /// request passes as [`Caller::Open`]. A key given twice for one caller
+    /// counts once; one given for two callers is a [`KeyConflict`].
+    pub fn new(keys: &[ApiKey], admin: &[ApiKey]) -> Result<Self, KeyConflict> {
+        let mut digests: Vec<[u8; 32]> = Vec::new();
+        let mut callers: Vec<Caller> = Vec::new();
+        let all = keys
+            .iter()
+            .map(|k| (k, Caller::Tenant(k.tenant.clone())))
+            .chain(admin.iter().map(|k| (k, Caller::Admin)));
+        for (key, caller) in all {
+            let d = digest(key.key.as_bytes());
+            match digests.iter().position(|known| *known == d) {
+                Some(i) if callers[i] == caller => {}
+                Some(i) => {
+                    return Err(KeyConflict {
+                        first: describe(&callers[i]),
+                        second: describe(&caller),
+                    })
+                }
+                None => {
+                    digests.push(d);
+                    callers.push(caller);
+                }
+            }
         }
+        Ok(ApiKeys {
+            digests: digests.into(),
+            callers: callers.into(),
+        })
     }
 
     /// Whether any key is configured (and so `/v1` routes need one).
@@ -110,12 +315,12 @@ impl ApiKeys {
         !self.digests.is_empty()
     }
 
-    /// Whether `headers` carry `Authorization: Bearer <key>` with a
-    /// configured key (always, when none is configured). The scheme is
-    /// case-insensitive (RFC 7235).
-    pub fn check(&self, headers: &HeaderMap) -> Result<(), AuthFailure> {
+    /// Who `headers` come from: the caller of the configured key in their
+    /// `Authorization: Bearer <key>` ([`Caller::Open`] when none is
+    /// configured). The scheme is case-insensitive (RFC 7235).
+    pub fn check(&self, headers: &HeaderMap) -> Result<Caller, AuthFailure> {
         if !self.required() {
-            return Ok(());
+            return Ok(Caller::Open);
         }
         let value = headers.get(header::AUTHORIZATION).ok_or(AuthFailure::Missing)?;
         let value = value.to_str().map_err(|_| AuthFailure::Malformed)?;
@@ -125,13 +330,18 @@ impl ApiKeys {
             return Err(AuthFailure::Malformed);
         }
         let presented = digest(token.as_bytes());
-        // Every digest is compared, with no early exit.
-        let matched = self
-            .digests
-            .iter()
-            .fold(Choice::from(0), |acc, d| acc | d.ct_eq(&presented));
+        // Every digest is compared, with no early exit, and the match is
+        // picked without a branch on it: the timing shows neither whether
+        // nor which key matched.
+        let mut matched = Choice::from(0);
+        let mut index = 0u32;
+        for (i, d) in self.digests.iter().enumerate() {
+            let eq = d.ct_eq(&presented);
+            index.conditional_assign(&(i as u32), eq);
+            matched |= eq;
+        }
         if bool::from(matched) {
-            Ok(())
+            Ok(self.callers[index as usize].clone())
         } else {
             Err(AuthFailure::Invalid)
         }
@@ -147,11 +357,14 @@ impl fmt::Debug for ApiKeys {
 }
 
 /// Middleware of the `/v1` routes: passes a request with a valid key (or
-/// any request, when no key is configured), answers 401 otherwise, before
-/// the body is read.
-pub async fn require_api_key(State(keys): State<ApiKeys>, request: Request, next: Next) -> Response {
+/// any request, when no key is configured) with its [`Caller`] in its
+/// extensions, answers 401 otherwise, before the body is read.
+pub async fn require_api_key(State(keys): State<ApiKeys>, mut request: Request, next: Next) -> Response {
     match keys.check(request.headers()) {
-        Ok(()) => next.run(request).await,
+        Ok(caller) => {
+            request.extensions_mut().insert(caller);
+            next.run(request).await
+        }
         Err(failure) => ApiError::Unauthorized(failure).into_response(),
     }
 }
@@ -172,10 +385,16 @@ mod tests {
 
     #[test]
     fn a_configured_key_passes_in_any_case_of_the_scheme_and_others_fail() {
-        let keys = ApiKeys::new(&[ApiKey::new(KEY).unwrap(), ApiKey::new(OTHER).unwrap()]);
+        let keys = ApiKeys::new(&[ApiKey::new(KEY).unwrap(), ApiKey::new(OTHER).unwrap()], &[]).unwrap();
         assert!(keys.required());
-        assert_eq!(keys.check(&with_auth(&format!("Bearer {KEY}"))), Ok(()));
-        assert_eq!(keys.check(&with_auth(&format!("bearer {OTHER}"))), Ok(()));
+        assert_eq!(
+            keys.check(&with_auth(&format!("Bearer {KEY}"))),
+            Ok(Caller::Tenant(None))
+        );
+        assert_eq!(
+            keys.check(&with_auth(&format!("bearer {OTHER}"))),
+            Ok(Caller::Tenant(None))
+        );
         assert_eq!(keys.check(&HeaderMap::new()), Err(AuthFailure::Missing));
         assert_eq!(
             keys.check(&with_auth(&format!("Bearer {KEY}x"))),
@@ -194,10 +413,10 @@ mod tests {
 
     #[test]
     fn without_keys_every_request_passes() {
-        let keys = ApiKeys::new(&[]);
+        let keys = ApiKeys::new(&[], &[]).unwrap();
         assert!(!keys.required());
-        assert_eq!(keys.check(&HeaderMap::new()), Ok(()));
-        assert_eq!(keys.check(&with_auth("Bearer whatever")), Ok(()));
+        assert_eq!(keys.check(&HeaderMap::new()), Ok(Caller::Open));
+        assert_eq!(keys.check(&with_auth("Bearer whatever")), Ok(Caller::Open));
     }
 
     #[test]
@@ -218,9 +437,65 @@ mod tests {
     #[test]
     fn debug_output_shows_no_key() {
         let key = ApiKey::new(KEY).unwrap();
-        let keys = ApiKeys::new(std::slice::from_ref(&key));
-        let shown = format!("{key:?} {keys:?}");
-        assert!(!shown.contains(KEY), "{shown}");
+        let named = ApiKey::parse(&format!("ops-north={OTHER}")).unwrap();
+        let keys = ApiKeys::new(std::slice::from_ref(&key), &[]).unwrap();
+        let shown = format!("{key:?} {keys:?} {named:?}");
+        assert!(!shown.contains(KEY) && !shown.contains(OTHER), "{shown}");
+        assert!(shown.contains("ops-north="), "{shown}");
         assert!(shown.contains("count: 1"), "{shown}");
+    }
+
+    #[test]
+    fn a_key_names_its_tenant_before_an_equals_sign_and_plain_keys_stay_plain() {
+        let named = ApiKey::parse(&format!("ops-north={KEY}")).unwrap();
+        assert_eq!(named.tenant().map(Tenant::as_str), Some("ops-north"));
+        assert_eq!(named.key, KEY);
+        assert_eq!(ApiKey::parse(KEY).unwrap().tenant(), None);
+        // base64 with its padding, and text before `=` that is no name.
+        for plain in ["Q2hhbmdlIG1lIHBsZWFzZSE=", "Ops=k-0123456789abcdef", "=k-0123456789abcdef"] {
+            let key = ApiKey::parse(plain).unwrap();
+            assert_eq!((key.tenant(), key.key.as_str()), (None, plain));
+        }
+        let rule = ApiKey::parse("ops-north=short").unwrap_err();
+        assert!(rule.contains("at least 16") && !rule.contains("short"), "{rule}");
+        for bad in ["", "-ops", "Ops", "ops north", &"a".repeat(MAX_TENANT_LEN + 1)] {
+            assert!(Tenant::new(bad).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn each_key_stands_for_its_tenant_or_for_an_admin() {
+        let north = Tenant::new("ops-north").unwrap();
+        let rotated = "k-rotated-0123456789";
+        let admin = "k-admin-0123456789ab";
+        let keys = ApiKeys::new(
+            &[
+                ApiKey::for_tenant(north.clone(), KEY).unwrap(),
+                ApiKey::for_tenant(north.clone(), rotated).unwrap(),
+                ApiKey::new(OTHER).unwrap(),
+            ],
+            &[ApiKey::new(admin).unwrap()],
+        )
+        .unwrap();
+        let caller = |k: &str| keys.check(&with_auth(&format!("Bearer {k}"))).unwrap();
+        assert_eq!(caller(KEY), Caller::Tenant(Some(north.clone())));
+        assert_eq!(caller(rotated), Caller::Tenant(Some(north)));
+        assert_eq!(caller(OTHER), Caller::Tenant(None));
+        assert_eq!(caller(admin), Caller::Admin);
+        assert!(caller(admin).may_access(Some("ops-north")) && caller(admin).list_scope().is_none());
+        assert!(!caller(OTHER).may_access(Some("ops-north")));
+        assert!(caller(OTHER).may_access(None));
+        assert_eq!(caller(KEY).list_scope(), Some(Some("ops-north".to_string())));
+    }
+
+    #[test]
+    fn one_key_for_two_tenants_or_for_a_tenant_and_an_admin_is_refused_without_showing_it() {
+        let a = ApiKey::parse(&format!("a={KEY}")).unwrap();
+        let b = ApiKey::parse(&format!("b={KEY}")).unwrap();
+        let e = ApiKeys::new(&[a.clone(), b], &[]).unwrap_err().to_string();
+        assert!(e.contains("\"a\"") && e.contains("\"b\"") && !e.contains(KEY), "{e}");
+        let e = ApiKeys::new(std::slice::from_ref(&a), &[ApiKey::new(KEY).unwrap()]).unwrap_err();
+        assert!(e.to_string().contains("admin"), "{e}");
+        assert!(ApiKeys::new(&[a.clone(), a], &[]).is_ok(), "the same key twice for one tenant");
     }
 }

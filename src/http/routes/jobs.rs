@@ -1,11 +1,12 @@
 //! The job routes. They convert, hand the store work to the blocking pool
 //! through the runner and await it; none of them computes or blocks.
 
-use axum::extract::State;
+use axum::extract::{Query, State};
 use axum::http::{header, HeaderMap, HeaderName, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
+use crate::http::auth::{scoped_idempotency_key, Caller, Tenant, TENANT_RULE};
 use crate::http::convert::job_request::submission;
 use crate::http::error::ApiError;
 use crate::http::examples;
@@ -16,6 +17,23 @@ use crate::http::AppState;
 use crate::jobs::runner::RETRY_AFTER_SECS;
 use crate::jobs::store::{Cancelled, ListFilter};
 use crate::jobs::{Deleted, SubmitError, Submitted};
+
+/// Job `id`, if `caller` may see it. A job of another tenant is answered
+/// exactly as a job that does not exist, so that its existence does not
+/// show; a job's owner never changes, so a check before a cancel or a
+/// delete stays true for it.
+pub(crate) async fn visible_job(
+    state: &AppState,
+    caller: &Caller,
+    id: crate::jobs::JobId,
+) -> Result<crate::jobs::Job, ApiError> {
+    state
+        .runner()
+        .get(id)
+        .await?
+        .filter(|job| caller.may_access(job.owner.as_deref()))
+        .ok_or(ApiError::JobNotFound(id))
+}
 
 impl From<SubmitError> for ApiError {
     fn from(e: SubmitError) -> Self {
@@ -54,7 +72,11 @@ impl From<SubmitError> for ApiError {
 /// job the first request made (202 with `Idempotent-Replayed: true`, even
 /// when the queue is full) instead of a new job; the same key with a
 /// different body is a 422. Keys are kept as long as their job (see
-/// `--retention`).
+/// `--retention`), and each tenant has its own: the same key sent with
+/// another tenant's API key makes another job.
+///
+/// The job belongs to the tenant of the API key that submitted it: other
+/// tenants' keys get 404 for it, as for a job that does not exist.
 #[utoipa::path(
     post,
     path = "/v1/jobs",
@@ -108,13 +130,16 @@ impl From<SubmitError> for ApiError {
 )]
 pub async fn submit_job(
     State(state): State<AppState>,
+    caller: Caller,
     headers: HeaderMap,
     body: JobBody,
 ) -> Result<Response, ApiError> {
-    let key = idempotency_key(&headers)?.map(str::to_string);
-    let new = submission(&body.request, key, state.callback_policy())
+    let owner = caller.owner();
+    let key = idempotency_key(&headers)?.map(|k| scoped_idempotency_key(owner, k));
+    let mut new = submission(&body.request, key, state.callback_policy())
         .map_err(|e| body.locate(e))?
         .new;
+    new.job.owner = owner.map(str::to_string);
     let (job, replayed) = match state.runner().submit(new).await? {
         Submitted::Accepted(job) => (job, false),
         Submitted::Replayed(job) => (job, true),
@@ -162,28 +187,76 @@ fn idempotency_key(headers: &HeaderMap) -> Result<Option<&str>, ApiError> {
     Ok(Some(key))
 }
 
+/// Whose jobs an admin's list shows (`?owner=`); documented with the
+/// operation, beside [`ListQuery`].
+#[derive(Debug, serde::Deserialize)]
+pub struct OwnerQuery {
+    /// A tenant's name.
+    pub owner: Option<String>,
+}
+
 /// List jobs, newest first.
 ///
 /// Filter by `well_id` and `status`; page with `limit` and the `next_cursor`
 /// of the previous page. Every unfinished job is listed; finished ones are
 /// kept for `--retention` (default 30 days) after they finished.
+///
+/// A tenant's API key lists that tenant's jobs only; an admin key lists
+/// every job, or with `owner` those of one tenant.
 #[utoipa::path(
     get,
     path = "/v1/jobs",
     tag = "jobs",
-    params(ListQuery),
+    params(
+        ListQuery,
+        ("owner" = Option<String>, Query,
+         description = "Admin keys only: only the jobs of this tenant (its name in `--api-key NAME=KEY`).",
+         example = "ops-north"),
+    ),
     responses(
         (status = 200, description = "One page of jobs.", body = JobList),
-        (status = 400, description = "A query parameter is invalid.", body = ErrorBody,
-         example = json!(examples::error("invalid_query", "limit: must be an integer from 1 to 100, got \"0\"", Some("limit")))),
+        (status = 400, description = "A query parameter is invalid, or `owner` is given without an admin key.", body = ErrorBody,
+         examples(
+            ("invalid_query" = (value = json!(examples::error("invalid_query",
+                "limit: must be an integer from 1 to 100, got \"0\"", Some("limit"))))),
+            ("owner_needs_admin" = (value = json!(examples::error("invalid_query",
+                "owner: only an admin API key may list the jobs of another tenant", Some("owner"))))),
+         )),
         (status = 503, description = "The store is unavailable.", body = ErrorBody,
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn list_jobs(State(state): State<AppState>, params: ListParams) -> Result<Json<JobList>, ApiError> {
+pub async fn list_jobs(
+    State(state): State<AppState>,
+    caller: Caller,
+    params: ListParams,
+    owner: Result<Query<OwnerQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Json<JobList>, ApiError> {
+    let bad_owner = |message: String| ApiError::InvalidQuery {
+        field: Some("owner".into()),
+        message: format!("owner: {message}"),
+    };
+    let owner = owner.map_err(|e| bad_owner(e.body_text()))?.0.owner;
+    // An empty owner (`?owner=`) means no filter, as forms send it.
+    let owner = match owner.filter(|o| !o.is_empty()) {
+        None => caller.list_scope(),
+        Some(name) if caller.owner() == Some(name.as_str()) => caller.list_scope(),
+        Some(_) if !caller.sees_all() => {
+            return Err(bad_owner(
+                "only an admin API key may list the jobs of another tenant".into(),
+            ))
+        }
+        Some(name) => Some(Some(
+            Tenant::new(name)
+                .map_err(|_| bad_owner(format!("must be a tenant's name, {TENANT_RULE}")))?
+                .as_str()
+                .to_string(),
+        )),
+    };
     let filter = ListFilter {
         well_id: params.well_id,
         status: params.status,
+        owner,
     };
     let page = state.runner().list(filter, params.cursor, params.limit).await?;
     Ok(Json(JobList {
@@ -202,14 +275,14 @@ pub async fn list_jobs(State(state): State<AppState>, params: ListParams) -> Res
         (status = 200, description = "The job.", body = Job, example = json!(examples::job_succeeded())),
         (status = 400, description = "The id is not a UUID.", body = ErrorBody,
          example = json!(examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")))),
-        (status = 404, description = "No job has this id.", body = ErrorBody,
+        (status = 404, description = "No job has this id (or it is another tenant's).", body = ErrorBody,
          example = json!(examples::error("job_not_found", "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
         (status = 503, description = "The store is unavailable.", body = ErrorBody,
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn get_job(State(state): State<AppState>, JobId(id): JobId) -> Result<Json<Job>, ApiError> {
-    let job = state.runner().get(id).await?.ok_or(ApiError::JobNotFound(id))?;
+pub async fn get_job(State(state): State<AppState>, caller: Caller, JobId(id): JobId) -> Result<Json<Job>, ApiError> {
+    let job = visible_job(&state, &caller, id).await?;
     Ok(Json(Job::from(&job)))
 }
 
@@ -227,7 +300,7 @@ pub async fn get_job(State(state): State<AppState>, JobId(id): JobId) -> Result<
         (status = 200, description = "Cancelled.", body = Job),
         (status = 400, description = "The id is not a UUID.", body = ErrorBody,
          example = json!(examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")))),
-        (status = 404, description = "No job has this id.", body = ErrorBody,
+        (status = 404, description = "No job has this id (or it is another tenant's).", body = ErrorBody,
          example = json!(examples::error("job_not_found", "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
         (status = 409, description = "The job has already finished.", body = ErrorBody,
          example = json!(examples::error("job_finished",
@@ -236,7 +309,12 @@ pub async fn get_job(State(state): State<AppState>, JobId(id): JobId) -> Result<
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn cancel_job(State(state): State<AppState>, JobId(id): JobId) -> Result<Json<Job>, ApiError> {
+pub async fn cancel_job(
+    State(state): State<AppState>,
+    caller: Caller,
+    JobId(id): JobId,
+) -> Result<Json<Job>, ApiError> {
+    visible_job(&state, &caller, id).await?;
     match state.runner().cancel(id).await? {
         Cancelled::Done(job) => Ok(Json(Job::from(&*job))),
         Cancelled::NotFound => Err(ApiError::JobNotFound(id)),
@@ -258,13 +336,18 @@ pub async fn cancel_job(State(state): State<AppState>, JobId(id): JobId) -> Resu
         (status = 204, description = "Deleted."),
         (status = 400, description = "The id is not a UUID.", body = ErrorBody,
          example = json!(examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")))),
-        (status = 404, description = "No job has this id.", body = ErrorBody,
+        (status = 404, description = "No job has this id (or it is another tenant's).", body = ErrorBody,
          example = json!(examples::error("job_not_found", "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
         (status = 503, description = "The store is unavailable.", body = ErrorBody,
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn delete_job(State(state): State<AppState>, JobId(id): JobId) -> Result<StatusCode, ApiError> {
+pub async fn delete_job(
+    State(state): State<AppState>,
+    caller: Caller,
+    JobId(id): JobId,
+) -> Result<StatusCode, ApiError> {
+    visible_job(&state, &caller, id).await?;
     match state.runner().delete(id).await? {
         Deleted::Done(status) => {
             tracing::info!(job_id = %id, status = status.as_str(), "job deleted");

@@ -6,8 +6,10 @@ use axum::extract::State;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
 
+use crate::http::auth::Caller;
 use crate::http::error::ApiError;
 use crate::http::examples;
+use crate::http::routes::jobs::visible_job;
 use crate::http::extract::JobId;
 use crate::http::wire::ErrorBody;
 use crate::http::AppState;
@@ -34,7 +36,7 @@ const SVG: HeaderValue = HeaderValue::from_static("image/svg+xml");
         (status = 200, description = "The fit plot (an SVG document).", content_type = "image/svg+xml", body = String),
         (status = 400, description = "The id is not a UUID.", body = ErrorBody,
          example = json!(examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")))),
-        (status = 404, description = "No job has this id (or it was deleted).", body = ErrorBody,
+        (status = 404, description = "No job has this id (or it was deleted, or it is another tenant's).", body = ErrorBody,
          example = json!(examples::error("job_not_found", "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
         (status = 409, description = "The job has not succeeded (queued, running, failed or cancelled), so there is no fit to plot.",
          body = ErrorBody,
@@ -44,9 +46,9 @@ const SVG: HeaderValue = HeaderValue::from_static("image/svg+xml");
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn fit_plot(State(state): State<AppState>, JobId(id): JobId) -> Result<Response, ApiError> {
+pub async fn fit_plot(State(state): State<AppState>, caller: Caller, JobId(id): JobId) -> Result<Response, ApiError> {
     let runner = state.runner();
-    let job = runner.get(id).await?.ok_or(ApiError::JobNotFound(id))?;
+    let job = visible_job(&state, &caller, id).await?;
     if job.status != JobStatus::Succeeded {
         return Err(ApiError::JobNotSucceeded {
             id,
