@@ -104,8 +104,8 @@ pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppStat
         );
     }
     Ok(AppState::new(runner, config.max_body_bytes, api_keys)
-    .with_cors_origins(config.cors_allow_origins.clone())
-    .with_callbacks(policy, deliverer))
+        .with_cors_origins(config.cors_allow_origins.clone())
+        .with_callbacks(policy, deliverer))
 }
 
 /// How [`serve`] treats connections and finished jobs.

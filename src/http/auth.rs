@@ -452,7 +452,11 @@ mod tests {
         assert_eq!(named.key, KEY);
         assert_eq!(ApiKey::parse(KEY).unwrap().tenant(), None);
         // base64 with its padding, and text before `=` that is no name.
-        for plain in ["Q2hhbmdlIG1lIHBsZWFzZSE=", "Ops=k-0123456789abcdef", "=k-0123456789abcdef"] {
+        for plain in [
+            "Q2hhbmdlIG1lIHBsZWFzZSE=",
+            "Ops=k-0123456789abcdef",
+            "=k-0123456789abcdef",
+        ] {
             let key = ApiKey::parse(plain).unwrap();
             assert_eq!((key.tenant(), key.key.as_str()), (None, plain));
         }
@@ -493,9 +497,15 @@ mod tests {
         let a = ApiKey::parse(&format!("a={KEY}")).unwrap();
         let b = ApiKey::parse(&format!("b={KEY}")).unwrap();
         let e = ApiKeys::new(&[a.clone(), b], &[]).unwrap_err().to_string();
-        assert!(e.contains("\"a\"") && e.contains("\"b\"") && !e.contains(KEY), "{e}");
+        assert!(
+            e.contains("\"a\"") && e.contains("\"b\"") && !e.contains(KEY),
+            "{e}"
+        );
         let e = ApiKeys::new(std::slice::from_ref(&a), &[ApiKey::new(KEY).unwrap()]).unwrap_err();
         assert!(e.to_string().contains("admin"), "{e}");
-        assert!(ApiKeys::new(&[a.clone(), a], &[]).is_ok(), "the same key twice for one tenant");
+        assert!(
+            ApiKeys::new(&[a.clone(), a], &[]).is_ok(),
+            "the same key twice for one tenant"
+        );
     }
 }

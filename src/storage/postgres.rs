@@ -423,7 +423,14 @@ impl JobStore for PostgresStore {
                      AND ($2::text IS NULL OR well_id = $2) AND ($3::text IS NULL OR status = $3) \
                      AND (NOT $5 OR ($6::text IS NULL AND tenant IS NULL) OR tenant = $6) \
                      ORDER BY seq DESC LIMIT $4",
-                    &[&before, &filter.well_id, &status, &(limit as i64 + 1), &by_owner, &owner],
+                    &[
+                        &before,
+                        &filter.well_id,
+                        &status,
+                        &(limit as i64 + 1),
+                        &by_owner,
+                        &owner,
+                    ],
                 )
                 .await
                 .map_err(unavailable)?;

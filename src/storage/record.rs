@@ -836,8 +836,14 @@ mod tests {
     fn an_owner_round_trips_and_a_record_without_one_reads_back_as_the_default_tenants() {
         let mut job = Job::queued(Some("W-3".into()), IdentifyConfig::paper(), Fingerprint([2; 32]));
         let plain: serde_json::Value = serde_json::from_slice(&encode_job(&job)).unwrap();
-        assert!(plain.get("owner").is_none(), "records without an owner are as before");
-        assert_eq!(decode_job(&serde_json::to_vec(&plain).unwrap()).unwrap().0.owner, None);
+        assert!(
+            plain.get("owner").is_none(),
+            "records without an owner are as before"
+        );
+        assert_eq!(
+            decode_job(&serde_json::to_vec(&plain).unwrap()).unwrap().0.owner,
+            None
+        );
         job.owner = Some("ops-north".into());
         let (back, _) = decode_job(&encode_job(&job)).unwrap();
         assert_eq!(back, job);

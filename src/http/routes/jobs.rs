@@ -281,7 +281,11 @@ pub async fn list_jobs(
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn get_job(State(state): State<AppState>, caller: Caller, JobId(id): JobId) -> Result<Json<Job>, ApiError> {
+pub async fn get_job(
+    State(state): State<AppState>,
+    caller: Caller,
+    JobId(id): JobId,
+) -> Result<Json<Job>, ApiError> {
     let job = visible_job(&state, &caller, id).await?;
     Ok(Json(Job::from(&job)))
 }

@@ -9,8 +9,8 @@ use axum::response::{IntoResponse, Response};
 use crate::http::auth::Caller;
 use crate::http::error::ApiError;
 use crate::http::examples;
-use crate::http::routes::jobs::visible_job;
 use crate::http::extract::JobId;
+use crate::http::routes::jobs::visible_job;
 use crate::http::wire::ErrorBody;
 use crate::http::AppState;
 use crate::jobs::JobStatus;
@@ -46,7 +46,11 @@ const SVG: HeaderValue = HeaderValue::from_static("image/svg+xml");
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn fit_plot(State(state): State<AppState>, caller: Caller, JobId(id): JobId) -> Result<Response, ApiError> {
+pub async fn fit_plot(
+    State(state): State<AppState>,
+    caller: Caller,
+    JobId(id): JobId,
+) -> Result<Response, ApiError> {
     let runner = state.runner();
     let job = visible_job(&state, &caller, id).await?;
     if job.status != JobStatus::Succeeded {
