@@ -164,7 +164,7 @@ pub struct ServeArgs {
     /// environment variable takes a comma-separated list (the flag, if
     /// given, replaces it). At least 16 visible ASCII characters, no commas.
     /// Without any key the API is open: configure keys in production.
-    #[arg(long = "api-key", value_name = "[NAME=]KEY", env = "BPU_SSP_API_KEYS", hide_env_values = true,
+    #[arg(long = "api-key", value_name = "KEY", env = "BPU_SSP_API_KEYS", hide_env_values = true,
           value_delimiter = ',', value_parser = ApiKeyParser::default(), global = true)]
     pub api_keys: Vec<ApiKey>,
     /// An admin API key: it sees and manages every tenant's jobs (and may

@@ -210,8 +210,8 @@ pub struct OwnerQuery {
     params(
         ListQuery,
         ("owner" = Option<String>, Query,
-         description = "Admin keys only: only the jobs of this tenant (its name in `--api-key NAME=KEY`).",
-         example = "ops-north"),
+         description = "Admin keys only: only the jobs of this tenant (its name in `--api-key NAME=KEY`); empty: every job.",
+         pattern = "^([a-z0-9][a-z0-9._-]{0,63})?$", example = "ops-north"),
     ),
     responses(
         (status = 200, description = "One page of jobs.", body = JobList),
