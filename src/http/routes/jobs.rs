@@ -145,7 +145,13 @@ pub async fn submit_job(
         Submitted::Replayed(job) => (job, true),
     };
     let id = job.id;
-    tracing::info!(job_id = %id, well_id = job.well_id.as_deref().unwrap_or(""), replayed, "job accepted");
+    tracing::info!(
+        job_id = %id,
+        well_id = job.well_id.as_deref().unwrap_or(""),
+        tenant = job.owner.as_deref().unwrap_or(""),
+        replayed,
+        "job accepted"
+    );
     let mut response = (
         StatusCode::ACCEPTED,
         [(header::LOCATION, format!("/v1/jobs/{id}"))],
