@@ -47,7 +47,7 @@ async fn main() -> ExitCode {
             server::open_store(&config).and_then(|store| server::start(&config, store))
         })
         .await
-        .unwrap_or_else(|e| Err(e.to_string()))
+        .unwrap_or_else(|e| Err(e.into()))
     };
     let state = match opened {
         Ok(s) => s,

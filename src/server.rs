@@ -43,24 +43,45 @@ pub fn instance_name() -> String {
     )
 }
 
+/// Why the service cannot start. It then exits, saying this.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The data directory cannot be used.
+    #[error(transparent)]
+    Directory(#[from] crate::storage::redb_store::OpenError),
+    /// The database cannot be used.
+    #[error(transparent)]
+    Database(#[from] crate::storage::postgres::OpenError),
+    /// The job runner cannot start.
+    #[error(transparent)]
+    Runner(#[from] crate::jobs::runner::StartError),
+    /// The callback worker cannot start.
+    #[error("cannot start the callback worker: {0}")]
+    Callbacks(String),
+    /// Opening or starting panicked or was cancelled (a bug).
+    #[error("the start-up task failed: {0}")]
+    Task(#[from] tokio::task::JoinError),
+}
+
 /// Opens the store of `config`. A data directory that cannot be opened or
 /// read, or a database that cannot be reached, is an error: the service
 /// never starts empty over jobs it could not read. Blocking: call it from a
-/// thread that is not running async tasks (see [`open_store_async`]).
-pub fn open_store(config: &ServiceConfig) -> Result<Arc<dyn JobStore>, String> {
+/// thread that is not running async tasks (see [`open_store_async`]); a
+/// database store works on the tokio runtime of the calling thread, if it
+/// has one.
+pub fn open_store(config: &ServiceConfig) -> Result<Arc<dyn JobStore>, StartError> {
     Ok(match &config.storage {
         Storage::Memory { retention } => Arc::new(MemoryStore::new(*retention)),
-        Storage::Directory(dir) => Arc::new(RedbStore::open(dir).map_err(|e| e.to_string())?),
-        Storage::Postgres(url) => Arc::new(PostgresStore::open(url).map_err(|e| e.to_string())?),
+        Storage::Directory(dir) => Arc::new(RedbStore::open(dir)?),
+        Storage::Postgres(url) => Arc::new(PostgresStore::open(url)?),
     })
 }
 
-/// [`open_store`] from async code, on the blocking pool.
-pub async fn open_store_async(config: &ServiceConfig) -> Result<Arc<dyn JobStore>, String> {
+/// [`open_store`] from async code, on the blocking pool (of the runtime a
+/// database store then works on).
+pub async fn open_store_async(config: &ServiceConfig) -> Result<Arc<dyn JobStore>, StartError> {
     let config = config.clone();
-    tokio::task::spawn_blocking(move || open_store(&config))
-        .await
-        .map_err(|e| e.to_string())?
+    tokio::task::spawn_blocking(move || open_store(&config)).await?
 }
 
 /// The service of `config` on `store`: its runner started (jobs a stopped
@@ -68,7 +89,7 @@ pub async fn open_store_async(config: &ServiceConfig) -> Result<Arc<dyn JobStore
 /// and the state the handlers share. Blocking, like [`open_store`]; call it
 /// on a thread of a tokio runtime's blocking pool, where the callback worker
 /// starts.
-pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppState, String> {
+pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppState, StartError> {
     let instance = instance_name();
     let (runner, requeued) = Runner::start(
         RunnerConfig {
@@ -91,7 +112,8 @@ pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppStat
         },
         store,
         runner.job_ended(),
-    )?;
+    )
+    .map_err(StartError::Callbacks)?;
     let policy = CallbackPolicy {
         signing: config.callback_secret.is_some(),
         allow_private: config.allow_private_callbacks,

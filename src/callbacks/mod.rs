@@ -245,7 +245,7 @@ impl Inner {
             let (store, o) = (self.store.clone(), outcome.clone());
             let recorded = blocking(move || store.finish_delivery(id, &o))
                 .await
-                .map_err(StoreError::Unavailable)
+                .map_err(StoreError::unavailable)
                 .and_then(|r| r);
             match recorded {
                 Ok(Some(state)) => {

@@ -13,6 +13,7 @@ use bpu_ssp_core::identify::InputError;
 use bpu_ssp_core::optimize::ConfigError;
 
 use super::wire::{ErrorBody, ErrorDetail};
+use crate::jobs::runner::ComputeError;
 use crate::jobs::store::StoreError;
 use crate::jobs::{JobId, JobStatus};
 
@@ -446,8 +447,18 @@ impl From<StoreError> for ApiError {
                 field: Some("cursor".into()),
                 message: "cursor: not a cursor this service gave out".into(),
             },
-            StoreError::Unavailable(detail) => ApiError::StoreUnavailable(detail),
-            other => ApiError::Internal(format!("job store: {other}")),
+            StoreError::Unavailable(_) => ApiError::StoreUnavailable(e.to_string()),
+            // A bug or a record this build cannot read: a retry would meet
+            // it again, so no 503 and no Retry-After.
+            StoreError::Corrupt(_) | StoreError::CorruptJob { .. } | StoreError::Panicked => {
+                ApiError::Internal(format!("job store: {e}"))
+            }
         }
+    }
+}
+
+impl From<ComputeError> for ApiError {
+    fn from(e: ComputeError) -> Self {
+        ApiError::Internal(e.to_string())
     }
 }

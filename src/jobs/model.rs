@@ -97,6 +97,34 @@ impl JobStatus {
     }
 }
 
+impl fmt::Display for JobStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Why a job's state cannot change as asked. The stores turn a refusal
+/// into their answer (a lost lease, an outcome not recorded, a cancel of a
+/// finished job); it is never an error of the store.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// The job has finished, with this status.
+    #[error("the job has finished ({0})")]
+    Finished(JobStatus),
+    /// The job is not running (it is queued).
+    #[error("the job is {0}, not running")]
+    NotRunning(JobStatus),
+    /// The job runs under another owner's lease (or, to a claim, under a
+    /// lease that has not lapsed).
+    #[error("another worker holds the job's lease")]
+    HeldByAnother,
+}
+
+/// A cancel refused: the job had finished, with this status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the job has finished ({0})")]
+pub struct AlreadyFinished(pub JobStatus);
+
 /// Why a job failed, or was cancelled by a shutdown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum JobErrorCode {
@@ -281,10 +309,99 @@ impl Job {
         }
     }
 
-    /// Cancels the job at `now` (the caller has checked that it had not
-    /// finished).
-    pub fn cancel(&mut self, now: DateTime<Utc>) {
-        self.end(JobStatus::Cancelled, now);
+    /// Whether `owner` holds the job's lease, given who the store says
+    /// holds it (`holder`): the job must be running under that owner.
+    pub fn check_held(&self, holder: Option<&str>, owner: &str) -> Result<(), Refusal> {
+        match self.status {
+            JobStatus::Running if holder == Some(owner) => Ok(()),
+            JobStatus::Running => Err(Refusal::HeldByAnother),
+            s if s.is_finished() => Err(Refusal::Finished(s)),
+            s => Err(Refusal::NotRunning(s)),
+        }
+    }
+
+    /// The job claimed by a worker at `now`: a queued job, or a running one
+    /// whose lease `lapsed` (its worker stopped renewing it), starts again
+    /// from the beginning, with no progress.
+    pub fn claimed(&self, now: DateTime<Utc>, lapsed: bool) -> Result<Job, Refusal> {
+        match self.status {
+            JobStatus::Queued => {}
+            JobStatus::Running if lapsed => {}
+            JobStatus::Running => return Err(Refusal::HeldByAnother),
+            s => return Err(Refusal::Finished(s)),
+        }
+        Ok(Job {
+            status: JobStatus::Running,
+            started_at: Some(now),
+            progress: None,
+            ..self.clone()
+        })
+    }
+
+    /// The job after a heartbeat of `owner` (its lease renewed), with
+    /// `progress` if some. Progress never goes back: the lease keeper and
+    /// the worker's last write may cross, and the later iteration wins.
+    pub fn heartbeat(&self, holder: Option<&str>, owner: &str, progress: Option<Progress>) -> Result<Job, Refusal> {
+        self.check_held(holder, owner)?;
+        let progress = match (progress, self.progress) {
+            (Some(new), Some(old)) if (new.run, new.iteration) < (old.run, old.iteration) => Some(old),
+            (new, old) => new.or(old),
+        };
+        Ok(Job {
+            progress,
+            ..self.clone()
+        })
+    }
+
+    /// The job ended by `outcome` at `now`, if `owner` still holds it (a job
+    /// cancelled meanwhile keeps its final status).
+    pub fn finished(
+        &self,
+        holder: Option<&str>,
+        owner: &str,
+        outcome: Outcome,
+        now: DateTime<Utc>,
+    ) -> Result<Job, Refusal> {
+        self.check_held(holder, owner)?;
+        let mut job = self.clone();
+        outcome.apply(&mut job, now);
+        Ok(job)
+    }
+
+    /// The job back in the queue as if never started, given up by `owner`
+    /// (a graceful shutdown of a durable store).
+    pub fn released(&self, holder: Option<&str>, owner: &str) -> Result<Job, Refusal> {
+        self.check_held(holder, owner)?;
+        Ok(self.unstarted())
+    }
+
+    /// The job back in the queue after the process that ran it stopped
+    /// (whoever held it: this is for the only process using the store).
+    pub fn requeued(&self) -> Result<Job, Refusal> {
+        match self.status {
+            JobStatus::Running => Ok(self.unstarted()),
+            s if s.is_finished() => Err(Refusal::Finished(s)),
+            s => Err(Refusal::NotRunning(s)),
+        }
+    }
+
+    /// The job cancelled at `now`; refused once it has finished.
+    pub fn cancelled(&self, now: DateTime<Utc>) -> Result<Job, AlreadyFinished> {
+        if self.status.is_finished() {
+            return Err(AlreadyFinished(self.status));
+        }
+        let mut job = self.clone();
+        job.end(JobStatus::Cancelled, now);
+        Ok(job)
+    }
+
+    fn unstarted(&self) -> Job {
+        Job {
+            status: JobStatus::Queued,
+            started_at: None,
+            progress: None,
+            ..self.clone()
+        }
     }
 
     /// `owner` takes the job's due callback at `now` for `lease`
@@ -398,8 +515,7 @@ mod tests {
             "not while queued"
         );
         Outcome::Failed(JobFailure::new(JobErrorCode::Internal, "x")).apply(&mut failed, now);
-        let mut cancelled = queued();
-        cancelled.cancel(now);
+        let cancelled = queued().cancelled(now).unwrap();
         assert_eq!(cancelled.status, JobStatus::Cancelled);
         assert_eq!(cancelled.finished_at, Some(now));
         for job in [failed, cancelled] {

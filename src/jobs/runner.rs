@@ -7,10 +7,14 @@
 //!   thousands costs disk, not RAM.
 //! - `workers` dispatcher threads each claim the oldest queued job (or one
 //!   whose lease lapsed, when the store is shared by several instances),
-//!   run it on the pool of `workers` threads, and record its outcome. A
-//!   running job renews its lease and writes its progress a few times a
-//!   second; when the store says it lost the lease (cancelled here or by
-//!   another instance, or deleted), it stops within an iteration.
+//!   run it on the pool of `workers` threads, and record its outcome.
+//! - The numeric loop on the pool never calls the store: its observer only
+//!   publishes the latest progress into a slot and reads a stop flag. A
+//!   lease keeper beside the dispatcher renews the lease and writes that
+//!   progress a few times a second, so a slow store cannot slow an
+//!   iteration; when the store says the lease is lost (cancelled here or by
+//!   another instance, or deleted), it raises the flag and the job stops
+//!   within an iteration.
 //! - No lock of the runner is held across a store call, and every store
 //!   call of an async caller runs on tokio's blocking pool.
 //! - Short computations (`/v1/simulate`, `/v1/kinematics`) run on a second,
@@ -24,6 +28,7 @@ use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -36,6 +41,7 @@ use super::model::{
     Progress,
 };
 use crate::jobs::store::{Cancelled, Claimed, Inserted, JobStore, Lease, StatusCounts, StoreError};
+use bpu_ssp_core::identify::Identification;
 use crate::observability::metrics;
 
 /// How often a running job renews its lease and writes its progress.
@@ -76,22 +82,46 @@ pub enum Submitted {
 }
 
 /// Why a job was not accepted.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, thiserror::Error)]
 pub enum SubmitError {
     /// The queue is full; nothing was stored.
+    #[error("the job queue is full")]
     QueueFull,
     /// The idempotency key belongs to a job with a different request.
+    #[error("the idempotency key belongs to job {0}, of a different request")]
     KeyReused(JobId),
     /// The runner is shutting down.
+    #[error("the service is shutting down")]
     ShuttingDown,
     /// The store failed; nothing was stored.
-    Store(StoreError),
+    #[error(transparent)]
+    Store(#[from] StoreError),
 }
 
-impl From<StoreError> for SubmitError {
-    fn from(e: StoreError) -> Self {
-        SubmitError::Store(e)
-    }
+/// Why the runner could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The jobs a stopped process left running could not be put back in
+    /// the queue.
+    #[error("cannot recover the stored jobs: {0}")]
+    Recover(#[source] StoreError),
+    /// A thread pool could not be built.
+    #[error("cannot start the worker pool: {0}")]
+    Pool(#[from] rayon::ThreadPoolBuildError),
+    /// A dispatcher thread could not be started.
+    #[error("cannot start a worker: {0}")]
+    Thread(#[source] std::io::Error),
+}
+
+/// Why a short computation ([`Runner::compute`]) gave no value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum ComputeError {
+    /// It panicked (a bug).
+    #[error("a computation panicked")]
+    Panicked,
+    /// The pool dropped it (the runner is going away).
+    #[error("the computation was dropped")]
+    Dropped,
 }
 
 /// What became of a delete.
@@ -148,9 +178,19 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Runs `f` on tokio's blocking pool and awaits it.
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, String> {
-    tokio::task::spawn_blocking(f).await.map_err(|e| e.to_string())
+/// Runs the store call `f` on tokio's blocking pool and awaits it. A call
+/// that panicked is [`StoreError::Panicked`], a bug rather than a store
+/// that is down: retrying would not help.
+async fn blocking<T, E>(f: impl FnOnce() -> Result<T, E> + Send + 'static) -> Result<T, E>
+where
+    T: Send + 'static,
+    E: From<StoreError> + Send + 'static,
+{
+    match tokio::task::spawn_blocking(f).await {
+        Ok(r) => r,
+        Err(e) if e.is_panic() => Err(StoreError::Panicked.into()),
+        Err(e) => Err(StoreError::unavailable(e).into()),
+    }
 }
 
 impl Runner {
@@ -158,14 +198,12 @@ impl Runner {
     /// process left running (unless the store is shared, where leases do
     /// that) and starts the workers. Returns the runner and how many jobs it
     /// put back.
-    pub fn start(config: RunnerConfig, store: Arc<dyn JobStore>) -> Result<(Runner, usize), String> {
+    pub fn start(config: RunnerConfig, store: Arc<dyn JobStore>) -> Result<(Runner, usize), StartError> {
         let workers = config.workers.max(1);
         let requeued = if store.is_shared() {
             0
         } else {
-            store
-                .requeue_running()
-                .map_err(|e| format!("cannot recover the stored jobs: {e}"))?
+            store.requeue_running().map_err(StartError::Recover)?
         };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(workers)
@@ -173,14 +211,12 @@ impl Runner {
             // Jobs catch their own panics; this is the last line, so that a
             // panic can never abort the process.
             .panic_handler(|_| tracing::error!("a worker task panicked"))
-            .build()
-            .map_err(|e| e.to_string())?;
+            .build()?;
         let quick = rayon::ThreadPoolBuilder::new()
             .num_threads(workers.min(2))
             .thread_name(|i| format!("bpu-ssp-quick-{i}"))
             .panic_handler(|_| tracing::error!("a quick task panicked"))
-            .build()
-            .map_err(|e| e.to_string())?;
+            .build()?;
         let alive = Arc::new(watch::channel(workers).0);
         let inner = Arc::new(Inner {
             store,
@@ -206,7 +242,7 @@ impl Runner {
                     drop(inner);
                     alive.send_modify(|n| *n -= 1);
                 })
-                .map_err(|e| format!("cannot start a worker: {e}"))?;
+                .map_err(StartError::Thread)?;
         }
         Ok((Runner { inner }, requeued))
     }
@@ -229,9 +265,7 @@ impl Runner {
             return Err(SubmitError::ShuttingDown);
         }
         let inner = self.inner.clone();
-        blocking(move || inner.submit(new))
-            .await
-            .map_err(|e| SubmitError::Store(StoreError::Unavailable(e)))?
+        blocking(move || inner.submit(new)).await
     }
 
     /// The job, from the store.
@@ -239,7 +273,6 @@ impl Runner {
         let store = self.inner.store.clone();
         blocking(move || store.get(id))
             .await
-            .map_err(StoreError::Unavailable)?
     }
 
     /// The job's measurements, from the store.
@@ -247,7 +280,6 @@ impl Runner {
         let store = self.inner.store.clone();
         blocking(move || store.input(id))
             .await
-            .map_err(StoreError::Unavailable)?
     }
 
     /// One page of jobs, from the store.
@@ -260,7 +292,6 @@ impl Runner {
         let store = self.inner.store.clone();
         blocking(move || store.list(&filter, cursor.as_deref(), limit))
             .await
-            .map_err(StoreError::Unavailable)?
     }
 
     /// Cancels a queued or running job (here or on another instance).
@@ -268,7 +299,6 @@ impl Runner {
         let inner = self.inner.clone();
         blocking(move || inner.cancel(id))
             .await
-            .map_err(StoreError::Unavailable)?
     }
 
     /// Deletes a job and its input, cancelling it first if it has not
@@ -284,8 +314,7 @@ impl Runner {
                 None => Deleted::NotFound,
             })
         })
-        .await
-        .map_err(StoreError::Unavailable)?
+            .await
     }
 
     /// Deletes the jobs that finished more than `retention` ago.
@@ -294,15 +323,12 @@ impl Runner {
         let cutoff = Utc::now() - chrono::Duration::from_std(retention).unwrap_or(chrono::Duration::MAX);
         blocking(move || store.purge_finished(cutoff))
             .await
-            .map_err(StoreError::Unavailable)?
     }
 
     /// Counts for `/readyz` and `/metrics`.
     pub async fn stats(&self) -> Result<RunnerStats, StoreError> {
         let store = self.inner.store.clone();
-        let counts = blocking(move || store.counts())
-            .await
-            .map_err(StoreError::Unavailable)??;
+        let counts = blocking(move || store.counts()).await?;
         Ok(RunnerStats {
             counts,
             queue_capacity: self.inner.config.queue_capacity,
@@ -319,7 +345,7 @@ impl Runner {
 
     /// Runs a short computation on the worker side and awaits it: async
     /// handlers call this instead of computing.
-    pub async fn compute<T, F>(&self, f: F) -> Result<T, String>
+    pub async fn compute<T, F>(&self, f: F) -> Result<T, ComputeError>
     where
         T: Send + 'static,
         F: FnOnce() -> T + Send + 'static,
@@ -330,8 +356,8 @@ impl Runner {
         });
         match rx.await {
             Ok(Ok(v)) => Ok(v),
-            Ok(Err(_)) => Err("a computation panicked".into()),
-            Err(_) => Err("the computation was dropped".into()),
+            Ok(Err(_)) => Err(ComputeError::Panicked),
+            Err(_) => Err(ComputeError::Dropped),
         }
     }
 
@@ -470,48 +496,84 @@ impl Inner {
         let cancel = Arc::new(AtomicBool::new(self.shutting_down.load(Ordering::SeqCst)));
         lock(&self.running).insert(id, cancel.clone());
         tracing::info!(job_id = %id, samples = input.measurements.len(), "job started");
-        let clock = Instant::now();
-        let mut last_beat = Instant::now();
-        let mut latest = None;
+        let slot = Arc::new(Mutex::new(None));
+        let (done, computed) = mpsc::sync_channel(1);
+        {
+            let (cancel, slot, config) = (cancel.clone(), slot.clone(), job.config.clone());
+            self.pool.spawn(move || {
+                let clock = Instant::now();
+                let identified = catch_unwind(AssertUnwindSafe(|| {
+                    identify(&input.measurements, &config, &mut publisher(&cancel, &slot))
+                }));
+                let _ = done.send((identified.ok(), clock.elapsed()));
+            });
+        }
+        let (stop, stopped) = mpsc::channel::<()>();
+        std::thread::scope(|scope| {
+            let keeper = std::thread::Builder::new()
+                .name(format!("bpu-ssp-lease-{id}"))
+                .spawn_scoped(scope, || self.keep_lease(id, owner, &slot, &cancel, stopped));
+            if let Err(e) = keeper {
+                tracing::error!(job_id = %id, error = %e, "cannot start a job's lease keeper; its lease may lapse");
+            }
+            // A pool that drops the task without running it has lost it:
+            // the same as a panic.
+            let (identified, elapsed) = computed.recv().unwrap_or((None, Duration::ZERO));
+            // The keeper stops at its next beat; the outcome does not wait
+            // for a heartbeat in flight.
+            drop(stop);
+            let latest = *lock(&slot);
+            self.record(id, owner, identified, elapsed, latest);
+        });
+        lock(&self.running).remove(&id);
+    }
+
+    /// The lease keeper of job `id`, beside its numeric loop: every beat,
+    /// renews the lease and writes the progress published since the last
+    /// write, until `stopped` says the job has ended; raises `cancel` when
+    /// the store says the lease is lost.
+    fn keep_lease(
+        &self,
+        id: JobId,
+        owner: &str,
+        slot: &Mutex<Option<Progress>>,
+        cancel: &AtomicBool,
+        stopped: mpsc::Receiver<()>,
+    ) {
         let lease = self.config.lease;
         let beat = HEARTBEAT_INTERVAL.min(lease / 3);
-        let store = &*self.store;
-        let mut observer = |p: &IdentifyProgress| {
-            if cancel.load(Ordering::SeqCst) {
-                return ControlFlow::Break(());
-            }
-            let progress = Progress {
-                run: p.restart as u32,
-                iteration: p.iteration as u32,
-                best_objective_deg: best_objective(p.best_objective_deg),
-            };
-            latest = Some(progress);
-            if last_beat.elapsed() >= beat || p.iteration == 1 {
-                last_beat = Instant::now();
-                match store.heartbeat(id, owner, Some(progress), lease) {
-                    Ok(Lease::Held) => {}
-                    Ok(Lease::Lost) => {
-                        cancel.store(true, Ordering::SeqCst);
-                        return ControlFlow::Break(());
-                    }
-                    Err(e) => tracing::warn!(job_id = %id, error = %e, "cannot renew a job's lease"),
+        let mut written = None;
+        while let Err(RecvTimeoutError::Timeout) = stopped.recv_timeout(beat) {
+            let latest = *lock(slot);
+            let fresh = latest.filter(|_| latest != written);
+            match self.store.heartbeat(id, owner, fresh, lease) {
+                Ok(Lease::Held) => written = latest,
+                Ok(Lease::Lost) => {
+                    cancel.store(true, Ordering::SeqCst);
+                    return;
                 }
+                Err(e) => tracing::warn!(job_id = %id, error = %e, "cannot renew a job's lease"),
             }
-            ControlFlow::Continue(())
-        };
-        let outcome = self.pool.install(|| {
-            catch_unwind(AssertUnwindSafe(|| {
-                identify(&input.measurements, &job.config, &mut observer)
-            }))
-        });
-        let elapsed = clock.elapsed();
+        }
+    }
+
+    /// Records how the identification of job `id` went: `identified` is
+    /// none if it panicked; `latest` is the last progress it published.
+    fn record(
+        &self,
+        id: JobId,
+        owner: &str,
+        identified: Option<Result<Identification, IdentifyError>>,
+        elapsed: Duration,
+        latest: Option<Progress>,
+    ) {
         let interrupted = self.shutting_down.load(Ordering::SeqCst);
-        let outcome = match outcome {
-            Ok(Ok(identification)) => Some(Outcome::Succeeded(Box::new(JobResult {
+        let outcome = match identified {
+            Some(Ok(identification)) => Some(Outcome::Succeeded(Box::new(JobResult {
                 identification,
                 elapsed_ms: elapsed.as_millis() as u64,
             }))),
-            Ok(Err(IdentifyError::Cancelled)) if interrupted && self.store.is_durable() => {
+            Some(Err(IdentifyError::Cancelled)) if interrupted && self.store.is_durable() => {
                 // Back to the queue; the next start runs it from the
                 // beginning, with the same seed.
                 if let Err(e) = self.store.release(id, owner) {
@@ -519,15 +581,15 @@ impl Inner {
                 }
                 None
             }
-            Ok(Err(IdentifyError::Cancelled)) if interrupted => Some(Outcome::Cancelled(JobFailure::new(
+            Some(Err(IdentifyError::Cancelled)) if interrupted => Some(Outcome::Cancelled(JobFailure::new(
                 JobErrorCode::Shutdown,
                 "the service shut down before the job finished",
             ))),
             // Cancelled or deleted through the store, or taken over: the
             // store has the final word already.
-            Ok(Err(IdentifyError::Cancelled)) => None,
-            Ok(Err(e)) => Some(Outcome::Failed(failure(&e))),
-            Err(_) => {
+            Some(Err(IdentifyError::Cancelled)) => None,
+            Some(Err(e)) => Some(Outcome::Failed(failure(&e))),
+            None => {
                 tracing::error!(job_id = %id, "identification panicked");
                 Some(Outcome::Failed(JobFailure::new(
                     JobErrorCode::Internal,
@@ -542,14 +604,34 @@ impl Inner {
             // The last progress too, so that a finished job shows where its
             // global stage ended.
             if latest.is_some() {
-                if let Err(e) = self.store.heartbeat(id, owner, latest, lease) {
+                if let Err(e) = self.store.heartbeat(id, owner, latest, self.config.lease) {
                     tracing::warn!(job_id = %id, error = %e, "cannot record a job's last progress");
                 }
             }
             self.finish(id, owner, outcome);
         }
-        lock(&self.running).remove(&id);
         tracing::info!(job_id = %id, status = status.as_str(), elapsed_ms = elapsed.as_millis() as u64, "job ended");
+    }
+}
+
+/// The observer of a job's numeric loop: publishes each iteration's
+/// progress into `slot` and stops once `cancel` is raised. It never waits
+/// on anything but the slot's lock, which the lease keeper holds only to
+/// copy the value out.
+fn publisher<'a>(
+    cancel: &'a AtomicBool,
+    slot: &'a Mutex<Option<Progress>>,
+) -> impl FnMut(&IdentifyProgress) -> ControlFlow<()> + 'a {
+    move |p: &IdentifyProgress| {
+        if cancel.load(Ordering::Relaxed) {
+            return ControlFlow::Break(());
+        }
+        *lock(slot) = Some(Progress {
+            run: p.restart as u32,
+            iteration: p.iteration as u32,
+            best_objective_deg: best_objective(p.best_objective_deg),
+        });
+        ControlFlow::Continue(())
     }
 }
 
@@ -558,7 +640,7 @@ pub fn failure(e: &IdentifyError) -> JobFailure {
     let code = match e {
         IdentifyError::StrokeDetection => JobErrorCode::StrokeDetectionFailed,
         IdentifyError::DegenerateScale(_) => JobErrorCode::DegenerateScale,
-        IdentifyError::Config(_) => JobErrorCode::InvalidSettings,
+        IdentifyError::Config(_) | IdentifyError::TooMuchWork(_) => JobErrorCode::InvalidSettings,
         IdentifyError::Cancelled => JobErrorCode::Shutdown,
     };
     JobFailure::new(code, e.to_string())
@@ -659,10 +741,10 @@ mod tests {
             r.submit(new_job(long(), Some("k"), 3)).await,
             Err(SubmitError::KeyReused(_))
         ));
-        assert_eq!(
+        assert!(matches!(
             r.submit(new_job(long(), None, 4)).await,
             Err(SubmitError::QueueFull)
-        );
+        ));
         r.shutdown(Duration::from_secs(5)).await;
     }
 
@@ -703,9 +785,9 @@ mod tests {
         let job = r.get(job.id).await.unwrap().unwrap();
         assert_eq!(job.status, JobStatus::Cancelled);
         assert_eq!(job.error.unwrap().code, JobErrorCode::Shutdown);
-        assert_eq!(
+        assert!(matches!(
             r.submit(new_job(long(), None, 2)).await,
             Err(SubmitError::ShuttingDown)
-        );
+        ));
     }
 }

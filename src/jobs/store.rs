@@ -39,8 +39,12 @@ pub fn decode_cursor(s: &str) -> Result<u64, StoreError> {
         .ok_or(StoreError::InvalidCursor)
 }
 
+/// What a store could not get past (a driver's, a disk's or a channel's
+/// error), kept as the source of [`StoreError::Unavailable`].
+pub type Cause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// Why a store call failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     /// A list cursor this store did not give out.
     #[error("not a cursor this service gave out")]
@@ -48,10 +52,64 @@ pub enum StoreError {
     /// The store cannot be reached or refused the write (disk full, database
     /// down); nothing was changed. The request may be retried.
     #[error("the job store is unavailable: {0}")]
-    Unavailable(String),
+    Unavailable(#[source] Cause),
     /// A record cannot be read.
     #[error("a stored record is corrupt: {0}")]
-    Corrupt(String),
+    Corrupt(#[from] RecordError),
+    /// The record of job `id` cannot be read.
+    #[error("the stored record of job {id} is corrupt: {source}")]
+    CorruptJob {
+        /// The job.
+        id: JobId,
+        /// What is wrong with its record.
+        #[source]
+        source: RecordError,
+    },
+    /// The store call panicked: a bug, which a retry would meet again.
+    #[error("a job store call panicked")]
+    Panicked,
+}
+
+impl StoreError {
+    /// [`StoreError::Unavailable`] for `cause`.
+    pub fn unavailable(cause: impl Into<Cause>) -> Self {
+        StoreError::Unavailable(cause.into())
+    }
+}
+
+/// Why a stored record cannot be read back as the job model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RecordError {
+    /// Not of this build's form: bad JSON, another version, an unknown name.
+    #[error("{what}: {detail}")]
+    Malformed {
+        /// Which record or field.
+        what: String,
+        /// What is wrong with it.
+        detail: String,
+    },
+    /// Its settings break a rule of this version.
+    #[error("its settings: {0}")]
+    Settings(#[source] bpu_ssp_core::optimize::ConfigError),
+    /// Its measurements break a rule of this version.
+    #[error("its measurements: {0}")]
+    Measurements(#[source] bpu_ssp_core::identify::InputError),
+    /// A queued job without its input.
+    #[error("the job has no stored input")]
+    MissingInput,
+    /// The store's indexes and a record disagree.
+    #[error("{0}")]
+    Inconsistent(String),
+}
+
+impl RecordError {
+    /// [`RecordError::Malformed`].
+    pub fn malformed(what: impl Into<String>, detail: impl std::fmt::Display) -> Self {
+        RecordError::Malformed {
+            what: what.into(),
+            detail: detail.to_string(),
+        }
+    }
 }
 
 /// What became of an insert.
@@ -65,14 +123,14 @@ pub enum Inserted {
     QueueFull,
 }
 
-/// A job a worker claimed, with its input (or why the input cannot be
+/// A job a worker claimed, with its input (or why the job cannot be
 /// rebuilt from its record).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Claimed {
     /// The job, now `running`.
     pub job: Job,
     /// Its measurements.
-    pub input: Result<JobInput, String>,
+    pub input: Result<JobInput, RecordError>,
 }
 
 /// A callback delivery an instance took, with the job as it was then.

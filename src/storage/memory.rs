@@ -11,7 +11,7 @@ use std::time::Duration;
 use chrono::{DateTime, Utc};
 
 use crate::jobs::callback::{AttemptOutcome, DeliveryState};
-use crate::jobs::model::{Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress};
+use crate::jobs::model::{AlreadyFinished, Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress};
 use crate::jobs::store::{
     decode_cursor, encode_cursor, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
     Page, StatusCounts, StoreError,
@@ -104,29 +104,52 @@ impl Inner {
         }
     }
 
-    fn set_status(&mut self, id: JobId, status: JobStatus, retention: usize) {
+    /// Writes `after` over the job `id`, held by `owner` while it runs,
+    /// keeping the queue, the counts, the due callbacks and the retention
+    /// in step with its status.
+    fn put(&mut self, after: Job, owner: Option<&str>, retention: usize) {
+        let id = after.id;
         let Some(e) = self.jobs.get_mut(&id) else { return };
         let before = e.job.status;
+        let status = after.status;
+        let seq = e.seq;
+        e.owner = (status == JobStatus::Running).then(|| owner.unwrap_or_default().to_string());
+        self.change(id, |e| e.job = after);
         if before == status {
             return;
         }
-        e.job.status = status;
         self.counts[before.index()] -= 1;
         self.counts[status.index()] += 1;
         if before == JobStatus::Queued {
-            self.queue.remove(&e.seq);
+            self.queue.remove(&seq);
         }
         if status == JobStatus::Queued {
-            self.queue.insert(e.seq, id);
+            self.queue.insert(seq, id);
         }
-        if status.is_finished() {
-            e.owner = None;
-            // A job whose callback is pending is kept besides the retained
-            // ones, and retired once the callback is delivered or failed.
-            if !pending_callback(&e.job) {
-                self.retire(id, retention);
-            }
+        // A job whose callback is pending is kept besides the retained
+        // ones, and retired once the callback is delivered or failed.
+        if status.is_finished() && !self.jobs.get(&id).is_some_and(|e| pending_callback(&e.job)) {
+            self.retire(id, retention);
         }
+    }
+
+    /// Applies the state change `change` to the job `id` and writes the
+    /// job it returns; the refusal if it refused, `None` if there is no
+    /// such job.
+    fn transition<E>(
+        &mut self,
+        id: JobId,
+        owner: Option<&str>,
+        retention: usize,
+        change: impl FnOnce(&Job, Option<&str>) -> Result<Job, E>,
+    ) -> Option<Result<Job, E>> {
+        let e = self.jobs.get(&id)?;
+        let after = match change(&e.job, e.owner.as_deref()) {
+            Ok(after) => after,
+            Err(refusal) => return Some(Err(refusal)),
+        };
+        self.put(after.clone(), owner, retention);
+        Some(Ok(after))
     }
 
     fn remove(&mut self, id: JobId) -> Option<JobStatus> {
@@ -141,12 +164,6 @@ impl Inner {
         }
         self.counts[e.job.status.index()] -= 1;
         Some(e.job.status)
-    }
-
-    fn held(&mut self, id: JobId, owner: &str) -> Option<&mut Entry> {
-        self.jobs
-            .get_mut(&id)
-            .filter(|e| e.job.status == JobStatus::Running && e.owner.as_deref() == Some(owner))
     }
 }
 
@@ -224,15 +241,13 @@ impl JobStore for MemoryStore {
         let Some((_, &id)) = inner.queue.iter().next() else {
             return Ok(None);
         };
-        inner.set_status(id, JobStatus::Running, self.retention);
-        let e = inner.jobs.get_mut(&id).expect("a queued job exists");
-        e.owner = Some(owner.to_string());
-        e.job.started_at = Some(Utc::now());
-        e.job.progress = None;
-        Ok(Some(Claimed {
-            job: e.job.clone(),
-            input: Ok(e.input.clone()),
-        }))
+        let job = match inner.transition(id, Some(owner), self.retention, |j, _| j.claimed(Utc::now(), false)) {
+            Some(Ok(job)) => job,
+            // The queue holds only queued jobs.
+            _ => return Ok(None),
+        };
+        let input = inner.jobs[&id].input.clone();
+        Ok(Some(Claimed { job, input: Ok(input) }))
     }
 
     fn heartbeat(
@@ -243,62 +258,41 @@ impl JobStore for MemoryStore {
         _lease: Duration,
     ) -> Result<Lease, StoreError> {
         let mut inner = self.lock();
-        match inner.held(id, owner) {
-            Some(e) => {
-                if progress.is_some() {
-                    e.job.progress = progress;
-                }
-                Ok(Lease::Held)
-            }
-            None => Ok(Lease::Lost),
-        }
+        let beat = inner.transition(id, Some(owner), self.retention, |j, holder| {
+            j.heartbeat(holder, owner, progress)
+        });
+        Ok(match beat {
+            Some(Ok(_)) => Lease::Held,
+            _ => Lease::Lost,
+        })
     }
 
     fn finish(&self, id: JobId, owner: &str, outcome: Outcome) -> Result<bool, StoreError> {
         let mut inner = self.lock();
-        if inner.held(id, owner).is_none() {
-            return Ok(false);
-        }
-        let status = outcome.status();
-        inner.change(id, |e| {
-            outcome.apply(&mut e.job, Utc::now());
-            // set_status moves it out of running.
-            e.job.status = JobStatus::Running;
+        let done = inner.transition(id, None, self.retention, |j, holder| {
+            j.finished(holder, owner, outcome, Utc::now())
         });
-        inner.set_status(id, status, self.retention);
-        Ok(true)
+        Ok(matches!(done, Some(Ok(_))))
     }
 
     fn release(&self, id: JobId, owner: &str) -> Result<(), StoreError> {
         let mut inner = self.lock();
-        if let Some(e) = inner.held(id, owner) {
-            e.owner = None;
-            e.job.started_at = None;
-            e.job.progress = None;
-            inner.set_status(id, JobStatus::Queued, self.retention);
-        }
+        inner.transition(id, None, self.retention, |j, holder| j.released(holder, owner));
         Ok(())
     }
 
     fn cancel(&self, id: JobId) -> Result<Cancelled, StoreError> {
         let mut inner = self.lock();
-        let Some(e) = inner.jobs.get_mut(&id) else {
-            return Ok(Cancelled::NotFound);
-        };
-        if e.job.status.is_finished() {
-            return Ok(Cancelled::AlreadyFinished(e.job.status));
+        match inner.transition(id, None, self.retention, |j, _| j.cancelled(Utc::now())) {
+            None => Ok(Cancelled::NotFound),
+            Some(Err(AlreadyFinished(status))) => Ok(Cancelled::AlreadyFinished(status)),
+            // A retention of 0 may have evicted it at once.
+            Some(Ok(job)) => Ok(if inner.jobs.contains_key(&id) {
+                Cancelled::Done(Box::new(job))
+            } else {
+                Cancelled::NotFound
+            }),
         }
-        let before = e.job.status;
-        inner.change(id, |e| {
-            e.job.cancel(Utc::now());
-            e.job.status = before;
-        });
-        inner.set_status(id, JobStatus::Cancelled, self.retention);
-        // A retention of 0 may have evicted it at once.
-        Ok(match inner.jobs.get(&id) {
-            Some(e) => Cancelled::Done(Box::new(e.job.clone())),
-            None => Cancelled::NotFound,
-        })
     }
 
     fn delete(&self, id: JobId) -> Result<Option<JobStatus>, StoreError> {

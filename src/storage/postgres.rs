@@ -20,11 +20,14 @@
 //!   instance takes a due one with `FOR UPDATE SKIP LOCKED` as it claims
 //!   jobs, so each attempt is made by one instance. Its times, lease
 //!   included, are the database's clock.
-//! - The store runs its queries on a small tokio runtime of its own, called
-//!   from the service's blocking threads; connections come from a pool
-//!   whose waits are short, so that a database that is down makes requests
-//!   fail fast (503) rather than hang, and the pool reconnects when it
-//!   returns.
+//! - The driver stays async, on the service's tokio runtime (the one
+//!   [`PostgresStore::open`] is called from; a caller without one, a test or
+//!   a tool, gets a small runtime of the store's own). A store call from a
+//!   worker or blocking thread spawns its query there and waits for the
+//!   answer on a channel, rather than driving a runtime of its own.
+//!   Connections come from a pool whose waits are short, so that a database
+//!   that is down makes requests fail fast (503) rather than hang, and the
+//!   pool reconnects when it returns.
 
 use std::future::Future;
 use std::str::FromStr;
@@ -37,9 +40,9 @@ use uuid::Uuid;
 
 use super::record::{decode_input, decode_job, encode_input, encode_job};
 use crate::jobs::callback::{AttemptOutcome, DeliveryState};
-use crate::jobs::model::{Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress};
+use crate::jobs::model::{AlreadyFinished, Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress};
 use crate::jobs::store::{
-    decode_cursor, encode_cursor, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
+    decode_cursor, encode_cursor, RecordError, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
     Page, StatusCounts, StoreError,
 };
 
@@ -112,8 +115,25 @@ pub enum OpenError {
 
 /// Jobs in PostgreSQL; see the module documentation.
 pub struct PostgresStore {
-    runtime: Option<tokio::runtime::Runtime>,
+    executor: Executor,
     pool: Pool,
+}
+
+/// The runtime the store's queries run on.
+enum Executor {
+    /// The runtime of the caller of [`PostgresStore::open`]: the service's.
+    Shared(tokio::runtime::Handle),
+    /// The store's own, for a caller without a runtime.
+    Own(Option<tokio::runtime::Runtime>),
+}
+
+impl Executor {
+    fn handle(&self) -> &tokio::runtime::Handle {
+        match self {
+            Executor::Shared(h) => h,
+            Executor::Own(rt) => rt.as_ref().expect("the runtime lives as long as the store").handle(),
+        }
+    }
 }
 
 fn unavailable(e: impl std::error::Error) -> StoreError {
@@ -125,7 +145,7 @@ fn unavailable(e: impl std::error::Error) -> StoreError {
         message.push_str(&s.to_string());
         source = s.source();
     }
-    StoreError::Unavailable(message)
+    StoreError::unavailable(message)
 }
 
 /// Where a configuration points, without its password.
@@ -155,7 +175,7 @@ fn callback_due(job: &Job) -> Option<DateTime<Utc>> {
 }
 
 fn status_of(s: &str) -> Result<JobStatus, StoreError> {
-    JobStatus::parse(s).ok_or_else(|| StoreError::Corrupt(format!("unknown status {s:?}")))
+    JobStatus::parse(s).ok_or_else(|| StoreError::Corrupt(RecordError::malformed("status", format!("unknown value {s:?}"))))
 }
 
 impl PostgresStore {
@@ -168,15 +188,20 @@ impl PostgresStore {
         config.connect_timeout(CONNECT_TIMEOUT);
         config.application_name("bpu-ssp");
         let target = describe(&config);
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .thread_name("bpu-ssp-postgres")
-            .enable_all()
-            .build()
-            .map_err(|e| OpenError::Unreachable {
-                target: target.clone(),
-                reason: e.to_string(),
-            })?;
+        let executor = match tokio::runtime::Handle::try_current() {
+            Ok(handle) => Executor::Shared(handle),
+            Err(_) => Executor::Own(Some(
+                tokio::runtime::Builder::new_multi_thread()
+                    .worker_threads(2)
+                    .thread_name("bpu-ssp-postgres")
+                    .enable_all()
+                    .build()
+                    .map_err(|e| OpenError::Unreachable {
+                        target: target.clone(),
+                        reason: e.to_string(),
+                    })?,
+            )),
+        };
         let manager = Manager::from_config(
             config,
             NoTls,
@@ -195,17 +220,15 @@ impl PostgresStore {
                 target: target.clone(),
                 reason: e.to_string(),
             })?;
-        let store = PostgresStore {
-            runtime: Some(runtime),
-            pool,
-        };
+        let store = PostgresStore { executor, pool };
         let unreachable = |reason: String| OpenError::Unreachable {
             target: target.clone(),
             reason,
         };
+        let migrating = store.pool.clone();
         let found = store
-            .run(async {
-                let mut client = store.pool.get().await.map_err(unavailable)?;
+            .run(async move {
+                let mut client = migrating.get().await.map_err(unavailable)?;
                 let txn = client.transaction().await.map_err(unavailable)?;
                 txn.execute("SELECT pg_advisory_xact_lock($1)", &[&MIGRATION_LOCK])
                     .await
@@ -250,77 +273,114 @@ impl PostgresStore {
         Ok(store)
     }
 
-    /// Runs `f` on the store's runtime and waits for it.
-    fn run<T>(&self, f: impl Future<Output = Result<T, StoreError>>) -> Result<T, StoreError> {
-        self.runtime
-            .as_ref()
-            .expect("the runtime lives as long as the store")
-            .block_on(f)
+    /// Runs `f` on the store's runtime and waits for its answer on a
+    /// channel. Blocking: call it from a thread that is not running async
+    /// tasks. A query that panicked is [`StoreError::Panicked`]; a runtime
+    /// that has stopped makes the store unavailable.
+    fn run<T, F>(&self, f: F) -> Result<T, StoreError>
+    where
+        T: Send + 'static,
+        F: Future<Output = Result<T, StoreError>> + Send + 'static,
+    {
+        let handle = self.executor.handle();
+        let (answer, answered) = tokio::sync::oneshot::channel();
+        let query = handle.spawn(f);
+        handle.spawn(async move {
+            let _ = answer.send(match query.await {
+                Ok(r) => r,
+                Err(e) if e.is_panic() => Err(StoreError::Panicked),
+                Err(e) => Err(StoreError::unavailable(e)),
+            });
+        });
+        answered
+            .blocking_recv()
+            .unwrap_or_else(|_| Err(StoreError::unavailable("the runtime of the job store has stopped")))
     }
 
-    /// Applies `change` to the running job `owner` holds, in one
-    /// transaction; `false` if it does not hold it.
-    fn update_held(
+    /// Applies the state change `change` to job `id`, given the owner of its
+    /// lease, in one transaction, and writes the job it returns (held by
+    /// `owner` for `lease` if it runs); the refusal if it refused, `None` if
+    /// there is no such job.
+    fn transition<E: Send + 'static>(
         &self,
         id: JobId,
         owner: &str,
-        lease: Option<Duration>,
-        change: impl FnOnce(&mut Job),
-    ) -> Result<bool, StoreError> {
-        self.run(async {
-            let mut client = self.pool.get().await.map_err(unavailable)?;
+        lease: Duration,
+        change: impl FnOnce(&Job, Option<&str>) -> Result<Job, E> + Send + 'static,
+    ) -> Result<Option<Result<Job, E>>, StoreError> {
+        let pool = self.pool.clone();
+        let owner = owner.to_string();
+        self.run(async move {
+            let mut client = pool.get().await.map_err(unavailable)?;
             let txn = client.transaction().await.map_err(unavailable)?;
             let row = txn
                 .query_opt(
-                    "SELECT record FROM bpu_ssp_jobs WHERE id = $1 AND owner = $2 AND status = 'running' FOR UPDATE",
-                    &[&id.0, &owner],
+                    "SELECT record, owner FROM bpu_ssp_jobs WHERE id = $1 FOR UPDATE",
+                    &[&id.0],
                 )
                 .await
                 .map_err(unavailable)?;
             let Some(row) = row else {
-                return Ok(false);
+                return Ok(None);
             };
-            let (mut job, _) = decode_job(row.get::<_, &[u8]>(0))?;
-            change(&mut job);
-            let still_running = job.status == JobStatus::Running;
-            let lease_ms = lease.map_or(0.0, millis);
-            txn.execute(
-                "UPDATE bpu_ssp_jobs SET status = $2, record = $3, finished_at = $4, \
-                 owner = CASE WHEN $5 THEN owner END, \
-                 lease_until = CASE WHEN $5 THEN now() + $6::float8 * interval '1 millisecond' END, \
-                 callback_due = $7 WHERE id = $1",
-                &[
-                    &id.0,
-                    &job.status.as_str(),
-                    &encode_job(&job),
-                    &job.finished_at,
-                    &still_running,
-                    &lease_ms,
-                    &callback_due(&job),
-                ],
-            )
-            .await
-            .map_err(unavailable)?;
+            let (before, _) = decode_job(row.get::<_, &[u8]>(0))?;
+            let after = match change(&before, row.get::<_, Option<&str>>(1)) {
+                Ok(after) => after,
+                Err(refusal) => return Ok(Some(Err(refusal))),
+            };
+            write(&txn, &after, &owner, lease).await?;
             txn.commit().await.map_err(unavailable)?;
-            Ok(true)
+            Ok(Some(Ok(after)))
         })
     }
+}
+
+/// Writes `job` in `txn`, with the columns the queue needs: held by `owner`
+/// for `lease` while it runs, by no one otherwise.
+async fn write(
+    txn: &deadpool_postgres::Transaction<'_>,
+    job: &Job,
+    owner: &str,
+    lease: Duration,
+) -> Result<(), StoreError> {
+    let owner = (job.status == JobStatus::Running).then_some(owner);
+    txn.execute(
+        "UPDATE bpu_ssp_jobs SET status = $2, record = $3, finished_at = $4, owner = $5, \
+         lease_until = CASE WHEN $5::text IS NULL THEN NULL \
+                       ELSE now() + $6::float8 * interval '1 millisecond' END, \
+         callback_due = $7 WHERE id = $1",
+        &[
+            &job.id.0,
+            &job.status.as_str(),
+            &encode_job(job),
+            &job.finished_at,
+            &owner,
+            &millis(lease),
+            &callback_due(job),
+        ],
+    )
+    .await
+    .map_err(unavailable)?;
+    Ok(())
 }
 
 impl Drop for PostgresStore {
     fn drop(&mut self) {
         // Without waiting, so that the store may be dropped anywhere, an
         // async task included.
-        if let Some(rt) = self.runtime.take() {
-            rt.shutdown_background();
+        if let Executor::Own(rt) = &mut self.executor {
+            if let Some(rt) = rt.take() {
+                rt.shutdown_background();
+            }
         }
     }
 }
 
 impl JobStore for PostgresStore {
     fn insert(&self, new: NewJob, queue_capacity: usize) -> Result<Inserted, StoreError> {
-        self.run(async {
-            let mut client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        self.run(async move {
+            let mut client = pool.get().await.map_err(unavailable)?;
             let txn = client.transaction().await.map_err(unavailable)?;
             // One admission at a time over every instance: the capacity is
             // the database's. The key's uniqueness is the table's.
@@ -371,8 +431,9 @@ impl JobStore for PostgresStore {
     }
 
     fn get(&self, id: JobId) -> Result<Option<Job>, StoreError> {
-        self.run(async {
-            let client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        self.run(async move {
+            let client = pool.get().await.map_err(unavailable)?;
             let row = client
                 .query_opt("SELECT record FROM bpu_ssp_jobs WHERE id = $1", &[&id.0])
                 .await
@@ -383,14 +444,15 @@ impl JobStore for PostgresStore {
     }
 
     fn input(&self, id: JobId) -> Result<Option<JobInput>, StoreError> {
-        self.run(async {
-            let client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        self.run(async move {
+            let client = pool.get().await.map_err(unavailable)?;
             let row = client
                 .query_opt("SELECT input FROM bpu_ssp_jobs WHERE id = $1", &[&id.0])
                 .await
                 .map_err(unavailable)?;
             row.map(|r| {
-                decode_input(r.get::<_, &[u8]>(0)).map_err(|e| StoreError::Corrupt(format!("job {id}: {e}")))
+                decode_input(r.get::<_, &[u8]>(0)).map_err(|source| StoreError::CorruptJob { id, source })
             })
             .transpose()
         })
@@ -401,8 +463,10 @@ impl JobStore for PostgresStore {
             .map(|c| decode_cursor(c).map(|seq| i64::try_from(seq).unwrap_or(i64::MAX)))
             .transpose()?
             .unwrap_or(i64::MAX);
-        self.run(async {
-            let client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        let filter = filter.clone();
+        self.run(async move {
+            let client = pool.get().await.map_err(unavailable)?;
             let status = filter.status.map(JobStatus::as_str);
             let rows = client
                 .query(
@@ -432,8 +496,10 @@ impl JobStore for PostgresStore {
     }
 
     fn claim(&self, owner: &str, lease: Duration) -> Result<Option<Claimed>, StoreError> {
-        self.run(async {
-            let mut client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        let owner = owner.to_string();
+        self.run(async move {
+            let mut client = pool.get().await.map_err(unavailable)?;
             let txn = client.transaction().await.map_err(unavailable)?;
             // A job whose instance stopped renewing its lease first (it is
             // older), then the oldest queued one.
@@ -445,6 +511,7 @@ impl JobStore for PostgresStore {
                 )
                 .await
                 .map_err(unavailable)?;
+            let lapsed = row.is_some();
             if row.is_none() {
                 row = txn
                     .query_opt(
@@ -459,24 +526,20 @@ impl JobStore for PostgresStore {
                 return Ok(None);
             };
             let id: Uuid = row.get(0);
-            let (mut job, invalid) = decode_job(row.get::<_, &[u8]>(1))?;
+            let (before, invalid) = decode_job(row.get::<_, &[u8]>(1))?;
             let input = match invalid {
-                Some(e) => Err(format!("its settings: {e}")),
+                Some(e) => Err(e),
                 None => decode_input(row.get::<_, &[u8]>(2)),
             };
-            if job.status == JobStatus::Running {
+            if lapsed {
                 tracing::warn!(job_id = %id, "a job's lease lapsed; running it again");
             }
-            job.status = JobStatus::Running;
-            job.started_at = Some(Utc::now());
-            job.progress = None;
-            txn.execute(
-                "UPDATE bpu_ssp_jobs SET status = 'running', record = $2, owner = $3, \
-                 lease_until = now() + $4::float8 * interval '1 millisecond' WHERE id = $1",
-                &[&id, &encode_job(&job), &owner, &millis(lease)],
-            )
-            .await
-            .map_err(unavailable)?;
+            let job = before.claimed(Utc::now(), lapsed).map_err(|refusal| {
+                StoreError::Corrupt(RecordError::Inconsistent(format!(
+                    "job {id} cannot be claimed: {refusal}"
+                )))
+            })?;
+            write(&txn, &job, &owner, lease).await?;
             txn.commit().await.map_err(unavailable)?;
             Ok(Some(Claimed { job, input }))
         })
@@ -490,8 +553,11 @@ impl JobStore for PostgresStore {
         lease: Duration,
     ) -> Result<Lease, StoreError> {
         let held = if progress.is_none() {
-            self.run(async {
-                let client = self.pool.get().await.map_err(unavailable)?;
+            // The lease alone: one statement, no record to rewrite.
+            let pool = self.pool.clone();
+            let owner = owner.to_string();
+            self.run(async move {
+                let client = pool.get().await.map_err(unavailable)?;
                 let n = client
                     .execute(
                         "UPDATE bpu_ssp_jobs SET lease_until = now() + $3::float8 * interval '1 millisecond' \
@@ -503,58 +569,39 @@ impl JobStore for PostgresStore {
                 Ok(n == 1)
             })?
         } else {
-            self.update_held(id, owner, Some(lease), |j| j.progress = progress)?
+            let me = owner.to_string();
+            let beat = self.transition(id, owner, lease, move |j, holder| j.heartbeat(holder, &me, progress))?;
+            matches!(beat, Some(Ok(_)))
         };
         Ok(if held { Lease::Held } else { Lease::Lost })
     }
 
     fn finish(&self, id: JobId, owner: &str, outcome: Outcome) -> Result<bool, StoreError> {
-        self.update_held(id, owner, None, |j| outcome.apply(j, Utc::now()))
+        let me = owner.to_string();
+        let done = self.transition(id, owner, Duration::ZERO, move |j, holder| {
+            j.finished(holder, &me, outcome, Utc::now())
+        })?;
+        Ok(matches!(done, Some(Ok(_))))
     }
 
     fn release(&self, id: JobId, owner: &str) -> Result<(), StoreError> {
-        self.update_held(id, owner, None, |j| {
-            j.status = JobStatus::Queued;
-            j.started_at = None;
-            j.progress = None;
-        })
-        .map(|_| ())
+        let me = owner.to_string();
+        self.transition(id, owner, Duration::ZERO, move |j, holder| j.released(holder, &me))?;
+        Ok(())
     }
 
     fn cancel(&self, id: JobId) -> Result<Cancelled, StoreError> {
-        self.run(async {
-            let mut client = self.pool.get().await.map_err(unavailable)?;
-            let txn = client.transaction().await.map_err(unavailable)?;
-            let row = txn
-                .query_opt(
-                    "SELECT record FROM bpu_ssp_jobs WHERE id = $1 FOR UPDATE",
-                    &[&id.0],
-                )
-                .await
-                .map_err(unavailable)?;
-            let Some(row) = row else {
-                return Ok(Cancelled::NotFound);
-            };
-            let (mut job, _) = decode_job(row.get::<_, &[u8]>(0))?;
-            if job.status.is_finished() {
-                return Ok(Cancelled::AlreadyFinished(job.status));
-            }
-            job.cancel(Utc::now());
-            txn.execute(
-                "UPDATE bpu_ssp_jobs SET status = 'cancelled', record = $2, finished_at = $3, \
-                 owner = NULL, lease_until = NULL, callback_due = $4 WHERE id = $1",
-                &[&id.0, &encode_job(&job), &job.finished_at, &callback_due(&job)],
-            )
-            .await
-            .map_err(unavailable)?;
-            txn.commit().await.map_err(unavailable)?;
-            Ok(Cancelled::Done(Box::new(job)))
+        Ok(match self.transition(id, "", Duration::ZERO, |j, _| j.cancelled(Utc::now()))? {
+            None => Cancelled::NotFound,
+            Some(Ok(job)) => Cancelled::Done(Box::new(job)),
+            Some(Err(AlreadyFinished(status))) => Cancelled::AlreadyFinished(status),
         })
     }
 
     fn delete(&self, id: JobId) -> Result<Option<JobStatus>, StoreError> {
-        self.run(async {
-            let client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        self.run(async move {
+            let client = pool.get().await.map_err(unavailable)?;
             let deleted = client
                 .query_opt(
                     "DELETE FROM bpu_ssp_jobs WHERE id = $1 AND status IN ('succeeded', 'failed', 'cancelled') \
@@ -581,8 +628,9 @@ impl JobStore for PostgresStore {
     }
 
     fn purge_finished(&self, cutoff: DateTime<Utc>) -> Result<usize, StoreError> {
-        self.run(async {
-            let client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        self.run(async move {
+            let client = pool.get().await.map_err(unavailable)?;
             // A pending callback keeps its job (callback_due is set).
             let n = client
                 .execute(
@@ -597,8 +645,10 @@ impl JobStore for PostgresStore {
     }
 
     fn claim_delivery(&self, owner: &str, lease: Duration) -> Result<Option<ClaimedDelivery>, StoreError> {
-        self.run(async {
-            let mut client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        let owner = owner.to_string();
+        self.run(async move {
+            let mut client = pool.get().await.map_err(unavailable)?;
             let txn = client.transaction().await.map_err(unavailable)?;
             let row = txn
                 .query_opt(
@@ -614,7 +664,7 @@ impl JobStore for PostgresStore {
             let id: Uuid = row.get(0);
             let (mut job, _) = decode_job(row.get::<_, &[u8]>(1))?;
             let now: DateTime<Utc> = row.get(2);
-            let Some(attempt) = job.claim_callback(owner, now, lease) else {
+            let Some(attempt) = job.claim_callback(&owner, now, lease) else {
                 return Ok(None);
             };
             txn.execute(
@@ -633,8 +683,10 @@ impl JobStore for PostgresStore {
         id: JobId,
         outcome: &AttemptOutcome,
     ) -> Result<Option<DeliveryState>, StoreError> {
-        self.run(async {
-            let mut client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        let outcome = outcome.clone();
+        self.run(async move {
+            let mut client = pool.get().await.map_err(unavailable)?;
             let txn = client.transaction().await.map_err(unavailable)?;
             let row = txn
                 .query_opt(
@@ -648,7 +700,7 @@ impl JobStore for PostgresStore {
             };
             let (mut job, _) = decode_job(row.get::<_, &[u8]>(0))?;
             let now: DateTime<Utc> = row.get(1);
-            let Some(state) = job.record_attempt(outcome, now) else {
+            let Some(state) = job.record_attempt(&outcome, now) else {
                 return Ok(None);
             };
             txn.execute(
@@ -669,8 +721,9 @@ impl JobStore for PostgresStore {
     }
 
     fn counts(&self) -> Result<StatusCounts, StoreError> {
-        self.run(async {
-            let client = self.pool.get().await.map_err(unavailable)?;
+        let pool = self.pool.clone();
+        self.run(async move {
+            let client = pool.get().await.map_err(unavailable)?;
             let rows = client
                 .query("SELECT status, count(*) FROM bpu_ssp_jobs GROUP BY status", &[])
                 .await

@@ -24,13 +24,17 @@ use crate::jobs::model::{
     best_objective, Fingerprint, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus,
     Progress,
 };
-use crate::jobs::store::StoreError;
+use crate::jobs::store::{RecordError, StoreError};
 
 /// The version of the records below.
 pub const RECORD_VERSION: u32 = 2;
 
 fn corrupt(what: &str, detail: impl std::fmt::Display) -> StoreError {
-    StoreError::Corrupt(format!("{what}: {detail}"))
+    StoreError::Corrupt(RecordError::malformed(what, detail))
+}
+
+fn unknown(what: &str) -> RecordError {
+    RecordError::malformed(what, "unknown value")
 }
 
 fn parse<T>(what: &str, s: &str, f: impl Fn(&str) -> Option<T>) -> Result<T, StoreError> {
@@ -373,11 +377,11 @@ impl From<&Settings> for SettingsRecord {
 impl SettingsRecord {
     /// The settings, validated again: a record this version no longer
     /// accepts is an error naming the setting.
-    pub fn to_config(&self) -> Result<IdentifyConfig, String> {
+    pub fn to_config(&self) -> Result<IdentifyConfig, RecordError> {
         let range = |(min, max): (f64, f64)| Range { min, max };
         let settings = Settings {
-            preset: Preset::parse(&self.preset).ok_or("unknown preset")?,
-            algorithm: AlgorithmKind::parse(&self.algorithm).ok_or("unknown algorithm")?,
+            preset: Preset::parse(&self.preset).ok_or_else(|| unknown("preset"))?,
+            algorithm: AlgorithmKind::parse(&self.algorithm).ok_or_else(|| unknown("algorithm"))?,
             population: self.population,
             max_iterations: self.max_iterations,
             velocity_limit: self.velocity_limit,
@@ -385,7 +389,7 @@ impl SettingsRecord {
                 .stagnation
                 .map(|(w, t)| Stagnation::new(w, t))
                 .transpose()
-                .map_err(|e| e.to_string())?,
+                .map_err(RecordError::Settings)?,
             cepso: self.cepso.map(|c| CepsoSettings {
                 inertia: range(c.inertia),
                 cognitive: range(c.cognitive),
@@ -404,12 +408,12 @@ impl SettingsRecord {
             refine: self.refine,
             subsample: self.subsample,
             front_arm_method: FrontArmMethod::parse(&self.front_arm_method)
-                .ok_or("unknown front_arm_method")?,
+                .ok_or_else(|| unknown("front_arm_method"))?,
             global_objective: GlobalObjective::parse(&self.global_objective)
-                .ok_or("unknown global_objective")?,
+                .ok_or_else(|| unknown("global_objective"))?,
             seed: self.seed,
         };
-        IdentifyConfig::try_from(&settings).map_err(|e| e.to_string())
+        IdentifyConfig::try_from(&settings).map_err(RecordError::Settings)
     }
 }
 
@@ -554,7 +558,7 @@ impl JobRecord {
     /// valid, the job keeps the defaults of its preset and the error says
     /// why (a queued job is then failed by the runner, never run with
     /// settings it did not ask for).
-    pub fn to_job(&self) -> Result<(Job, Option<String>), StoreError> {
+    pub fn to_job(&self) -> Result<(Job, Option<RecordError>), StoreError> {
         if self.version != RECORD_VERSION {
             return Err(corrupt(
                 "job record",
@@ -625,9 +629,9 @@ impl From<&JobInput> for InputRecord {
 impl InputRecord {
     /// The measurements, validated again (by the same rules as at
     /// submission); an error says which rule a stored record breaks.
-    pub fn to_input(&self) -> Result<JobInput, String> {
+    pub fn to_input(&self) -> Result<JobInput, RecordError> {
         let rotation = match &self.rotation {
-            Some(r) => Some(Rotation::parse(r).ok_or_else(|| format!("unknown rotation {r:?}"))?),
+            Some(r) => Some(Rotation::parse(r).ok_or_else(|| RecordError::malformed("rotation", format!("unknown value {r:?}")))?),
             None => None,
         };
         let measurements = Measurements::new(
@@ -648,14 +652,14 @@ impl InputRecord {
                 rotation,
             })
         })
-        .map_err(|e| e.to_string())?;
+        .map_err(RecordError::Measurements)?;
         let unit_type = match &self.unit_class {
-            Some(u) => Some(UnitType::parse(u).ok_or_else(|| format!("unknown unit class {u:?}"))?),
+            Some(u) => Some(UnitType::parse(u).ok_or_else(|| RecordError::malformed("unit class", format!("unknown value {u:?}")))?),
             None => None,
         };
         let tilt = match &self.beam_angle_positive {
             Some(t) => {
-                Some(TiltConvention::parse(t).ok_or_else(|| format!("unknown tilt convention {t:?}"))?)
+                Some(TiltConvention::parse(t).ok_or_else(|| RecordError::malformed("tilt convention", format!("unknown value {t:?}")))?)
             }
             None => None,
         };
@@ -671,7 +675,7 @@ pub fn encode_job(job: &Job) -> Vec<u8> {
 
 /// A job from JSON bytes: the job and, if its settings are no longer valid,
 /// why.
-pub fn decode_job(bytes: &[u8]) -> Result<(Job, Option<String>), StoreError> {
+pub fn decode_job(bytes: &[u8]) -> Result<(Job, Option<RecordError>), StoreError> {
     let record: JobRecord = serde_json::from_slice(bytes).map_err(|e| corrupt("job record", e))?;
     record.to_job()
 }
@@ -682,12 +686,13 @@ pub fn encode_input(input: &JobInput) -> Vec<u8> {
 }
 
 /// An input from JSON bytes.
-pub fn decode_input(bytes: &[u8]) -> Result<JobInput, String> {
-    let record: InputRecord = serde_json::from_slice(bytes).map_err(|e| format!("input record: {e}"))?;
+pub fn decode_input(bytes: &[u8]) -> Result<JobInput, RecordError> {
+    let record: InputRecord =
+        serde_json::from_slice(bytes).map_err(|e| RecordError::malformed("input record", e))?;
     if record.version != RECORD_VERSION {
-        return Err(format!(
-            "input record version {}, expected {RECORD_VERSION}",
-            record.version
+        return Err(RecordError::malformed(
+            "input record",
+            format!("version {}, expected {RECORD_VERSION}", record.version),
         ));
     }
     record.to_input()
@@ -837,6 +842,9 @@ mod tests {
         let mut record = JobRecord::from(&job);
         record.settings.population = 0;
         let (_, invalid) = record.to_job().unwrap();
-        assert!(invalid.unwrap().contains("population"));
+        assert!(
+            matches!(&invalid, Some(RecordError::Settings(e)) if e.field == "population"),
+            "{invalid:?}"
+        );
     }
 }

@@ -38,9 +38,9 @@ use redb::{
 
 use super::record::{decode_input, decode_job, encode_input, encode_job};
 use crate::jobs::callback::{AttemptOutcome, DeliveryState};
-use crate::jobs::model::{Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress};
+use crate::jobs::model::{Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress, AlreadyFinished};
 use crate::jobs::store::{
-    decode_cursor, encode_cursor, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
+    decode_cursor, encode_cursor, RecordError, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
     Page, StatusCounts, StoreError,
 };
 
@@ -120,8 +120,8 @@ pub struct RedbStore {
     counts: Mutex<StatusCounts>,
 }
 
-fn unavailable(e: impl std::fmt::Display) -> StoreError {
-    StoreError::Unavailable(e.to_string())
+fn unavailable(e: impl Into<redb::Error>) -> StoreError {
+    StoreError::unavailable(e.into())
 }
 
 fn finished_key(job: &Job) -> Option<(i64, u128)> {
@@ -317,31 +317,32 @@ impl RedbStore {
         Ok(value)
     }
 
-    /// Applies `change` to a running job that `owner` holds.
-    fn update_held(
+    /// Applies the state change `change` to the job `id` (given the owner
+    /// of its lease) and writes the job it returns, held by `owner` if it
+    /// runs; the refusal if it refused (`E`), `None` if there is no such job.
+    fn transition<E>(
         &self,
         id: JobId,
-        owner: &str,
+        owner: Option<&str>,
         durable: bool,
-        change: impl FnOnce(&mut Job),
-    ) -> Result<bool, StoreError> {
+        change: impl FnOnce(&Job, Option<&str>) -> Result<Job, E>,
+    ) -> Result<Option<Result<Job, E>>, StoreError> {
         self.write(durable, |txn| {
             let key = id.0.as_u128();
             let Some(before) = read_job(txn, key)? else {
-                return Ok((false, vec![]));
+                return Ok((None, vec![]));
             };
-            if before.status != JobStatus::Running || owner_of(txn, key)?.as_deref() != Some(owner) {
-                return Ok((false, vec![]));
-            }
-            let mut after = before.clone();
-            change(&mut after);
-            write_job(txn, Some(&before), &after, Some(owner))?;
+            let after = match change(&before, owner_of(txn, key)?.as_deref()) {
+                Ok(after) => after,
+                Err(refusal) => return Ok((Some(Err(refusal)), vec![])),
+            };
+            write_job(txn, Some(&before), &after, owner)?;
             let moves = if before.status != after.status {
                 vec![(Some(before.status), Some(after.status))]
             } else {
                 vec![]
             };
-            Ok((true, moves))
+            Ok((Some(Ok(after)), moves))
         })
     }
 }
@@ -359,7 +360,9 @@ impl JobStore for RedbStore {
                     .map(|v| v.value());
                 if let Some(existing) = existing {
                     let job = read_job(txn, existing)?.ok_or_else(|| {
-                        StoreError::Corrupt(format!("idempotency key {key:?} names a missing job"))
+                        StoreError::Corrupt(RecordError::Inconsistent(format!(
+                            "idempotency key {key:?} names a missing job"
+                        )))
                     })?;
                     return Ok((Inserted::Existing(Box::new(job)), vec![]));
                 }
@@ -423,7 +426,7 @@ impl JobStore for RedbStore {
         let table = txn.open_table(INPUTS).map_err(unavailable)?;
         let bytes = table.get(id.0.as_u128()).map_err(unavailable)?;
         bytes
-            .map(|b| decode_input(b.value()).map_err(|e| StoreError::Corrupt(format!("job {id}: {e}"))))
+            .map(|b| decode_input(b.value()).map_err(|source| StoreError::CorruptJob { id, source }))
             .transpose()
     }
 
@@ -475,10 +478,10 @@ impl JobStore for RedbStore {
                 .map_err(unavailable)?
                 .map(|b| b.value().to_vec());
             let Some(record) = record else {
-                return Err(StoreError::Corrupt(format!(
+                return Err(StoreError::Corrupt(RecordError::Inconsistent(format!(
                     "queued job {} has no record",
                     uuid::Uuid::from_u128(id)
-                )));
+                ))));
             };
             let (before, invalid) = decode_job(&record)?;
             let bytes = txn
@@ -488,14 +491,16 @@ impl JobStore for RedbStore {
                 .map_err(unavailable)?
                 .map(|b| b.value().to_vec());
             let input = match (bytes, invalid) {
-                (_, Some(e)) => Err(format!("its settings: {e}")),
+                (_, Some(e)) => Err(e),
                 (Some(b), None) => decode_input(&b),
-                (None, None) => Err("the job has no stored input".to_string()),
+                (None, None) => Err(RecordError::MissingInput),
             };
-            let mut job = before.clone();
-            job.status = JobStatus::Running;
-            job.started_at = Some(Utc::now());
-            job.progress = None;
+            let job = before.claimed(Utc::now(), false).map_err(|refusal| {
+                StoreError::Corrupt(RecordError::Inconsistent(format!(
+                    "queued job {} cannot be claimed: {refusal}",
+                    before.id
+                )))
+            })?;
             write_job(txn, Some(&before), &job, Some(owner))?;
             Ok((
                 Some(Claimed { job, input }),
@@ -513,42 +518,30 @@ impl JobStore for RedbStore {
     ) -> Result<Lease, StoreError> {
         // Progress only: cheap, and worthless after a crash (the job
         // restarts), so it need not reach the disk now.
-        let held = self.update_held(id, owner, false, |j| {
-            if progress.is_some() {
-                j.progress = progress;
-            }
-        })?;
-        Ok(if held { Lease::Held } else { Lease::Lost })
+        let beat = self.transition(id, Some(owner), false, |j, holder| j.heartbeat(holder, owner, progress))?;
+        Ok(match beat {
+            Some(Ok(_)) => Lease::Held,
+            _ => Lease::Lost,
+        })
     }
 
     fn finish(&self, id: JobId, owner: &str, outcome: Outcome) -> Result<bool, StoreError> {
-        self.update_held(id, owner, true, |j| outcome.apply(j, Utc::now()))
+        let done = self.transition(id, None, true, |j, holder| {
+            j.finished(holder, owner, outcome, Utc::now())
+        })?;
+        Ok(matches!(done, Some(Ok(_))))
     }
 
     fn release(&self, id: JobId, owner: &str) -> Result<(), StoreError> {
-        self.update_held(id, owner, true, |j| {
-            j.status = JobStatus::Queued;
-            j.started_at = None;
-            j.progress = None;
-        })
-        .map(|_| ())
+        self.transition(id, None, true, |j, holder| j.released(holder, owner))?;
+        Ok(())
     }
 
     fn cancel(&self, id: JobId) -> Result<Cancelled, StoreError> {
-        self.write(true, |txn| {
-            let Some(before) = read_job(txn, id.0.as_u128())? else {
-                return Ok((Cancelled::NotFound, vec![]));
-            };
-            if before.status.is_finished() {
-                return Ok((Cancelled::AlreadyFinished(before.status), vec![]));
-            }
-            let mut after = before.clone();
-            after.cancel(Utc::now());
-            write_job(txn, Some(&before), &after, None)?;
-            Ok((
-                Cancelled::Done(Box::new(after)),
-                vec![(Some(before.status), Some(JobStatus::Cancelled))],
-            ))
+        Ok(match self.transition(id, None, true, |j, _| j.cancelled(Utc::now()))? {
+            None => Cancelled::NotFound,
+            Some(Ok(job)) => Cancelled::Done(Box::new(job)),
+            Some(Err(AlreadyFinished(status))) => Cancelled::AlreadyFinished(status),
         })
     }
 
@@ -589,10 +582,9 @@ impl JobStore for RedbStore {
         self.write(true, |txn| {
             let mut moves = Vec::new();
             for before in &running {
-                let mut after = before.clone();
-                after.status = JobStatus::Queued;
-                after.started_at = None;
-                after.progress = None;
+                let Ok(after) = before.requeued() else {
+                    continue;
+                };
                 write_job(txn, Some(before), &after, None)?;
                 moves.push((Some(JobStatus::Running), Some(JobStatus::Queued)));
             }

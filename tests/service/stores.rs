@@ -207,7 +207,7 @@ pub fn listing(store: &dyn JobStore) {
         status: Some(JobStatus::Running),
     };
     assert!(store.list(&running, None, 10).unwrap().jobs.is_empty());
-    assert_eq!(store.list(&all, Some("bogus"), 2), Err(StoreError::InvalidCursor));
+    assert!(matches!(store.list(&all, Some("bogus"), 2), Err(StoreError::InvalidCursor)));
 }
 
 /// The purge deletes only jobs finished before the cutoff, with their keys;
@@ -591,8 +591,7 @@ fn a_database_of_schema_1_is_migrated_and_its_jobs_read_back() {
     // What a build before callbacks left: schema 1 and a finished job
     // whose record has no callback.
     let new = new_job("w", Some("old-key"), 4);
-    let mut job = new.job.clone();
-    job.cancel(Utc::now());
+    let job = new.job.cancelled(Utc::now()).unwrap();
     let hex = |b: Vec<u8>| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
     db.execute(&format!(
         "CREATE TABLE bpu_ssp_schema (version bigint NOT NULL); INSERT INTO bpu_ssp_schema VALUES (1); {}          INSERT INTO bpu_ssp_jobs (id, well_id, status, record, input, idempotency_key, finished_at)          VALUES ('{}', 'w', 'cancelled', decode('{}', 'hex'), decode('{}', 'hex'), 'old-key', now());",

@@ -8,7 +8,7 @@ use bpu_ssp_core::identify::{
     Measurements, Preset, Settings,
 };
 use bpu_ssp_core::model::Stroke;
-use bpu_ssp_core::optimize::{ConfigError, Range};
+use bpu_ssp_core::optimize::Range;
 use sha2::{Digest, Sha256};
 use url::{Host, Url};
 
@@ -192,14 +192,6 @@ fn min_max(r: Range) -> MinMax {
     }
 }
 
-/// A setting's error, named as in `options`.
-fn option_error(e: ConfigError) -> ApiError {
-    if e.field == "options" {
-        ApiError::JobTooLarge(e.rule)
-    } else {
-        ApiError::invalid(format!("options.{}", e.field), e.rule)
-    }
-}
 
 /// The settings `o` asks for: the preset's defaults with the given fields
 /// over them, each checked to apply to the preset and the algorithm.
@@ -391,10 +383,10 @@ pub fn submission(
     }
     let measurements = measurements(request)?;
     let settings = settings(&request.options.clone().unwrap_or_default())?;
-    let config = IdentifyConfig::try_from(&settings).map_err(option_error)?;
+    let config = IdentifyConfig::try_from(&settings)?;
     config
         .check_work(measurements.len(), readings_tried(&measurements, config.preset()))
-        .map_err(option_error)?;
+        .map_err(|e| ApiError::JobTooLarge(e.to_string()))?;
     let mut job = Job::queued(request.well_id.clone(), config, fingerprint(request));
     if let Some(url) = &request.callback_url {
         job = job.with_callback(url.clone());

@@ -58,7 +58,7 @@ pub async fn fit_plot(State(state): State<AppState>, JobId(id): JobId) -> Result
     let svg = runner
         .compute(move || fit_plot_svg(&job, &input))
         .await
-        .map_err(ApiError::Internal)?
+        .map_err(ApiError::from)?
         .map_err(|e| ApiError::Internal(e.to_string()))?;
     let disposition = HeaderValue::from_str(&format!("inline; filename=\"fit-{id}.svg\""))
         .map_err(|e| ApiError::Internal(e.to_string()))?;

@@ -42,7 +42,7 @@ pub async fn simulate(
         .runner()
         .compute(move || simulated_job(well_id, &synthetic))
         .await
-        .map_err(ApiError::Internal)??;
+        .map_err(ApiError::from)??;
     Ok(Json(job))
 }
 
@@ -81,6 +81,6 @@ pub async fn kinematics(
         .runner()
         .compute(move || job.run())
         .await
-        .map_err(ApiError::Internal)?;
+        .map_err(ApiError::from)?;
     Ok(Json(response))
 }

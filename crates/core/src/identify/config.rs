@@ -450,26 +450,35 @@ impl IdentifyConfig {
     }
 
     /// Checks that a record of `samples` samples stays within [`MAX_WORK`].
-    pub fn check_work(&self, samples: usize, rotations: usize) -> Result<(), ConfigError> {
+    pub fn check_work(&self, samples: usize, rotations: usize) -> Result<(), TooMuchWork> {
         let work = self.max_work(samples, rotations);
         if work > MAX_WORK {
-            return Err(ConfigError::new(
-                "options",
-                format!(
-                    "the job could take up to {work:.3e} model evaluations ((1 + max_restarts) x \
-                     evaluations per run x {} samples{}), more than the limit of {MAX_WORK:.0e}; lower \
-                     population, max_iterations or max_restarts",
-                    samples.min(self.subsample),
-                    if rotations > 1 {
-                        format!(" x {rotations} readings of the record (rotations and tilt signs)")
-                    } else {
-                        String::new()
-                    }
-                ),
-            ));
+            return Err(TooMuchWork {
+                work,
+                samples: samples.min(self.subsample),
+                rotations,
+            });
         }
         Ok(())
     }
+}
+
+/// Settings that would let a job run for hours: more model evaluations
+/// than [`MAX_WORK`]. Unlike a [`ConfigError`], no one setting is at fault.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "the job could take up to {work:.3e} model evaluations ((1 + max_restarts) x evaluations per run x \
+     {samples} samples{}), more than the limit of {MAX_WORK:.0e}; lower population, max_iterations or \
+     max_restarts",
+    if *rotations > 1 { format!(" x {rotations} readings of the record (rotations and tilt signs)") } else { String::new() }
+)]
+pub struct TooMuchWork {
+    /// Most model evaluations the job could need.
+    pub work: f64,
+    /// Samples the global stage uses.
+    pub samples: usize,
+    /// Readings of the record tried.
+    pub rotations: usize,
 }
 
 #[cfg(test)]

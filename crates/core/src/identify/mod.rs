@@ -29,7 +29,7 @@ pub mod uncertainty;
 
 use std::ops::ControlFlow;
 
-pub use config::{Algorithm, GlobalObjective, IdentifyConfig, Preset};
+pub use config::{Algorithm, GlobalObjective, IdentifyConfig, Preset, TooMuchWork};
 pub use front_arm::{FrontArmEstimate, FrontArmMethod};
 pub use input::{FrameSpec, InputError, Measurements};
 pub use lever::{LeverFinding, LeverSpec, Source};
@@ -169,6 +169,9 @@ pub enum IdentifyError {
     /// The settings cannot be used on this record.
     #[error("{0}")]
     Config(#[from] crate::optimize::ConfigError),
+    /// The settings allow too many model evaluations on this record.
+    #[error("{0}")]
+    TooMuchWork(#[from] TooMuchWork),
 }
 
 /// Runs the procedure of `config`'s preset on one record. The observer sees
