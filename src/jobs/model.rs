@@ -500,6 +500,71 @@ mod tests {
         assert_eq!(job.error.unwrap().code, JobErrorCode::Internal);
     }
 
+    fn progress(run: u32, iteration: u32) -> Option<Progress> {
+        Some(Progress {
+            run,
+            iteration,
+            best_objective_deg: None,
+        })
+    }
+
+    #[test]
+    fn a_queued_job_is_claimed_then_held_only_by_its_owner() {
+        let now = Utc::now();
+        let queued = Job::queued(None, IdentifyConfig::default(), Fingerprint([0; 32]));
+        let running = queued.claimed(now, false).unwrap();
+        assert_eq!((running.status, running.started_at), (JobStatus::Running, Some(now)));
+        assert_eq!(running.claimed(now, false), Err(Refusal::HeldByAnother));
+        let beat = running.heartbeat(Some("a"), "a", progress(0, 3)).unwrap();
+        assert_eq!(beat.progress, progress(0, 3));
+        assert_eq!(running.heartbeat(Some("b"), "a", None), Err(Refusal::HeldByAnother));
+        assert_eq!(queued.heartbeat(None, "a", None), Err(Refusal::NotRunning(JobStatus::Queued)));
+        let retaken = beat.claimed(now, true).unwrap();
+        assert_eq!(retaken.progress, None, "a lapsed job starts again from the beginning");
+    }
+
+    #[test]
+    fn progress_never_goes_back() {
+        let running = Job::queued(None, IdentifyConfig::default(), Fingerprint([0; 32]))
+            .claimed(Utc::now(), false)
+            .unwrap();
+        let later = running.heartbeat(Some("a"), "a", progress(1, 2)).unwrap();
+        let crossed = later.heartbeat(Some("a"), "a", progress(0, 90)).unwrap();
+        assert_eq!(crossed.progress, progress(1, 2));
+        assert_eq!(later.heartbeat(Some("a"), "a", None).unwrap().progress, progress(1, 2));
+    }
+
+    #[test]
+    fn only_the_owner_finishes_or_releases_a_job_and_a_finished_job_cannot_be_cancelled() {
+        let now = Utc::now();
+        let running = Job::queued(None, IdentifyConfig::default(), Fingerprint([0; 32]))
+            .claimed(now, false)
+            .unwrap()
+            .heartbeat(Some("a"), "a", progress(0, 5))
+            .unwrap();
+        let outcome = || Outcome::Failed(JobFailure::new(JobErrorCode::Internal, "x"));
+        assert_eq!(
+            running.finished(Some("b"), "a", outcome(), now),
+            Err(Refusal::HeldByAnother)
+        );
+        let failed = running.finished(Some("a"), "a", outcome(), now).unwrap();
+        assert_eq!(failed.status, JobStatus::Failed);
+        assert_eq!(
+            failed.finished(Some("a"), "a", outcome(), now),
+            Err(Refusal::Finished(JobStatus::Failed))
+        );
+        assert_eq!(failed.cancelled(now), Err(AlreadyFinished(JobStatus::Failed)));
+        assert_eq!(failed.requeued(), Err(Refusal::Finished(JobStatus::Failed)));
+        for back in [running.released(Some("a"), "a").unwrap(), running.requeued().unwrap()] {
+            assert_eq!(
+                (back.status, back.started_at, back.progress),
+                (JobStatus::Queued, None, None)
+            );
+        }
+        assert_eq!(running.released(Some("b"), "a"), Err(Refusal::HeldByAnother));
+        assert_eq!(running.cancelled(now).unwrap().status, JobStatus::Cancelled);
+    }
+
     #[test]
     fn a_job_that_ends_in_any_way_makes_its_callback_due() {
         use super::super::callback::DeliveryState;

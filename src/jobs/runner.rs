@@ -702,6 +702,171 @@ mod tests {
         }
     }
 
+    /// A memory store whose first heartbeat hangs until the job's outcome is
+    /// recorded (or `HANG` has passed), as a database that stalls would.
+    struct StallingHeartbeat {
+        inner: MemoryStore,
+        heartbeats: Mutex<usize>,
+        finished: Mutex<bool>,
+        on_finish: Condvar,
+        /// Whether the hanging heartbeat was let go by the outcome rather
+        /// than by the time limit.
+        released_by_outcome: Mutex<Option<bool>>,
+    }
+
+    const HANG: Duration = Duration::from_secs(30);
+
+    impl JobStore for StallingHeartbeat {
+        fn insert(&self, new: NewJob, cap: usize) -> Result<Inserted, StoreError> {
+            self.inner.insert(new, cap)
+        }
+        fn get(&self, id: JobId) -> Result<Option<Job>, StoreError> {
+            self.inner.get(id)
+        }
+        fn input(&self, id: JobId) -> Result<Option<JobInput>, StoreError> {
+            self.inner.input(id)
+        }
+        fn list(
+            &self,
+            f: &crate::jobs::store::ListFilter,
+            c: Option<&str>,
+            l: usize,
+        ) -> Result<crate::jobs::store::Page, StoreError> {
+            self.inner.list(f, c, l)
+        }
+        fn claim(&self, owner: &str, lease: Duration) -> Result<Option<Claimed>, StoreError> {
+            self.inner.claim(owner, lease)
+        }
+        fn heartbeat(&self, id: JobId, o: &str, p: Option<Progress>, l: Duration) -> Result<Lease, StoreError> {
+            let first = {
+                let mut n = lock(&self.heartbeats);
+                *n += 1;
+                *n == 1
+            };
+            if first {
+                let finished = lock(&self.finished);
+                let (finished, _) = self
+                    .on_finish
+                    .wait_timeout_while(finished, HANG, |f| !*f)
+                    .unwrap();
+                *lock(&self.released_by_outcome) = Some(*finished);
+            }
+            self.inner.heartbeat(id, o, p, l)
+        }
+        fn finish(&self, id: JobId, o: &str, outcome: Outcome) -> Result<bool, StoreError> {
+            let r = self.inner.finish(id, o, outcome);
+            *lock(&self.finished) = true;
+            self.on_finish.notify_all();
+            r
+        }
+        fn release(&self, id: JobId, o: &str) -> Result<(), StoreError> {
+            self.inner.release(id, o)
+        }
+        fn cancel(&self, id: JobId) -> Result<Cancelled, StoreError> {
+            self.inner.cancel(id)
+        }
+        fn delete(&self, id: JobId) -> Result<Option<JobStatus>, StoreError> {
+            self.inner.delete(id)
+        }
+        fn requeue_running(&self) -> Result<usize, StoreError> {
+            self.inner.requeue_running()
+        }
+        fn purge_finished(&self, cutoff: chrono::DateTime<Utc>) -> Result<usize, StoreError> {
+            self.inner.purge_finished(cutoff)
+        }
+        fn claim_delivery(
+            &self,
+            owner: &str,
+            lease: Duration,
+        ) -> Result<Option<crate::jobs::store::ClaimedDelivery>, StoreError> {
+            self.inner.claim_delivery(owner, lease)
+        }
+        fn finish_delivery(
+            &self,
+            id: JobId,
+            outcome: &crate::jobs::callback::AttemptOutcome,
+        ) -> Result<Option<crate::jobs::callback::DeliveryState>, StoreError> {
+            self.inner.finish_delivery(id, outcome)
+        }
+        fn release_deliveries(&self) -> Result<usize, StoreError> {
+            self.inner.release_deliveries()
+        }
+        fn counts(&self) -> Result<StatusCounts, StoreError> {
+            self.inner.counts()
+        }
+        fn is_durable(&self) -> bool {
+            false
+        }
+        fn kind(&self) -> &'static str {
+            "memory"
+        }
+    }
+
+    #[tokio::test]
+    async fn a_heartbeat_that_hangs_until_the_job_ends_does_not_hold_up_its_iterations() {
+        use bpu_ssp_core::identify::Algorithm;
+        use bpu_ssp_core::optimize::{Cepso, SwarmConfig};
+        // Long enough (well over a heartbeat interval) that the lease
+        // keeper's beat comes while the swarm is still iterating.
+        const ITERATIONS: usize = 500;
+        let swarm = Cepso::new()
+            .with_population(100)
+            .unwrap()
+            .with_max_iterations(ITERATIONS)
+            .unwrap();
+        let config = IdentifyConfig::paper()
+            .with_algorithm(Algorithm::Cepso(swarm))
+            .unwrap()
+            .with_tolerance(None)
+            .unwrap()
+            .with_max_restarts(0)
+            .unwrap();
+        let store = Arc::new(StallingHeartbeat {
+            inner: MemoryStore::new(100),
+            heartbeats: Mutex::new(0),
+            finished: Mutex::new(false),
+            on_finish: Condvar::new(),
+            released_by_outcome: Mutex::new(None),
+        });
+        let r = Runner::start(
+            RunnerConfig {
+                workers: 1,
+                queue_capacity: 4,
+                lease: Duration::from_secs(60),
+                instance: "test".into(),
+            },
+            store.clone(),
+        )
+        .unwrap()
+        .0;
+        let Submitted::Accepted(job) = r.submit(new_job(config, None, 1)).await.unwrap() else {
+            panic!("accepted")
+        };
+        let done = wait_for(&r, job.id, |j| j.status.is_finished()).await;
+        assert_eq!(done.status, JobStatus::Succeeded, "{:?}", done.error);
+        // Every iteration ran while the first heartbeat hung: had the
+        // numeric loop waited on it, the job could not have finished before
+        // the heartbeat gave up.
+        assert_eq!(
+            *lock(&store.released_by_outcome),
+            Some(true),
+            "the hanging heartbeat was let go by the job's outcome"
+        );
+        let result = done.result.unwrap();
+        assert_eq!(result.identification.iterations, ITERATIONS);
+        assert_eq!(
+            done.progress.map(|p| p.iteration as usize),
+            Some(ITERATIONS),
+            "the last progress is the last iteration"
+        );
+        let beats = *lock(&store.heartbeats);
+        assert!(
+            (2..=3).contains(&beats),
+            "the hanging beat, the last progress and at most one more: {beats}"
+        );
+        r.shutdown(Duration::from_secs(5)).await;
+    }
+
     #[tokio::test]
     async fn a_submitted_job_is_claimed_run_and_recorded() {
         let r = runner(1, 4);
