@@ -462,3 +462,61 @@ impl From<ComputeError> for ApiError {
         ApiError::Internal(e.to_string())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::jobs::store::RecordError;
+
+    #[test]
+    fn a_store_that_is_down_is_a_503_to_retry_and_a_store_bug_is_a_500_that_says_little() {
+        let cases: [(StoreError, u16, ErrorCode, Option<u64>); 5] = [
+            (
+                StoreError::unavailable("disk full"),
+                503,
+                ErrorCode::StoreUnavailable,
+                Some(STORE_RETRY_AFTER_SECS),
+            ),
+            (StoreError::Panicked, 500, ErrorCode::Internal, None),
+            (
+                StoreError::Corrupt(RecordError::MissingInput),
+                500,
+                ErrorCode::Internal,
+                None,
+            ),
+            (
+                StoreError::CorruptJob {
+                    id: JobId::new(),
+                    source: RecordError::malformed("input record", "not JSON"),
+                },
+                500,
+                ErrorCode::Internal,
+                None,
+            ),
+            (StoreError::InvalidCursor, 400, ErrorCode::InvalidQuery, None),
+        ];
+        for (store, status, code, retry) in cases {
+            let what = store.to_string();
+            let e = ApiError::from(store);
+            assert_eq!(
+                (e.status().as_u16(), e.code(), e.retry_after_secs()),
+                (status, code, retry),
+                "{what}"
+            );
+            let body: serde_json::Value = serde_json::from_str(&e.to_json()).unwrap();
+            let detail = body["error"].as_object().unwrap();
+            assert_eq!(body.as_object().unwrap().len(), 1, "{body}");
+            assert_eq!(detail["code"], code.as_str(), "{body}");
+            assert!(
+                detail.keys().all(|k| ["code", "message", "field"].contains(&k.as_str())),
+                "{body}"
+            );
+            if status >= 500 {
+                assert!(
+                    !detail["message"].as_str().unwrap().contains(&what),
+                    "the cause goes to the log only: {body}"
+                );
+            }
+        }
+    }
+}

@@ -440,7 +440,7 @@ impl Inner {
     fn dispatch(&self) {
         let owner = self.config.instance.clone();
         while !self.shutting_down.load(Ordering::SeqCst) {
-            match self.store.claim(&owner, self.config.lease) {
+            match guarded(|| self.store.claim(&owner, self.config.lease)) {
                 Ok(Some(claimed)) => self.run(claimed, &owner),
                 Ok(None) => self.wait_for_work(),
                 Err(e) => {
@@ -457,7 +457,7 @@ impl Inner {
         let deadline = Instant::now() + FINISH_RETRY;
         let mut pause = Duration::from_millis(50);
         loop {
-            match self.store.finish(id, owner, outcome.clone()) {
+            match guarded(|| self.store.finish(id, owner, outcome.clone())) {
                 Ok(recorded) => {
                     if recorded {
                         self.ended.notify_one();
@@ -546,7 +546,7 @@ impl Inner {
         while let Err(RecvTimeoutError::Timeout) = stopped.recv_timeout(beat) {
             let latest = *lock(slot);
             let fresh = latest.filter(|_| latest != written);
-            match self.store.heartbeat(id, owner, fresh, lease) {
+            match guarded(|| self.store.heartbeat(id, owner, fresh, lease)) {
                 Ok(Lease::Held) => written = latest,
                 Ok(Lease::Lost) => {
                     cancel.store(true, Ordering::SeqCst);
@@ -576,7 +576,7 @@ impl Inner {
             Some(Err(IdentifyError::Cancelled)) if interrupted && self.store.is_durable() => {
                 // Back to the queue; the next start runs it from the
                 // beginning, with the same seed.
-                if let Err(e) = self.store.release(id, owner) {
+                if let Err(e) = guarded(|| self.store.release(id, owner)) {
                     tracing::error!(job_id = %id, error = %e, "cannot put an interrupted job back in the queue");
                 }
                 None
@@ -604,7 +604,7 @@ impl Inner {
             // The last progress too, so that a finished job shows where its
             // global stage ended.
             if latest.is_some() {
-                if let Err(e) = self.store.heartbeat(id, owner, latest, self.config.lease) {
+                if let Err(e) = guarded(|| self.store.heartbeat(id, owner, latest, self.config.lease)) {
                     tracing::warn!(job_id = %id, error = %e, "cannot record a job's last progress");
                 }
             }
@@ -612,6 +612,13 @@ impl Inner {
         }
         tracing::info!(job_id = %id, status = status.as_str(), elapsed_ms = elapsed.as_millis() as u64, "job ended");
     }
+}
+
+/// A store call of a worker thread; one that panics is
+/// [`StoreError::Panicked`], so that a bug in a store cannot take a worker
+/// (and its place in the shutdown count) with it.
+fn guarded<T>(call: impl FnOnce() -> Result<T, StoreError>) -> Result<T, StoreError> {
+    catch_unwind(AssertUnwindSafe(call)).unwrap_or(Err(StoreError::Panicked))
 }
 
 /// The observer of a job's numeric loop: publishes each iteration's

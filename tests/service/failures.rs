@@ -1,6 +1,7 @@
 //! A store that fails: every request that needs it answers 503
 //! `store_unavailable` in the one error shape, with `Retry-After`, nothing
-//! half-done is kept, and the service recovers when the store does.
+//! half-done is kept, and the service recovers when the store does. A store
+//! call that panics is a bug, answered 500 `internal` without Retry-After.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -19,13 +20,20 @@ use serde_json::Value;
 
 use crate::common::*;
 
-/// A memory store that fails every call while `down` is set.
+/// A memory store that fails every call while `down` is set, and whose
+/// reads panic while `buggy` is set.
 struct Flaky {
     inner: MemoryStore,
     down: Arc<AtomicBool>,
+    buggy: Arc<AtomicBool>,
 }
 
 impl Flaky {
+    fn read(&self) -> Result<(), StoreError> {
+        assert!(!self.buggy.load(Ordering::SeqCst), "a bug in the store (simulated)");
+        self.check()
+    }
+
     fn check(&self) -> Result<(), StoreError> {
         if self.down.load(Ordering::SeqCst) {
             Err(StoreError::Unavailable("disk full (simulated)".into()))
@@ -41,7 +49,7 @@ impl JobStore for Flaky {
         self.inner.insert(new, cap)
     }
     fn get(&self, id: JobId) -> Result<Option<Job>, StoreError> {
-        self.check()?;
+        self.read()?;
         self.inner.get(id)
     }
     fn input(&self, id: JobId) -> Result<Option<JobInput>, StoreError> {
@@ -49,7 +57,7 @@ impl JobStore for Flaky {
         self.inner.input(id)
     }
     fn list(&self, f: &ListFilter, c: Option<&str>, l: usize) -> Result<Page, StoreError> {
-        self.check()?;
+        self.read()?;
         self.inner.list(f, c, l)
     }
     fn claim(&self, owner: &str, lease: Duration) -> Result<Option<Claimed>, StoreError> {
@@ -112,6 +120,7 @@ async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() 
     let store = Arc::new(Flaky {
         inner: MemoryStore::new(100),
         down: down.clone(),
+        buggy: Arc::default(),
     });
     let config = ServiceConfig {
         workers: 1,
@@ -161,4 +170,41 @@ async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() 
     );
     let again = app.submit_ok(&body).await;
     assert_eq!(app.wait_finished(&again).await["status"], "succeeded");
+}
+
+#[tokio::test]
+async fn a_store_call_that_panics_is_a_500_internal_of_the_one_shape_without_retry_after() {
+    let buggy = Arc::new(AtomicBool::new(false));
+    let store = Arc::new(Flaky {
+        inner: MemoryStore::new(100),
+        down: Arc::default(),
+        buggy: buggy.clone(),
+    });
+    let config = ServiceConfig {
+        workers: 1,
+        storage: Storage::Memory { retention: 100 },
+        ..ServiceConfig::default()
+    };
+    let app = spawn_app_on(config, store).await;
+    let body = with_options(app.simulate(table1_simulation(64)).await, quick_options());
+    let accepted = app.submit_ok(&body).await;
+    assert_eq!(app.wait_finished(&accepted).await["status"], "succeeded");
+
+    buggy.store(true, Ordering::SeqCst);
+    for path in [format!("/v1/jobs/{accepted}"), "/v1/jobs".to_string()] {
+        let r = app.get(&path).await;
+        assert!(
+            !r.headers().contains_key("retry-after"),
+            "{path}: a retry would meet the same bug"
+        );
+        let e = assert_error(r, 500, "internal", None).await;
+        assert_eq!(error_message(&e), "internal error", "{path}: 5xx bodies say little");
+        assert_eq!(
+            e.as_object().unwrap().keys().collect::<Vec<_>>(),
+            ["error"],
+            "{path}: one shape: {e}"
+        );
+    }
+    buggy.store(false, Ordering::SeqCst);
+    assert_eq!(app.job(&accepted).await["status"], "succeeded", "the service goes on");
 }
