@@ -15,12 +15,73 @@ pub enum LogFormat {
     Json,
 }
 
+/// Why logging could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum TracingError {
+    /// A log filter does not parse; `origin` says where it came from.
+    #[error("{origin}{value:?}: {source}")]
+    Filter {
+        /// `RUST_LOG=` or `--log-level `.
+        origin: &'static str,
+        /// The filter as given.
+        value: String,
+        /// What is wrong with it.
+        source: <tracing_subscriber::filter::Targets as std::str::FromStr>::Err,
+    },
+    /// A global subscriber is set already.
+    #[error("cannot set up logging: {0}")]
+    Install(#[from] tracing_subscriber::util::TryInitError),
+}
+
+/// Why `GET /healthz` did not say the service is healthy, in one line for
+/// the operator (the container's health log keeps it).
+#[derive(Debug, thiserror::Error)]
+pub enum HealthError {
+    /// No HTTP client could be made.
+    #[error("cannot set up an HTTP client: {0}")]
+    Client(#[source] reqwest::Error),
+    /// The service answered, but not 200.
+    #[error("GET {url} answered {status}")]
+    Status {
+        /// What was asked.
+        url: String,
+        /// What it answered.
+        status: reqwest::StatusCode,
+    },
+    /// No answer in time.
+    #[error("GET {url} had no answer within {} s", .timeout.as_secs_f64())]
+    Timeout {
+        /// What was asked.
+        url: String,
+        /// How long it waited.
+        timeout: Duration,
+        /// The client's error.
+        source: reqwest::Error,
+    },
+    /// Nothing listens there.
+    #[error("cannot connect to {addr}: {}", root_cause(.source))]
+    Connect {
+        /// Where it tried.
+        addr: SocketAddr,
+        /// The client's error.
+        source: reqwest::Error,
+    },
+    /// Anything else that failed the request.
+    #[error("GET {url} failed: {}", root_cause(.source))]
+    Failed {
+        /// What was asked.
+        url: String,
+        /// The client's error.
+        source: reqwest::Error,
+    },
+}
+
 /// Sets up logging: `RUST_LOG` if set, else `level`; text or JSON lines.
 ///
 /// A filter is a default level and `target=level` pairs, comma-separated
 /// (`info`, `warn,bpu_ssp=debug`); a target matches its module paths by
 /// prefix.
-pub fn init_tracing(level: &str, format: LogFormat) -> Result<(), String> {
+pub fn init_tracing(level: &str, format: LogFormat) -> Result<(), TracingError> {
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
     use tracing_subscriber::Layer;
@@ -36,15 +97,16 @@ pub fn init_tracing(level: &str, format: LogFormat) -> Result<(), String> {
         LogFormat::Text => lines.with_filter(filter).boxed(),
         LogFormat::Json => lines.json().with_filter(filter).boxed(),
     };
-    tracing_subscriber::registry()
-        .with(lines)
-        .try_init()
-        .map_err(|e| e.to_string())
+    Ok(tracing_subscriber::registry().with(lines).try_init()?)
 }
 
 /// Parses a log filter; an error names where it came from (`source`).
-fn log_filter(source: &str, value: &str) -> Result<tracing_subscriber::filter::Targets, String> {
-    value.parse().map_err(|e| format!("{source}{value:?}: {e}"))
+fn log_filter(origin: &'static str, value: &str) -> Result<tracing_subscriber::filter::Targets, TracingError> {
+    value.parse().map_err(|source| TracingError::Filter {
+        origin,
+        value: value.to_string(),
+        source,
+    })
 }
 
 /// The address to reach a service listening on `bind`: an unspecified
@@ -64,22 +126,19 @@ pub fn local_address(bind: SocketAddr) -> SocketAddr {
 /// within `timeout`; if not, why, in one line for the operator (the
 /// container's health log keeps it): nothing listens, the status it
 /// answered, or no answer in time.
-pub async fn healthcheck(bind: SocketAddr, timeout: Duration) -> Result<(), String> {
+pub async fn healthcheck(bind: SocketAddr, timeout: Duration) -> Result<(), HealthError> {
     let addr = local_address(bind);
     let url = format!("http://{addr}/healthz");
     let client = reqwest::Client::builder()
         .timeout(timeout)
         .build()
-        .map_err(|e| format!("cannot set up an HTTP client: {e}"))?;
+        .map_err(HealthError::Client)?;
     match client.get(&url).send().await {
         Ok(r) if r.status() == reqwest::StatusCode::OK => Ok(()),
-        Ok(r) => Err(format!("GET {url} answered {}", r.status())),
-        Err(e) if e.is_timeout() => Err(format!(
-            "GET {url} had no answer within {} s",
-            timeout.as_secs_f64()
-        )),
-        Err(e) if e.is_connect() => Err(format!("cannot connect to {addr}: {}", root_cause(&e))),
-        Err(e) => Err(format!("GET {url} failed: {}", root_cause(&e))),
+        Ok(r) => Err(HealthError::Status { url, status: r.status() }),
+        Err(source) if source.is_timeout() => Err(HealthError::Timeout { url, timeout, source }),
+        Err(source) if source.is_connect() => Err(HealthError::Connect { addr, source }),
+        Err(source) => Err(HealthError::Failed { url, source }),
     }
 }
 
@@ -109,7 +168,7 @@ mod tests {
 
     #[test]
     fn a_log_filter_with_an_unknown_level_is_refused_naming_its_source() {
-        let e = log_filter("RUST_LOG=", "bpu_ssp=loud").unwrap_err();
+        let e = log_filter("RUST_LOG=", "bpu_ssp=loud").unwrap_err().to_string();
         assert!(e.starts_with("RUST_LOG=\"bpu_ssp=loud\""), "{e}");
     }
 }
