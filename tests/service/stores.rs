@@ -671,3 +671,31 @@ fn instances_on_postgres_claim_every_job_once_and_share_idempotency_keys() {
     assert_eq!(stores[0].counts().unwrap()[JobStatus::Queued.index()], 1);
     drop(stores);
 }
+
+#[test]
+fn a_postgres_store_queries_on_the_runtime_it_was_opened_from_and_is_unavailable_once_that_stops() {
+    use crate::common::pg::TestDatabase;
+    use bpu_ssp::storage::postgres::PostgresStore;
+    let Some(db) = TestDatabase::create("a_postgres_store_queries_on_the_runtime_it_was_opened_from") else {
+        return;
+    };
+    let service = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let url = db.url.clone();
+    let store = service
+        .block_on(async { tokio::task::spawn_blocking(move || PostgresStore::open(&url)).await })
+        .unwrap()
+        .expect("the test database opens");
+    // From a thread of no runtime, as a worker calls it.
+    let id = insert(&store, "w");
+    assert_eq!(store.get(id).unwrap().map(|j| j.status), Some(JobStatus::Queued));
+    service.shutdown_timeout(Duration::from_secs(5));
+    // No runtime of the store's own answers in its place.
+    assert!(
+        matches!(store.get(id), Err(StoreError::Unavailable(_))),
+        "the service's runtime has stopped"
+    );
+}
