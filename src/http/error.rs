@@ -508,7 +508,9 @@ mod tests {
             assert_eq!(body.as_object().unwrap().len(), 1, "{body}");
             assert_eq!(detail["code"], code.as_str(), "{body}");
             assert!(
-                detail.keys().all(|k| ["code", "message", "field"].contains(&k.as_str())),
+                detail
+                    .keys()
+                    .all(|k| ["code", "message", "field"].contains(&k.as_str())),
                 "{body}"
             );
             if status >= 500 {

@@ -341,7 +341,12 @@ impl Job {
     /// The job after a heartbeat of `owner` (its lease renewed), with
     /// `progress` if some. Progress never goes back: the lease keeper and
     /// the worker's last write may cross, and the later iteration wins.
-    pub fn heartbeat(&self, holder: Option<&str>, owner: &str, progress: Option<Progress>) -> Result<Job, Refusal> {
+    pub fn heartbeat(
+        &self,
+        holder: Option<&str>,
+        owner: &str,
+        progress: Option<Progress>,
+    ) -> Result<Job, Refusal> {
         self.check_held(holder, owner)?;
         let progress = match (progress, self.progress) {
             (Some(new), Some(old)) if (new.run, new.iteration) < (old.run, old.iteration) => Some(old),
@@ -513,14 +518,26 @@ mod tests {
         let now = Utc::now();
         let queued = Job::queued(None, IdentifyConfig::default(), Fingerprint([0; 32]));
         let running = queued.claimed(now, false).unwrap();
-        assert_eq!((running.status, running.started_at), (JobStatus::Running, Some(now)));
+        assert_eq!(
+            (running.status, running.started_at),
+            (JobStatus::Running, Some(now))
+        );
         assert_eq!(running.claimed(now, false), Err(Refusal::HeldByAnother));
         let beat = running.heartbeat(Some("a"), "a", progress(0, 3)).unwrap();
         assert_eq!(beat.progress, progress(0, 3));
-        assert_eq!(running.heartbeat(Some("b"), "a", None), Err(Refusal::HeldByAnother));
-        assert_eq!(queued.heartbeat(None, "a", None), Err(Refusal::NotRunning(JobStatus::Queued)));
+        assert_eq!(
+            running.heartbeat(Some("b"), "a", None),
+            Err(Refusal::HeldByAnother)
+        );
+        assert_eq!(
+            queued.heartbeat(None, "a", None),
+            Err(Refusal::NotRunning(JobStatus::Queued))
+        );
         let retaken = beat.claimed(now, true).unwrap();
-        assert_eq!(retaken.progress, None, "a lapsed job starts again from the beginning");
+        assert_eq!(
+            retaken.progress, None,
+            "a lapsed job starts again from the beginning"
+        );
     }
 
     #[test]
@@ -531,7 +548,10 @@ mod tests {
         let later = running.heartbeat(Some("a"), "a", progress(1, 2)).unwrap();
         let crossed = later.heartbeat(Some("a"), "a", progress(0, 90)).unwrap();
         assert_eq!(crossed.progress, progress(1, 2));
-        assert_eq!(later.heartbeat(Some("a"), "a", None).unwrap().progress, progress(1, 2));
+        assert_eq!(
+            later.heartbeat(Some("a"), "a", None).unwrap().progress,
+            progress(1, 2)
+        );
     }
 
     #[test]
@@ -555,7 +575,10 @@ mod tests {
         );
         assert_eq!(failed.cancelled(now), Err(AlreadyFinished(JobStatus::Failed)));
         assert_eq!(failed.requeued(), Err(Refusal::Finished(JobStatus::Failed)));
-        for back in [running.released(Some("a"), "a").unwrap(), running.requeued().unwrap()] {
+        for back in [
+            running.released(Some("a"), "a").unwrap(),
+            running.requeued().unwrap(),
+        ] {
             assert_eq!(
                 (back.status, back.started_at, back.progress),
                 (JobStatus::Queued, None, None)

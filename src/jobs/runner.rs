@@ -41,8 +41,8 @@ use super::model::{
     Progress,
 };
 use crate::jobs::store::{Cancelled, Claimed, Inserted, JobStore, Lease, StatusCounts, StoreError};
-use bpu_ssp_core::identify::Identification;
 use crate::observability::metrics;
+use bpu_ssp_core::identify::Identification;
 
 /// How often a running job renews its lease and writes its progress.
 pub const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(200);
@@ -271,15 +271,13 @@ impl Runner {
     /// The job, from the store.
     pub async fn get(&self, id: JobId) -> Result<Option<Job>, StoreError> {
         let store = self.inner.store.clone();
-        blocking(move || store.get(id))
-            .await
+        blocking(move || store.get(id)).await
     }
 
     /// The job's measurements, from the store.
     pub async fn input(&self, id: JobId) -> Result<Option<JobInput>, StoreError> {
         let store = self.inner.store.clone();
-        blocking(move || store.input(id))
-            .await
+        blocking(move || store.input(id)).await
     }
 
     /// One page of jobs, from the store.
@@ -290,15 +288,13 @@ impl Runner {
         limit: usize,
     ) -> Result<crate::jobs::store::Page, StoreError> {
         let store = self.inner.store.clone();
-        blocking(move || store.list(&filter, cursor.as_deref(), limit))
-            .await
+        blocking(move || store.list(&filter, cursor.as_deref(), limit)).await
     }
 
     /// Cancels a queued or running job (here or on another instance).
     pub async fn cancel(&self, id: JobId) -> Result<Cancelled, StoreError> {
         let inner = self.inner.clone();
-        blocking(move || inner.cancel(id))
-            .await
+        blocking(move || inner.cancel(id)).await
     }
 
     /// Deletes a job and its input, cancelling it first if it has not
@@ -314,15 +310,14 @@ impl Runner {
                 None => Deleted::NotFound,
             })
         })
-            .await
+        .await
     }
 
     /// Deletes the jobs that finished more than `retention` ago.
     pub async fn purge(&self, retention: Duration) -> Result<usize, StoreError> {
         let store = self.inner.store.clone();
         let cutoff = Utc::now() - chrono::Duration::from_std(retention).unwrap_or(chrono::Duration::MAX);
-        blocking(move || store.purge_finished(cutoff))
-            .await
+        blocking(move || store.purge_finished(cutoff)).await
     }
 
     /// Counts for `/readyz` and `/metrics`.
@@ -744,7 +739,13 @@ mod tests {
         fn claim(&self, owner: &str, lease: Duration) -> Result<Option<Claimed>, StoreError> {
             self.inner.claim(owner, lease)
         }
-        fn heartbeat(&self, id: JobId, o: &str, p: Option<Progress>, l: Duration) -> Result<Lease, StoreError> {
+        fn heartbeat(
+            &self,
+            id: JobId,
+            o: &str,
+            p: Option<Progress>,
+            l: Duration,
+        ) -> Result<Lease, StoreError> {
             let first = {
                 let mut n = lock(&self.heartbeats);
                 *n += 1;

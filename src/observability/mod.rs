@@ -101,7 +101,10 @@ pub fn init_tracing(level: &str, format: LogFormat) -> Result<(), TracingError> 
 }
 
 /// Parses a log filter; an error names where it came from (`source`).
-fn log_filter(origin: &'static str, value: &str) -> Result<tracing_subscriber::filter::Targets, TracingError> {
+fn log_filter(
+    origin: &'static str,
+    value: &str,
+) -> Result<tracing_subscriber::filter::Targets, TracingError> {
     value.parse().map_err(|source| TracingError::Filter {
         origin,
         value: value.to_string(),
@@ -135,7 +138,10 @@ pub async fn healthcheck(bind: SocketAddr, timeout: Duration) -> Result<(), Heal
         .map_err(HealthError::Client)?;
     match client.get(&url).send().await {
         Ok(r) if r.status() == reqwest::StatusCode::OK => Ok(()),
-        Ok(r) => Err(HealthError::Status { url, status: r.status() }),
+        Ok(r) => Err(HealthError::Status {
+            url,
+            status: r.status(),
+        }),
         Err(source) if source.is_timeout() => Err(HealthError::Timeout { url, timeout, source }),
         Err(source) if source.is_connect() => Err(HealthError::Connect { addr, source }),
         Err(source) => Err(HealthError::Failed { url, source }),

@@ -241,13 +241,18 @@ impl JobStore for MemoryStore {
         let Some((_, &id)) = inner.queue.iter().next() else {
             return Ok(None);
         };
-        let job = match inner.transition(id, Some(owner), self.retention, |j, _| j.claimed(Utc::now(), false)) {
+        let job = match inner.transition(id, Some(owner), self.retention, |j, _| {
+            j.claimed(Utc::now(), false)
+        }) {
             Some(Ok(job)) => job,
             // The queue holds only queued jobs.
             _ => return Ok(None),
         };
         let input = inner.jobs[&id].input.clone();
-        Ok(Some(Claimed { job, input: Ok(input) }))
+        Ok(Some(Claimed {
+            job,
+            input: Ok(input),
+        }))
     }
 
     fn heartbeat(

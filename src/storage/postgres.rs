@@ -42,8 +42,8 @@ use super::record::{decode_input, decode_job, encode_input, encode_job};
 use crate::jobs::callback::{AttemptOutcome, DeliveryState};
 use crate::jobs::model::{AlreadyFinished, Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress};
 use crate::jobs::store::{
-    decode_cursor, encode_cursor, RecordError, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
-    Page, StatusCounts, StoreError,
+    decode_cursor, encode_cursor, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
+    Page, RecordError, StatusCounts, StoreError,
 };
 
 /// The schema this code reads and writes, and the statements that make each
@@ -131,7 +131,10 @@ impl Executor {
     fn handle(&self) -> &tokio::runtime::Handle {
         match self {
             Executor::Shared(h) => h,
-            Executor::Own(rt) => rt.as_ref().expect("the runtime lives as long as the store").handle(),
+            Executor::Own(rt) => rt
+                .as_ref()
+                .expect("the runtime lives as long as the store")
+                .handle(),
         }
     }
 }
@@ -175,7 +178,8 @@ fn callback_due(job: &Job) -> Option<DateTime<Utc>> {
 }
 
 fn status_of(s: &str) -> Result<JobStatus, StoreError> {
-    JobStatus::parse(s).ok_or_else(|| StoreError::Corrupt(RecordError::malformed("status", format!("unknown value {s:?}"))))
+    JobStatus::parse(s)
+        .ok_or_else(|| StoreError::Corrupt(RecordError::malformed("status", format!("unknown value {s:?}"))))
 }
 
 impl PostgresStore {
@@ -292,9 +296,11 @@ impl PostgresStore {
                 Err(e) => Err(StoreError::unavailable(e)),
             });
         });
-        answered
-            .blocking_recv()
-            .unwrap_or_else(|_| Err(StoreError::unavailable("the runtime of the job store has stopped")))
+        answered.blocking_recv().unwrap_or_else(|_| {
+            Err(StoreError::unavailable(
+                "the runtime of the job store has stopped",
+            ))
+        })
     }
 
     /// Applies the state change `change` to job `id`, given the owner of its
@@ -570,7 +576,9 @@ impl JobStore for PostgresStore {
             })?
         } else {
             let me = owner.to_string();
-            let beat = self.transition(id, owner, lease, move |j, holder| j.heartbeat(holder, &me, progress))?;
+            let beat = self.transition(id, owner, lease, move |j, holder| {
+                j.heartbeat(holder, &me, progress)
+            })?;
             matches!(beat, Some(Ok(_)))
         };
         Ok(if held { Lease::Held } else { Lease::Lost })
@@ -586,16 +594,20 @@ impl JobStore for PostgresStore {
 
     fn release(&self, id: JobId, owner: &str) -> Result<(), StoreError> {
         let me = owner.to_string();
-        self.transition(id, owner, Duration::ZERO, move |j, holder| j.released(holder, &me))?;
+        self.transition(id, owner, Duration::ZERO, move |j, holder| {
+            j.released(holder, &me)
+        })?;
         Ok(())
     }
 
     fn cancel(&self, id: JobId) -> Result<Cancelled, StoreError> {
-        Ok(match self.transition(id, "", Duration::ZERO, |j, _| j.cancelled(Utc::now()))? {
-            None => Cancelled::NotFound,
-            Some(Ok(job)) => Cancelled::Done(Box::new(job)),
-            Some(Err(AlreadyFinished(status))) => Cancelled::AlreadyFinished(status),
-        })
+        Ok(
+            match self.transition(id, "", Duration::ZERO, |j, _| j.cancelled(Utc::now()))? {
+                None => Cancelled::NotFound,
+                Some(Ok(job)) => Cancelled::Done(Box::new(job)),
+                Some(Err(AlreadyFinished(status))) => Cancelled::AlreadyFinished(status),
+            },
+        )
     }
 
     fn delete(&self, id: JobId) -> Result<Option<JobStatus>, StoreError> {

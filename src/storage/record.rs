@@ -631,7 +631,10 @@ impl InputRecord {
     /// submission); an error says which rule a stored record breaks.
     pub fn to_input(&self) -> Result<JobInput, RecordError> {
         let rotation = match &self.rotation {
-            Some(r) => Some(Rotation::parse(r).ok_or_else(|| RecordError::malformed("rotation", format!("unknown value {r:?}")))?),
+            Some(r) => Some(
+                Rotation::parse(r)
+                    .ok_or_else(|| RecordError::malformed("rotation", format!("unknown value {r:?}")))?,
+            ),
             None => None,
         };
         let measurements = Measurements::new(
@@ -654,15 +657,19 @@ impl InputRecord {
         })
         .map_err(RecordError::Measurements)?;
         let unit_type = match &self.unit_class {
-            Some(u) => Some(UnitType::parse(u).ok_or_else(|| RecordError::malformed("unit class", format!("unknown value {u:?}")))?),
+            Some(u) => Some(
+                UnitType::parse(u)
+                    .ok_or_else(|| RecordError::malformed("unit class", format!("unknown value {u:?}")))?,
+            ),
             None => None,
         };
-        let tilt = match &self.beam_angle_positive {
-            Some(t) => {
-                Some(TiltConvention::parse(t).ok_or_else(|| RecordError::malformed("tilt convention", format!("unknown value {t:?}")))?)
-            }
-            None => None,
-        };
+        let tilt =
+            match &self.beam_angle_positive {
+                Some(t) => Some(TiltConvention::parse(t).ok_or_else(|| {
+                    RecordError::malformed("tilt convention", format!("unknown value {t:?}"))
+                })?),
+                None => None,
+            };
         let measurements = measurements.with_lever(LeverSpec { unit_type, tilt });
         Ok(JobInput { measurements })
     }

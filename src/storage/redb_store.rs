@@ -38,10 +38,10 @@ use redb::{
 
 use super::record::{decode_input, decode_job, encode_input, encode_job};
 use crate::jobs::callback::{AttemptOutcome, DeliveryState};
-use crate::jobs::model::{Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress, AlreadyFinished};
+use crate::jobs::model::{AlreadyFinished, Job, JobId, JobInput, JobStatus, NewJob, Outcome, Progress};
 use crate::jobs::store::{
-    decode_cursor, encode_cursor, RecordError, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
-    Page, StatusCounts, StoreError,
+    decode_cursor, encode_cursor, Cancelled, Claimed, ClaimedDelivery, Inserted, JobStore, Lease, ListFilter,
+    Page, RecordError, StatusCounts, StoreError,
 };
 
 /// Job id -> job record (JSON).
@@ -518,7 +518,9 @@ impl JobStore for RedbStore {
     ) -> Result<Lease, StoreError> {
         // Progress only: cheap, and worthless after a crash (the job
         // restarts), so it need not reach the disk now.
-        let beat = self.transition(id, Some(owner), false, |j, holder| j.heartbeat(holder, owner, progress))?;
+        let beat = self.transition(id, Some(owner), false, |j, holder| {
+            j.heartbeat(holder, owner, progress)
+        })?;
         Ok(match beat {
             Some(Ok(_)) => Lease::Held,
             _ => Lease::Lost,
@@ -538,11 +540,13 @@ impl JobStore for RedbStore {
     }
 
     fn cancel(&self, id: JobId) -> Result<Cancelled, StoreError> {
-        Ok(match self.transition(id, None, true, |j, _| j.cancelled(Utc::now()))? {
-            None => Cancelled::NotFound,
-            Some(Ok(job)) => Cancelled::Done(Box::new(job)),
-            Some(Err(AlreadyFinished(status))) => Cancelled::AlreadyFinished(status),
-        })
+        Ok(
+            match self.transition(id, None, true, |j, _| j.cancelled(Utc::now()))? {
+                None => Cancelled::NotFound,
+                Some(Ok(job)) => Cancelled::Done(Box::new(job)),
+                Some(Err(AlreadyFinished(status))) => Cancelled::AlreadyFinished(status),
+            },
+        )
     }
 
     fn delete(&self, id: JobId) -> Result<Option<JobStatus>, StoreError> {

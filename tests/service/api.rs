@@ -800,7 +800,10 @@ async fn the_healthcheck_command_sees_a_live_service_and_not_a_dead_one() {
     let check = |a| bpu_ssp::observability::healthcheck(a, Duration::from_secs(5));
     assert!(matches!(check(addr).await, Ok(())));
     let unspecified = std::net::SocketAddr::new([0, 0, 0, 0].into(), addr.port());
-    assert!(matches!(check(unspecified).await, Ok(())), "0.0.0.0 means this host");
+    assert!(
+        matches!(check(unspecified).await, Ok(())),
+        "0.0.0.0 means this host"
+    );
     let closed = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()

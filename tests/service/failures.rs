@@ -30,7 +30,10 @@ struct Flaky {
 
 impl Flaky {
     fn read(&self) -> Result<(), StoreError> {
-        assert!(!self.buggy.load(Ordering::SeqCst), "a bug in the store (simulated)");
+        assert!(
+            !self.buggy.load(Ordering::SeqCst),
+            "a bug in the store (simulated)"
+        );
         self.check()
     }
 
@@ -198,7 +201,11 @@ async fn a_store_call_that_panics_is_a_500_internal_of_the_one_shape_without_ret
             "{path}: a retry would meet the same bug"
         );
         let e = assert_error(r, 500, "internal", None).await;
-        assert_eq!(error_message(&e), "internal error", "{path}: 5xx bodies say little");
+        assert_eq!(
+            error_message(&e),
+            "internal error",
+            "{path}: 5xx bodies say little"
+        );
         assert_eq!(
             e.as_object().unwrap().keys().collect::<Vec<_>>(),
             ["error"],
@@ -206,5 +213,9 @@ async fn a_store_call_that_panics_is_a_500_internal_of_the_one_shape_without_ret
         );
     }
     buggy.store(false, Ordering::SeqCst);
-    assert_eq!(app.job(&accepted).await["status"], "succeeded", "the service goes on");
+    assert_eq!(
+        app.job(&accepted).await["status"],
+        "succeeded",
+        "the service goes on"
+    );
 }

@@ -207,7 +207,10 @@ pub fn listing(store: &dyn JobStore) {
         status: Some(JobStatus::Running),
     };
     assert!(store.list(&running, None, 10).unwrap().jobs.is_empty());
-    assert!(matches!(store.list(&all, Some("bogus"), 2), Err(StoreError::InvalidCursor)));
+    assert!(matches!(
+        store.list(&all, Some("bogus"), 2),
+        Err(StoreError::InvalidCursor)
+    ));
 }
 
 /// The purge deletes only jobs finished before the cutoff, with their keys;

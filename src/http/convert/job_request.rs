@@ -192,7 +192,6 @@ fn min_max(r: Range) -> MinMax {
     }
 }
 
-
 /// The settings `o` asks for: the preset's defaults with the given fields
 /// over them, each checked to apply to the preset and the algorithm.
 pub fn settings(o: &JobOptions) -> Result<Settings, ApiError> {
