@@ -207,7 +207,10 @@ pub fn listing(store: &dyn JobStore) {
         ..ListFilter::default()
     };
     assert!(store.list(&running, None, 10).unwrap().jobs.is_empty());
-    assert_eq!(store.list(&all, Some("bogus"), 2), Err(StoreError::InvalidCursor));
+    assert!(matches!(
+        store.list(&all, Some("bogus"), 2),
+        Err(StoreError::InvalidCursor)
+    ));
 }
 
 /// The purge deletes only jobs finished before the cutoff, with their keys;
@@ -591,8 +594,7 @@ fn a_database_of_schema_1_is_migrated_and_its_jobs_read_back() {
     // What a build before callbacks left: schema 1 and a finished job
     // whose record has no callback.
     let new = new_job("w", Some("old-key"), 4);
-    let mut job = new.job.clone();
-    job.cancel(Utc::now());
+    let job = new.job.cancelled(Utc::now()).unwrap();
     let hex = |b: Vec<u8>| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
     db.execute(&format!(
         "CREATE TABLE bpu_ssp_schema (version bigint NOT NULL); INSERT INTO bpu_ssp_schema VALUES (1); {}          INSERT INTO bpu_ssp_jobs (id, well_id, status, record, input, idempotency_key, finished_at)          VALUES ('{}', 'w', 'cancelled', decode('{}', 'hex'), decode('{}', 'hex'), 'old-key', now());",
@@ -671,4 +673,32 @@ fn instances_on_postgres_claim_every_job_once_and_share_idempotency_keys() {
     );
     assert_eq!(stores[0].counts().unwrap()[JobStatus::Queued.index()], 1);
     drop(stores);
+}
+
+#[test]
+fn a_postgres_store_queries_on_the_runtime_it_was_opened_from_and_is_unavailable_once_that_stops() {
+    use crate::common::pg::TestDatabase;
+    use bpu_ssp::storage::postgres::PostgresStore;
+    let Some(db) = TestDatabase::create("a_postgres_store_queries_on_the_runtime_it_was_opened_from") else {
+        return;
+    };
+    let service = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let url = db.url.clone();
+    let store = service
+        .block_on(async { tokio::task::spawn_blocking(move || PostgresStore::open(&url)).await })
+        .unwrap()
+        .expect("the test database opens");
+    // From a thread of no runtime, as a worker calls it.
+    let id = insert(&store, "w");
+    assert_eq!(store.get(id).unwrap().map(|j| j.status), Some(JobStatus::Queued));
+    service.shutdown_timeout(Duration::from_secs(5));
+    // No runtime of the store's own answers in its place.
+    assert!(
+        matches!(store.get(id), Err(StoreError::Unavailable(_))),
+        "the service's runtime has stopped"
+    );
 }

@@ -387,6 +387,8 @@ async fn one_key_given_to_two_tenants_stops_the_start_up_without_showing_it() {
         .await
         .unwrap()
         .unwrap_err();
+    assert!(matches!(e, server::StartError::Keys(_)), "{e}");
+    let e = e.to_string();
     assert!(e.contains("\"ops-south\"") && e.contains("\"ops-west\""), "{e}");
     assert!(!e.contains(SOUTH), "{e}");
 }
