@@ -13,3 +13,5 @@ pub mod memory;
 pub mod postgres;
 pub mod record;
 pub mod redb_store;
+pub mod samples;
+mod schema1;

@@ -73,6 +73,14 @@ CREATE INDEX bpu_ssp_jobs_well ON bpu_ssp_jobs (well_id, seq);
 ALTER TABLE bpu_ssp_jobs ADD COLUMN callback_due timestamptz;
 CREATE INDEX bpu_ssp_jobs_callback_due ON bpu_ssp_jobs (callback_due) WHERE callback_due IS NOT NULL;
 "#,
+    // 3: records of version 3 (a result's values by name, an input's
+    // samples in binary, in the same bytea column). Rows of version 2 read
+    // as they are; the version itself is the change: a build of schema 2
+    // cannot read the new records, so it refuses the database at start-up
+    // rather than failing on them one by one.
+    r#"
+COMMENT ON COLUMN bpu_ssp_jobs.input IS 'bpu-ssp input record: version 3 binary (samples as decimal deltas or little-endian f64), or version 2 JSON';
+"#,
 ];
 
 /// Advisory lock keys: migrations, admission.
@@ -99,7 +107,7 @@ pub enum OpenError {
         reason: String,
     },
     /// The schema is newer than this build.
-    #[error("PostgreSQL at {target}: schema version {found}, this build knows up to {known}")]
+    #[error("PostgreSQL at {target}: schema version {found}, written by a newer build: this build knows up to {known}; run the newer build, or restore the dump made before the upgrade")]
     Schema {
         /// Host, port and database.
         target: String,

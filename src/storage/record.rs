@@ -26,8 +26,15 @@ use crate::jobs::model::{
 };
 use crate::jobs::store::StoreError;
 
-/// The version of the records below.
-pub const RECORD_VERSION: u32 = 2;
+use super::samples;
+
+/// The version of the records written. Version 3 names every value of a
+/// result (version 2 had positional tuples) and keeps the samples of an
+/// input in binary (version 2 had JSON); records of version 2 read as they
+/// are.
+pub const RECORD_VERSION: u32 = 3;
+/// The earliest version read.
+pub const EARLIEST_RECORD_VERSION: u32 = 2;
 
 fn corrupt(what: &str, detail: impl std::fmt::Display) -> StoreError {
     StoreError::Corrupt(format!("{what}: {detail}"))
@@ -88,9 +95,19 @@ pub struct CallbackRecord {
     /// Why the latest attempt failed.
     #[serde(default)]
     pub last_error: Option<String>,
-    /// The attempt in flight: its instance and the end of its lease.
+    /// The attempt in flight; version 2 wrote it as the tuple (owner,
+    /// until), which reads into [`LeaseRecord`] as it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lease: Option<(String, DateTime<Utc>)>,
+    pub lease: Option<LeaseRecord>,
+}
+
+/// The lease of a delivery attempt in flight.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LeaseRecord {
+    /// The instance making the attempt.
+    pub owner: String,
+    /// When the lease ends.
+    pub until: DateTime<Utc>,
 }
 
 impl From<&Callback> for CallbackRecord {
@@ -102,7 +119,10 @@ impl From<&Callback> for CallbackRecord {
             due_since: c.due_since,
             next_attempt_at: c.next_attempt_at,
             last_error: c.last_error.clone(),
-            lease: c.lease.as_ref().map(|l| (l.owner.clone(), l.until)),
+            lease: c.lease.as_ref().map(|l| LeaseRecord {
+                owner: l.owner.clone(),
+                until: l.until,
+            }),
         }
     }
 }
@@ -116,9 +136,9 @@ impl CallbackRecord {
             due_since: self.due_since,
             next_attempt_at: self.next_attempt_at,
             last_error: self.last_error.clone(),
-            lease: self.lease.as_ref().map(|(owner, until)| DeliveryLease {
-                owner: owner.clone(),
-                until: *until,
+            lease: self.lease.as_ref().map(|l| DeliveryLease {
+                owner: l.owner.clone(),
+                until: l.until,
             }),
         })
     }
@@ -197,30 +217,37 @@ pub struct ErrorRecord {
 }
 
 /// A result: the identification, field by field.
+///
+/// Version 2 wrote several groups of fields as positional tuples (the front
+/// arm, the frame, the uncertainty, the counts...). Version 3 gives every
+/// value a name; each group is a struct whose fields are in the order of
+/// the tuple it replaces, and serde reads a struct from a sequence of its
+/// fields in order, so a version 2 record reads into these types unchanged
+/// (the tests below hold a version 2 record written by the earlier code).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResultRecord {
     /// Wall time (ms).
     pub elapsed_ms: u64,
     /// The preset.
     pub preset: String,
-    /// [R, L, P, H, L_B] (m).
-    pub linkage: [f64; 5],
-    /// L_A: (value, std error, method, bdc excluded, rejected, used, residual std).
-    pub front_arm: Option<(f64, f64, String, usize, usize, usize, f64)>,
-    /// The reading at BDC (deg) and the rotation.
-    pub frame: (f64, String),
+    /// The lengths (m).
+    pub linkage: LinkageRecord,
+    /// The front arm L_A and how it was found.
+    pub front_arm: Option<FrontArmRecord>,
+    /// The crank-angle reading at BDC and the rotation.
+    pub frame: FrameRecord,
     /// Whether the offset and the rotation were estimated.
-    pub estimated: (bool, bool),
-    /// Standard errors: lengths [R, L, P, H, L_B], L_A, reading at BDC.
-    pub uncertainty: Option<([f64; 5], Option<f64>, f64)>,
+    pub estimated: EstimatedRecord,
+    /// Standard errors.
+    pub uncertainty: Option<UncertaintyRecord>,
     /// Standard error of I = sqrt(P^2 - H^2) (m); absent from the results
     /// kept before it was computed, which read back without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizontal_offset_std_m: Option<f64>,
-    /// Noise: beam angle, crank angle (deg).
-    pub noise: Option<(f64, f64)>,
+    /// The noise found in the record.
+    pub noise: Option<NoiseRecord>,
     /// The verdict and its reasons.
-    pub quality: (String, Vec<String>),
+    pub quality: QualityRecord,
     /// The warnings.
     pub warnings: Vec<String>,
     /// Eq 11 at the result (deg).
@@ -230,13 +257,13 @@ pub struct ResultRecord {
     /// Outlier samples.
     pub outliers: Vec<usize>,
     /// xi_if (m).
-    pub raw: [f64; 5],
+    pub raw: LinkageRecord,
     /// k of eq 15.
     pub scale: f64,
     /// f <= Delta.
     pub tolerance_met: bool,
     /// Restarts, iterations, evaluations.
-    pub counts: (usize, usize, usize),
+    pub counts: CountsRecord,
     /// The convergence curve; none where no linkage tried had assembled
     /// (an infinite best objective).
     pub convergence: Vec<Option<f64>>,
@@ -253,6 +280,123 @@ pub struct ResultRecord {
     /// with the tilt as sent, both declared.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lever: Option<LeverRecord>,
+}
+
+/// The five lengths of a linkage (m), in the order of version 2's array
+/// `[R, L, P, H, L_B]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LinkageRecord {
+    /// R.
+    pub crank_radius_m: f64,
+    /// L.
+    pub link_length_m: f64,
+    /// P.
+    pub base_length_m: f64,
+    /// H.
+    pub height_m: f64,
+    /// L_B.
+    pub rear_arm_m: f64,
+}
+
+impl LinkageRecord {
+    fn from_vector([crank_radius_m, link_length_m, base_length_m, height_m, rear_arm_m]: [f64; 5]) -> Self {
+        LinkageRecord {
+            crank_radius_m,
+            link_length_m,
+            base_length_m,
+            height_m,
+            rear_arm_m,
+        }
+    }
+
+    fn to_vector(self) -> [f64; 5] {
+        [
+            self.crank_radius_m,
+            self.link_length_m,
+            self.base_length_m,
+            self.height_m,
+            self.rear_arm_m,
+        ]
+    }
+}
+
+/// L_A and how it was found (see [`FrontArmEstimate`]), in the order of
+/// version 2's tuple.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrontArmRecord {
+    /// L_A (m).
+    pub front_arm_m: f64,
+    /// Its standard error (m).
+    pub std_error_m: f64,
+    /// `least_squares` or `chauvenet`.
+    pub method: String,
+    /// Samples left out near BDC.
+    pub bdc_excluded: usize,
+    /// Samples rejected as outliers.
+    pub rejected: usize,
+    /// Samples used.
+    pub used: usize,
+    /// Standard deviation of the residuals (m).
+    pub residual_std_m: f64,
+}
+
+/// The crank frame of a result, in the order of version 2's tuple.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameRecord {
+    /// The crank-angle reading at BDC (deg).
+    pub bdc_reading_deg: f64,
+    /// The rotation, by name.
+    pub rotation: String,
+}
+
+/// What was estimated rather than declared, in the order of version 2's
+/// tuple.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EstimatedRecord {
+    /// The reading at BDC.
+    pub offset: bool,
+    /// The rotation.
+    pub rotation: bool,
+}
+
+/// Standard errors of a result, in the order of version 2's tuple.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UncertaintyRecord {
+    /// Of the lengths (m).
+    pub lengths: LinkageRecord,
+    /// Of L_A (m).
+    pub front_arm_m: Option<f64>,
+    /// Of the reading at BDC (deg).
+    pub bdc_reading_deg: f64,
+}
+
+/// The noise found in a record (deg), in the order of version 2's tuple.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NoiseRecord {
+    /// Beam angle.
+    pub beam_angle_deg: f64,
+    /// Crank angle.
+    pub crank_angle_deg: f64,
+}
+
+/// The verdict and its reasons, in the order of version 2's tuple.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QualityRecord {
+    /// `good`, `questionable` or `poor`.
+    pub verdict: String,
+    /// Why.
+    pub reasons: Vec<String>,
+}
+
+/// The work of a run, in the order of version 2's tuple.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CountsRecord {
+    /// Restarts.
+    pub restarts: usize,
+    /// Iterations.
+    pub iterations: usize,
+    /// Objective evaluations.
+    pub evaluations: usize,
 }
 
 /// The lever class and the tilt's sign of a result, by name.
@@ -419,32 +563,50 @@ impl From<&JobResult> for ResultRecord {
         ResultRecord {
             elapsed_ms: r.elapsed_ms,
             preset: i.preset.as_str().into(),
-            linkage: i.linkage.to_vector(),
-            front_arm: i.front_arm.as_ref().map(|f| {
-                (
-                    f.front_arm,
-                    f.std_error,
-                    f.method.as_str().into(),
-                    f.bdc_excluded,
-                    f.rejected,
-                    f.used,
-                    f.residual_std_m,
-                )
+            linkage: LinkageRecord::from_vector(i.linkage.to_vector()),
+            front_arm: i.front_arm.as_ref().map(|f| FrontArmRecord {
+                front_arm_m: f.front_arm,
+                std_error_m: f.std_error,
+                method: f.method.as_str().into(),
+                bdc_excluded: f.bdc_excluded,
+                rejected: f.rejected,
+                used: f.used,
+                residual_std_m: f.residual_std_m,
             }),
-            frame: (i.frame.bdc_reading_deg, i.frame.rotation.as_str().into()),
-            estimated: (i.offset_estimated, i.rotation_estimated),
-            uncertainty: i.uncertainty.map(|u| (u.lengths, u.front_arm, u.bdc_reading_deg)),
+            frame: FrameRecord {
+                bdc_reading_deg: i.frame.bdc_reading_deg,
+                rotation: i.frame.rotation.as_str().into(),
+            },
+            estimated: EstimatedRecord {
+                offset: i.offset_estimated,
+                rotation: i.rotation_estimated,
+            },
+            uncertainty: i.uncertainty.map(|u| UncertaintyRecord {
+                lengths: LinkageRecord::from_vector(u.lengths),
+                front_arm_m: u.front_arm,
+                bdc_reading_deg: u.bdc_reading_deg,
+            }),
             horizontal_offset_std_m: i.uncertainty.and_then(|u| u.horizontal_offset),
-            noise: i.noise.map(|n| (n.beam_angle_deg, n.crank_angle_deg)),
-            quality: (i.quality.verdict.as_str().into(), i.quality.reasons.clone()),
+            noise: i.noise.map(|n| NoiseRecord {
+                beam_angle_deg: n.beam_angle_deg,
+                crank_angle_deg: n.crank_angle_deg,
+            }),
+            quality: QualityRecord {
+                verdict: i.quality.verdict.as_str().into(),
+                reasons: i.quality.reasons.clone(),
+            },
             warnings: i.warnings.clone(),
             objective_deg: i.objective_deg,
             beam_rms_deg: i.beam_rms_deg,
             outliers: i.outliers.clone(),
-            raw: i.raw.to_vector(),
+            raw: LinkageRecord::from_vector(i.raw.to_vector()),
             scale: i.scale,
             tolerance_met: i.tolerance_met,
-            counts: (i.restarts, i.iterations, i.evaluations),
+            counts: CountsRecord {
+                restarts: i.restarts,
+                iterations: i.iterations,
+                evaluations: i.evaluations,
+            },
             convergence: i.convergence.iter().map(|c| best_objective(*c)).collect(),
             refined: i.refined,
             termination: i.termination.as_str().into(),
@@ -458,14 +620,14 @@ impl From<&JobResult> for ResultRecord {
 impl ResultRecord {
     fn to_result(&self) -> Result<JobResult, StoreError> {
         let front_arm = match &self.front_arm {
-            Some((value, se, method, bdc, rejected, used, sd)) => Some(FrontArmEstimate {
-                front_arm: *value,
-                std_error: *se,
-                method: parse("front arm method", method, FrontArmMethod::parse)?,
-                bdc_excluded: *bdc,
-                rejected: *rejected,
-                used: *used,
-                residual_std_m: *sd,
+            Some(f) => Some(FrontArmEstimate {
+                front_arm: f.front_arm_m,
+                std_error: f.std_error_m,
+                method: parse("front arm method", &f.method, FrontArmMethod::parse)?,
+                bdc_excluded: f.bdc_excluded,
+                rejected: f.rejected,
+                used: f.used,
+                residual_std_m: f.residual_std_m,
             }),
             None => None,
         };
@@ -473,41 +635,42 @@ impl ResultRecord {
             elapsed_ms: self.elapsed_ms,
             identification: Identification {
                 preset: parse("preset", &self.preset, Preset::parse)?,
-                linkage: Linkage::from_vector(self.linkage),
+                linkage: Linkage::from_vector(self.linkage.to_vector()),
                 front_arm,
-                frame: CrankFrame::new(self.frame.0, parse("rotation", &self.frame.1, Rotation::parse)?),
+                frame: CrankFrame::new(
+                    self.frame.bdc_reading_deg,
+                    parse("rotation", &self.frame.rotation, Rotation::parse)?,
+                ),
                 lever: match &self.lever {
                     Some(l) => l.to_finding()?,
                     None => LeverFinding::CLASS_I,
                 },
-                offset_estimated: self.estimated.0,
-                rotation_estimated: self.estimated.1,
-                uncertainty: self
-                    .uncertainty
-                    .map(|(lengths, front_arm, bdc_reading_deg)| Uncertainty {
-                        lengths,
-                        horizontal_offset: self.horizontal_offset_std_m,
-                        front_arm,
-                        bdc_reading_deg,
-                    }),
-                noise: self.noise.map(|(t, p)| NoiseEstimate {
-                    beam_angle_deg: t,
-                    crank_angle_deg: p,
+                offset_estimated: self.estimated.offset,
+                rotation_estimated: self.estimated.rotation,
+                uncertainty: self.uncertainty.map(|u| Uncertainty {
+                    lengths: u.lengths.to_vector(),
+                    horizontal_offset: self.horizontal_offset_std_m,
+                    front_arm: u.front_arm_m,
+                    bdc_reading_deg: u.bdc_reading_deg,
+                }),
+                noise: self.noise.map(|n| NoiseEstimate {
+                    beam_angle_deg: n.beam_angle_deg,
+                    crank_angle_deg: n.crank_angle_deg,
                 }),
                 quality: Quality {
-                    verdict: parse("verdict", &self.quality.0, Verdict::parse)?,
-                    reasons: self.quality.1.clone(),
+                    verdict: parse("verdict", &self.quality.verdict, Verdict::parse)?,
+                    reasons: self.quality.reasons.clone(),
                 },
                 warnings: self.warnings.clone(),
                 objective_deg: self.objective_deg,
                 beam_rms_deg: self.beam_rms_deg,
                 outliers: self.outliers.clone(),
-                raw: Linkage::from_vector(self.raw),
+                raw: Linkage::from_vector(self.raw.to_vector()),
                 scale: self.scale,
                 tolerance_met: self.tolerance_met,
-                restarts: self.counts.0,
-                iterations: self.counts.1,
-                evaluations: self.counts.2,
+                restarts: self.counts.restarts,
+                iterations: self.counts.iterations,
+                evaluations: self.counts.evaluations,
                 convergence: self
                     .convergence
                     .iter()
@@ -555,10 +718,13 @@ impl JobRecord {
     /// why (a queued job is then failed by the runner, never run with
     /// settings it did not ask for).
     pub fn to_job(&self) -> Result<(Job, Option<String>), StoreError> {
-        if self.version != RECORD_VERSION {
+        if !(EARLIEST_RECORD_VERSION..=RECORD_VERSION).contains(&self.version) {
             return Err(corrupt(
                 "job record",
-                format!("version {}, expected {RECORD_VERSION}", self.version),
+                format!(
+                    "version {}, this build reads {EARLIEST_RECORD_VERSION} to {RECORD_VERSION}",
+                    self.version
+                ),
             ));
         }
         let (config, invalid) = match self.settings.to_config() {
@@ -664,33 +830,135 @@ impl InputRecord {
     }
 }
 
+/// The first bytes of an input record of version 3: a zero byte, which no
+/// JSON record (version 2) starts with, "BI" and the version.
+const INPUT_MAGIC: [u8; 4] = [0, b'B', b'I', 3];
+
+/// The named values of an input record of version 3, everything but the
+/// samples, as JSON (so that a field added later reads back with its
+/// default from the records before it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct InputHeader {
+    crank_radius_m: f64,
+    crank_radius_std_m: f64,
+    bdc_reading_deg: Option<f64>,
+    rotation: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    unit_class: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    beam_angle_positive: Option<String>,
+}
+
+impl InputRecord {
+    /// The record in version 3's binary form: [`INPUT_MAGIC`], the length
+    /// (u32, little-endian) and JSON of [`InputHeader`], then the beam
+    /// angles, the crank angles, a presence byte and the displacements, a
+    /// presence byte and the strokes (see [`samples`]).
+    fn to_bytes(&self) -> Vec<u8> {
+        let header = serde_json::to_vec(&InputHeader {
+            crank_radius_m: self.crank_radius_m,
+            crank_radius_std_m: self.crank_radius_std_m,
+            bdc_reading_deg: self.bdc_reading_deg,
+            rotation: self.rotation.clone(),
+            unit_class: self.unit_class.clone(),
+            beam_angle_positive: self.beam_angle_positive.clone(),
+        })
+        .expect("an input header serialises");
+        let n = self.beam_angle_deg.len();
+        let mut out = Vec::with_capacity(header.len() + 32 + n * 25);
+        out.extend_from_slice(&INPUT_MAGIC);
+        out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+        out.extend_from_slice(&header);
+        samples::encode_f64s(&mut out, &self.beam_angle_deg);
+        samples::encode_f64s(&mut out, &self.crank_angle_deg);
+        match &self.displacement_m {
+            Some(d) => {
+                out.push(1);
+                samples::encode_f64s(&mut out, d);
+            }
+            None => out.push(0),
+        }
+        match &self.up_stroke {
+            Some(s) => {
+                out.push(1);
+                samples::encode_bools(&mut out, s);
+            }
+            None => out.push(0),
+        }
+        out
+    }
+
+    /// A record of either version: version 3's binary form, or version 2's
+    /// JSON.
+    fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
+        let Some(rest) = bytes.strip_prefix(&INPUT_MAGIC) else {
+            let record: InputRecord =
+                serde_json::from_slice(bytes).map_err(|e| format!("input record: {e}"))?;
+            if record.version != 2 {
+                return Err(format!(
+                    "input record version {}, this build reads 2 to {RECORD_VERSION}",
+                    record.version
+                ));
+            }
+            return Ok(record);
+        };
+        let mut r = samples::Reader::new(rest);
+        let read = |r: &mut samples::Reader<'_>| -> Result<Self, samples::DecodeError> {
+            let len = r.u32()? as usize;
+            let header: InputHeader = serde_json::from_slice(r.take(len)?)
+                .map_err(|e| samples::DecodeError(format!("header: {e}")))?;
+            let beam_angle_deg = samples::decode_f64s(r)?;
+            let crank_angle_deg = samples::decode_f64s(r)?;
+            let displacement_m = match r.byte()? {
+                0 => None,
+                _ => Some(samples::decode_f64s(r)?),
+            };
+            let up_stroke = match r.byte()? {
+                0 => None,
+                _ => Some(samples::decode_bools(r)?),
+            };
+            Ok(InputRecord {
+                version: RECORD_VERSION,
+                beam_angle_deg,
+                crank_angle_deg,
+                displacement_m,
+                up_stroke,
+                crank_radius_m: header.crank_radius_m,
+                crank_radius_std_m: header.crank_radius_std_m,
+                bdc_reading_deg: header.bdc_reading_deg,
+                rotation: header.rotation,
+                unit_class: header.unit_class,
+                beam_angle_positive: header.beam_angle_positive,
+            })
+        };
+        let record = read(&mut r).map_err(|e| format!("input record: {e}"))?;
+        if !r.is_done() {
+            return Err("input record: bytes after the strokes".into());
+        }
+        Ok(record)
+    }
+}
+
 /// A job record as JSON bytes.
 pub fn encode_job(job: &Job) -> Vec<u8> {
     serde_json::to_vec(&JobRecord::from(job)).expect("a job record serialises")
 }
 
-/// A job from JSON bytes: the job and, if its settings are no longer valid,
-/// why.
+/// A job from JSON bytes (a record of version 2 or 3): the job and, if its
+/// settings are no longer valid, why.
 pub fn decode_job(bytes: &[u8]) -> Result<(Job, Option<String>), StoreError> {
     let record: JobRecord = serde_json::from_slice(bytes).map_err(|e| corrupt("job record", e))?;
     record.to_job()
 }
 
-/// An input record as JSON bytes.
+/// An input record in version 3's binary form.
 pub fn encode_input(input: &JobInput) -> Vec<u8> {
-    serde_json::to_vec(&InputRecord::from(input)).expect("an input record serialises")
+    InputRecord::from(input).to_bytes()
 }
 
-/// An input from JSON bytes.
+/// An input from the bytes of a record of version 2 (JSON) or 3 (binary).
 pub fn decode_input(bytes: &[u8]) -> Result<JobInput, String> {
-    let record: InputRecord = serde_json::from_slice(bytes).map_err(|e| format!("input record: {e}"))?;
-    if record.version != RECORD_VERSION {
-        return Err(format!(
-            "input record version {}, expected {RECORD_VERSION}",
-            record.version
-        ));
-    }
-    record.to_input()
+    InputRecord::from_bytes(bytes)?.to_input()
 }
 
 #[cfg(test)]

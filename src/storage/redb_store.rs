@@ -45,15 +45,15 @@ use crate::jobs::store::{
 };
 
 /// Job id -> job record (JSON).
-const JOBS: TableDefinition<u128, &[u8]> = TableDefinition::new("jobs");
+pub(super) const JOBS: TableDefinition<u128, &[u8]> = TableDefinition::new("jobs");
 /// Job id -> input record (JSON).
-const INPUTS: TableDefinition<u128, &[u8]> = TableDefinition::new("inputs");
+pub(super) const INPUTS: TableDefinition<u128, &[u8]> = TableDefinition::new("inputs");
 /// Submission sequence number -> job id: the listing order.
 const ORDER: TableDefinition<u64, u128> = TableDefinition::new("order");
 /// Job id -> its sequence number.
-const SEQ_OF: TableDefinition<u128, u64> = TableDefinition::new("seq_of");
+pub(super) const SEQ_OF: TableDefinition<u128, u64> = TableDefinition::new("seq_of");
 /// Sequence number -> job id of the queued jobs, oldest first.
-const QUEUE: TableDefinition<u64, u128> = TableDefinition::new("queue");
+pub(super) const QUEUE: TableDefinition<u64, u128> = TableDefinition::new("queue");
 /// Job id -> the owner of its lease, while running.
 const OWNERS: TableDefinition<u128, &str> = TableDefinition::new("owners");
 /// Idempotency key -> job id.
@@ -61,15 +61,19 @@ const KEYS: TableDefinition<&str, u128> = TableDefinition::new("idempotency_keys
 /// Job id -> its idempotency key.
 const KEY_OF: TableDefinition<u128, &str> = TableDefinition::new("key_of");
 /// (finished_at in ms since the epoch, job id) of finished jobs.
-const FINISHED: TableDefinition<(i64, u128), u8> = TableDefinition::new("finished");
+pub(super) const FINISHED: TableDefinition<(i64, u128), u8> = TableDefinition::new("finished");
 /// (due time in ms since the epoch, job id) of the callback deliveries
 /// that may be taken from then on (see `Callback::due_at`).
 const CALLBACKS_DUE: TableDefinition<(i64, u128), u8> = TableDefinition::new("callbacks_due");
 /// Schema version and the next sequence number.
 const META: TableDefinition<&str, u64> = TableDefinition::new("meta");
 
-/// The schema this code reads and writes.
-pub const SCHEMA_VERSION: u64 = 2;
+/// The schema this code writes. 3: records of version 3 (binary inputs),
+/// tables as in 2. A file of schema 2 is marked 3 as it opens (its records
+/// read as they are); one of schema 1 is converted (see [`super::schema1`]).
+pub const SCHEMA_VERSION: u64 = 3;
+/// The earliest schema this code opens.
+pub const EARLIEST_SCHEMA_VERSION: u64 = 1;
 /// The database file inside the data directory.
 pub const DB_FILE: &str = "jobs.redb";
 /// redb's page cache: enough for the hot tables, small enough that a
@@ -96,8 +100,8 @@ pub enum OpenError {
         /// What redb said.
         reason: String,
     },
-    /// The file is of another schema version.
-    #[error("job database {path} has schema version {found}, this build reads version {SCHEMA_VERSION}; move the file away (or use another --data-dir) to start empty")]
+    /// The file was written by a newer build.
+    #[error("job database {path} has schema version {found}, written by a newer build: this build reads versions {EARLIEST_SCHEMA_VERSION} to {SCHEMA_VERSION}; run the newer build, or restore the copy of the data directory made before the upgrade")]
     Schema {
         /// The file.
         path: PathBuf,
@@ -124,7 +128,7 @@ fn unavailable(e: impl std::fmt::Display) -> StoreError {
     StoreError::Unavailable(e.to_string())
 }
 
-fn finished_key(job: &Job) -> Option<(i64, u128)> {
+pub(super) fn finished_key(job: &Job) -> Option<(i64, u128)> {
     job.status.is_finished().then(|| {
         (
             job.finished_at.unwrap_or(job.created_at).timestamp_millis(),
@@ -245,7 +249,25 @@ impl RedbStore {
                 .map(|v| v.value());
             match version {
                 Some(SCHEMA_VERSION) => {}
-                Some(found) => return Err(OpenError::Schema { path, found }),
+                Some(found) if found > SCHEMA_VERSION || found < EARLIEST_SCHEMA_VERSION => {
+                    return Err(OpenError::Schema { path, found })
+                }
+                Some(found) => {
+                    if found == 1 {
+                        drop(meta);
+                        super::schema1::migrate(&txn).map_err(|reason| OpenError::Corrupt {
+                            path: path.clone(),
+                            reason: format!("schema 1 cannot be converted: {reason}"),
+                        })?;
+                        meta = txn.open_table(META).map_err(|e| db_err(&e))?;
+                    }
+                    // Schema 2's records are read as they are; from now on
+                    // the file holds records of version 3 that a build of
+                    // schema 2 cannot read, so it says so at the schema.
+                    tracing::info!(path = %path.display(), from = found, to = SCHEMA_VERSION, "job database migrated");
+                    meta.insert("schema_version", SCHEMA_VERSION)
+                        .map_err(|e| db_err(&e))?;
+                }
                 None => {
                     meta.insert("schema_version", SCHEMA_VERSION)
                         .map_err(|e| db_err(&e))?;
@@ -781,6 +803,8 @@ fn remove_finished(txn: &WriteTransaction, job: &Job) -> Result<(), StoreError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::jobs::model::Fingerprint;
+    use bpu_ssp_core::identify::IdentifyConfig;
 
     #[test]
     fn a_file_that_is_not_a_database_stops_the_open() {
@@ -816,18 +840,56 @@ mod tests {
         assert!(matches!(e, OpenError::Corrupt { .. }), "{e}");
     }
 
+    fn set_schema(dir: &Path, version: u64) {
+        let store = RedbStore::open(dir).unwrap();
+        let txn = store.db.begin_write().unwrap();
+        txn.open_table(META)
+            .unwrap()
+            .insert("schema_version", version)
+            .unwrap();
+        txn.commit().unwrap();
+    }
+
+    fn schema_of(store: &RedbStore) -> Option<u64> {
+        let txn = store.db.begin_read().unwrap();
+        let meta = txn.open_table(META).unwrap();
+        let v = meta.get("schema_version").unwrap().map(|v| v.value());
+        v
+    }
+
     #[test]
-    fn another_schema_version_stops_the_open() {
+    fn a_file_of_a_newer_schema_stops_the_open_naming_the_newer_build() {
         let dir = tempfile::tempdir().unwrap();
-        {
-            let store = RedbStore::open(dir.path()).unwrap();
-            let txn = store.db.begin_write().unwrap();
-            txn.open_table(META).unwrap().insert("schema_version", 1).unwrap();
-            txn.commit().unwrap();
-        }
+        set_schema(dir.path(), SCHEMA_VERSION + 1);
         let e = RedbStore::open(dir.path()).err().expect("must not open");
-        assert!(matches!(e, OpenError::Schema { found: 1, .. }), "{e}");
-        assert!(e.to_string().contains("another --data-dir"), "{e}");
+        assert!(matches!(e, OpenError::Schema { found, .. } if found == SCHEMA_VERSION + 1), "{e}");
+        assert!(e.to_string().contains("newer build"), "{e}");
+        assert!(!e.to_string().contains("move"), "never a hint to throw jobs away: {e}");
+    }
+
+    #[test]
+    fn a_file_of_schema_2_opens_with_its_jobs_and_is_marked_schema_3() {
+        let dir = tempfile::tempdir().unwrap();
+        let id = {
+            let store = RedbStore::open(dir.path()).unwrap();
+            let measurements = bpu_ssp_core::synthetic::Synthetic::table1()
+                .generate()
+                .unwrap()
+                .measurements(false)
+                .unwrap();
+            let new = NewJob {
+                job: Job::queued(None, IdentifyConfig::paper(), Fingerprint([2; 32])),
+                input: JobInput { measurements },
+                idempotency_key: None,
+            };
+            let id = new.job.id;
+            assert!(matches!(store.insert(new, 100).unwrap(), Inserted::Created));
+            id
+        };
+        set_schema(dir.path(), 2);
+        let store = RedbStore::open(dir.path()).unwrap();
+        assert_eq!(schema_of(&store), Some(SCHEMA_VERSION));
+        assert_eq!(store.get(id).unwrap().unwrap().status, JobStatus::Queued);
     }
 
     #[test]
