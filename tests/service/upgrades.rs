@@ -1,0 +1,153 @@
+//! Upgrades: this build opens the stores that earlier builds wrote
+//! (`tests/fixtures`, made as its README says) and serves every job as the
+//! build that wrote it did: the same status, settings and result numbers
+//! (fields added since may be extra), in the listing and the plot too, and
+//! the job that was waiting in the queue runs.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::common::pg::TestDatabase;
+use crate::common::*;
+use bpu_ssp::config::{ServiceConfig, Storage};
+use serde_json::Value;
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+}
+
+/// What the old build answered to `GET /v1/jobs/{id}`, by role.
+fn answers(name: &str) -> BTreeMap<String, Value> {
+    let text = std::fs::read_to_string(fixture(name).join("jobs.json")).expect("the fixture's jobs.json");
+    let jobs: BTreeMap<String, Value> = serde_json::from_str(&text).unwrap();
+    jobs.into_iter().map(|(role, j)| (role, j["answer"].clone())).collect()
+}
+
+/// Where `new` differs from `old`: every value of `old` must be in `new`
+/// unchanged (a null of `old` may be absent); `new` may have more fields.
+fn differences(path: &str, old: &Value, new: &Value, out: &mut Vec<String>) {
+    match (old, new) {
+        (Value::Object(o), Value::Object(n)) => {
+            for (k, v) in o {
+                let p = format!("{path}.{k}");
+                match n.get(k) {
+                    Some(nv) => differences(&p, v, nv, out),
+                    None if v.is_null() => {}
+                    None => out.push(format!("{p}: missing, was {v}")),
+                }
+            }
+        }
+        (Value::Array(o), Value::Array(n)) if o.len() == n.len() => {
+            for (i, (a, b)) in o.iter().zip(n).enumerate() {
+                differences(&format!("{path}[{i}]"), a, b, out);
+            }
+        }
+        (Value::Number(a), Value::Number(b)) if a.as_f64() == b.as_f64() => {}
+        _ if old == new => {}
+        _ => out.push(format!("{path}: {old} became {new}")),
+    }
+}
+
+fn assert_served_unchanged(role: &str, old: &Value, new: &Value, ignore: &[&str]) {
+    let (mut old, mut new) = (old.clone(), new.clone());
+    for k in ignore {
+        old.as_object_mut().unwrap().remove(*k);
+        new.as_object_mut().unwrap().remove(*k);
+    }
+    let mut out = Vec::new();
+    differences(role, &old, &new, &mut out);
+    assert!(out.is_empty(), "the {role} job is not served as before:\n{}", out.join("\n"));
+}
+
+/// Opens the store of the fixture `name` with this build and checks every
+/// job; `same_algorithm` when the fixture's build identifies as this one
+/// does, so that the queued job (the body and seed of the succeeded one)
+/// must give its result.
+async fn serves_every_job_as_before(app: &TestApp, name: &str, same_algorithm: bool) {
+    let old = answers(name);
+    let id = |role: &str| old[role]["id"].as_str().unwrap().to_string();
+
+    // The long job that SIGTERM put back in the queue runs first; it is
+    // of no interest here beyond being served and cancellable.
+    let interrupted = app.job(&id("interrupted")).await;
+    assert!(
+        ["queued", "running"].contains(&interrupted["status"].as_str().unwrap()),
+        "{interrupted}"
+    );
+    assert_served_unchanged(
+        "interrupted",
+        &old["interrupted"],
+        &interrupted,
+        &["status", "started_at", "progress"],
+    );
+    assert!(app.cancel(&id("interrupted")).await.status().is_success());
+
+    for role in ["succeeded", "cancelled"] {
+        assert_served_unchanged(role, &old[role], &app.job(&id(role)).await, &[]);
+    }
+    assert_served_unchanged("queued", &old["queued"], &app.job(&id("queued")).await, &["status", "started_at", "progress"]);
+
+    let list: Value = app.get("/v1/jobs?limit=100").await.json().await.unwrap();
+    let listed: Vec<&str> = list["jobs"].as_array().unwrap().iter().map(|j| j["id"].as_str().unwrap()).collect();
+    for role in old.keys() {
+        assert!(listed.contains(&id(role).as_str()), "{role} is not listed: {list}");
+    }
+    let succeeded = list["jobs"].as_array().unwrap().iter().find(|j| j["id"] == old["succeeded"]["id"]).unwrap();
+    assert_served_unchanged("listed succeeded", &old["succeeded"], succeeded, &[]);
+
+    let plot = app.get(&format!("/v1/jobs/{}/plot.svg", id("succeeded"))).await;
+    assert_eq!(plot.status(), 200);
+    assert!(plot.text().await.unwrap().starts_with("<svg"));
+
+    let ran = app.wait_job(&id("queued"), JOB_TIMEOUT, |j| j["status"] != "queued" && j["status"] != "running").await;
+    assert_eq!(ran["status"], "succeeded", "{ran}");
+    if same_algorithm {
+        let mut expected = old["succeeded"]["result"].clone();
+        let mut got = ran["result"].clone();
+        for r in [&mut expected, &mut got] {
+            r.as_object_mut().unwrap().remove("elapsed_ms");
+        }
+        assert_served_unchanged("queued result", &expected, &got, &[]);
+    }
+    let cancelled = app.wait_job(&id("interrupted"), Duration::from_secs(60), |j| j["status"] == "cancelled").await;
+    assert_eq!(cancelled["result"], Value::Null);
+}
+
+async fn open_redb(name: &str) -> (TestApp, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(fixture(name).join("jobs.redb"), dir.path().join("jobs.redb")).unwrap();
+    let app = spawn_app_with(ServiceConfig {
+        workers: 1,
+        storage: Storage::Directory(dir.path().to_path_buf()),
+        ..ServiceConfig::default()
+    })
+    .await;
+    (app, dir)
+}
+
+async fn open_postgres(test: &str, name: &str) -> Option<(TestApp, TestDatabase)> {
+    let db = TestDatabase::create(test)?;
+    db.execute(&std::fs::read_to_string(fixture(name).join("dump.sql")).unwrap());
+    let app = spawn_app_with(ServiceConfig {
+        workers: 1,
+        storage: Storage::Postgres(db.url.clone()),
+        ..ServiceConfig::default()
+    })
+    .await;
+    Some((app, db))
+}
+
+#[tokio::test]
+async fn a_redb_file_of_the_build_deployed_today_serves_every_job_as_it_did() {
+    let (app, _dir) = open_redb("redb-57e0fa6").await;
+    serves_every_job_as_before(&app, "redb-57e0fa6", true).await;
+}
+
+#[tokio::test]
+async fn a_postgres_database_of_the_build_deployed_today_serves_every_job_as_it_did() {
+    let Some((app, _db)) = open_postgres("upgrades::postgres-57e0fa6", "postgres-57e0fa6").await else {
+        return;
+    };
+    serves_every_job_as_before(&app, "postgres-57e0fa6", true).await;
+}
