@@ -15,7 +15,9 @@
 //! declared; one turn; no uncertainty or noise estimate; and a
 //! `questionable` verdict, since no quality check was made, with that reason.
 //! A job queued or running when that build stopped is queued, with its
-//! request as input, and runs with its options and seed. A request's
+//! request as input, and runs with its options and seed, without the
+//! refinement the paper's procedure no longer has (failed, saying so, if
+//! its request asked for refinement explicitly). A request's
 //! fingerprint is the digest of the request as schema 1 stored it, so an
 //! idempotent retry of it sent after the upgrade is answered as a different
 //! request would be.
@@ -76,6 +78,8 @@ struct Cycle {
 struct Request {
     crank_radius_m: f64,
     cycle: Cycle,
+    #[serde(default)]
+    options: Option<Options>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -176,9 +180,10 @@ fn settings(o: &Options) -> Settings {
     if let Some(n) = o.max_restarts {
         s.max_restarts = n as usize;
     }
-    if let Some(r) = o.refine {
-        s.refine = r;
-    }
+    // That build refined every result unless told not to; the paper's
+    // procedure has no refinement today, so the settings say none (a
+    // finished result still says whether it was refined).
+    s.refine = false;
     if let Some(seed) = o.seed {
         s.seed = seed;
     }
@@ -283,10 +288,16 @@ fn convert(old: JobV1, request_bytes: &[u8]) -> Result<(Job, JobInput), String> 
     let input = input(&request).map_err(|e| format!("job {}: request: {e}", old.id))?;
     let settings = settings(&old.options);
     let status = JobStatus::parse(&old.status).ok_or_else(|| format!("job {}: status {:?}", old.id, old.status))?;
-    let (config, invalid) = match IdentifyConfig::try_from(&settings) {
+    let (config, mut invalid) = match IdentifyConfig::try_from(&settings) {
         Ok(c) => (c, None),
         Err(e) => (IdentifyConfig::paper(), Some(e.to_string())),
     };
+    if request.options.as_ref().and_then(|o| o.refine) == Some(true) {
+        invalid = Some(
+            "refine: asked for, and the paper preset has no refinement today; submit it again with the field preset"
+                .into(),
+        );
+    }
     let mut job = Job::queued(
         old.well_id.clone(),
         config,

@@ -63,30 +63,35 @@ fn assert_served_unchanged(role: &str, old: &Value, new: &Value, ignore: &[&str]
 /// Opens the store of the fixture `name` with this build and checks every
 /// job; `same_algorithm` when the fixture's build identifies as this one
 /// does, so that the queued job (the body and seed of the succeeded one)
-/// must give its result.
-async fn serves_every_job_as_before(app: &TestApp, name: &str, same_algorithm: bool) {
-    let old = answers(name);
+/// must give its result. `dropped`: options that build served which this
+/// one no longer has for the preset.
+async fn serves_every_job_as_before(app: &TestApp, name: &str, same_algorithm: bool, dropped: &[&str]) {
+    let mut old = answers(name);
+    for job in old.values_mut() {
+        for option in dropped {
+            job["options"].as_object_mut().unwrap().remove(*option);
+        }
+    }
+    assert!(old["succeeded"]["result"]["ssp"].is_object(), "the fixture has a result");
     let id = |role: &str| old[role]["id"].as_str().unwrap().to_string();
 
-    // The long job that SIGTERM put back in the queue runs first; it is
-    // of no interest here beyond being served and cancellable.
+    // Seen before anything runs: the worker is on the long job, first in
+    // the queue, which SIGTERM put back (it is of no interest here beyond
+    // being served and cancellable).
     let interrupted = app.job(&id("interrupted")).await;
     assert!(
         ["queued", "running"].contains(&interrupted["status"].as_str().unwrap()),
         "{interrupted}"
     );
-    assert_served_unchanged(
-        "interrupted",
-        &old["interrupted"],
-        &interrupted,
-        &["status", "started_at", "progress"],
-    );
-    assert!(app.cancel(&id("interrupted")).await.status().is_success());
-
+    let waiting = ["status", "started_at", "progress"];
+    assert_served_unchanged("interrupted", &old["interrupted"], &interrupted, &waiting);
+    let queued = app.job(&id("queued")).await;
+    assert_eq!(queued["status"], "queued", "{queued}");
+    assert_served_unchanged("queued", &old["queued"], &queued, &waiting);
     for role in ["succeeded", "cancelled"] {
         assert_served_unchanged(role, &old[role], &app.job(&id(role)).await, &[]);
     }
-    assert_served_unchanged("queued", &old["queued"], &app.job(&id("queued")).await, &["status", "started_at", "progress"]);
+    assert!(app.cancel(&id("interrupted")).await.status().is_success());
 
     let list: Value = app.get("/v1/jobs?limit=100").await.json().await.unwrap();
     let listed: Vec<&str> = list["jobs"].as_array().unwrap().iter().map(|j| j["id"].as_str().unwrap()).collect();
@@ -141,7 +146,7 @@ async fn open_postgres(test: &str, name: &str) -> Option<(TestApp, TestDatabase)
 #[tokio::test]
 async fn a_redb_file_of_the_build_deployed_today_serves_every_job_as_it_did() {
     let (app, _dir) = open_redb("redb-57e0fa6").await;
-    serves_every_job_as_before(&app, "redb-57e0fa6", true).await;
+    serves_every_job_as_before(&app, "redb-57e0fa6", true, &[]).await;
 }
 
 #[tokio::test]
@@ -149,5 +154,31 @@ async fn a_postgres_database_of_the_build_deployed_today_serves_every_job_as_it_
     let Some((app, _db)) = open_postgres("upgrades::postgres-57e0fa6", "postgres-57e0fa6").await else {
         return;
     };
-    serves_every_job_as_before(&app, "postgres-57e0fa6", true).await;
+    serves_every_job_as_before(&app, "postgres-57e0fa6", true, &[]).await;
+}
+
+#[tokio::test]
+async fn a_redb_file_of_schema_2_before_callbacks_serves_every_job_as_it_did() {
+    let (app, _dir) = open_redb("redb-c2e525f").await;
+    serves_every_job_as_before(&app, "redb-c2e525f", true, &[]).await;
+}
+
+#[tokio::test]
+async fn a_postgres_database_of_the_first_build_that_had_it_serves_every_job_as_it_did() {
+    let Some((app, _db)) = open_postgres("upgrades::postgres-c2e525f", "postgres-c2e525f").await else {
+        return;
+    };
+    serves_every_job_as_before(&app, "postgres-c2e525f", true, &[]).await;
+}
+
+#[tokio::test]
+async fn a_redb_file_of_schema_1_is_converted_and_serves_every_job_as_it_did() {
+    let (app, _dir) = open_redb("redb-9d1cc20").await;
+    // That build's `refine` is an option of the field preset only today;
+    // its jobs were the paper's procedure, and say so.
+    serves_every_job_as_before(&app, "redb-9d1cc20", false, &["refine"]).await;
+    let old = answers("redb-9d1cc20");
+    let job = app.job(old["succeeded"]["id"].as_str().unwrap()).await;
+    assert_eq!(job["options"]["preset"], "paper");
+    assert_eq!(job["result"]["quality"], "questionable", "no quality check was made then");
 }
