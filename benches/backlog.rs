@@ -1,13 +1,22 @@
 //! Memory of a fleet-sized backlog: the real binary with one worker and
 //! `--queue-capacity 10000`, one long job on the worker and 10,000 jobs of
 //! 511 samples queued behind it, on the durable store. Prints the resident
-//! memory of the service (now and at its peak), the submission rate and the
-//! size of the database. Only 127.0.0.1; bounded; the child is killed at the
-//! end.
+//! memory of the service (now and at its peak), the submission rate, the
+//! size of the database and of one job's stored input. Only 127.0.0.1;
+//! bounded; the child is killed at the end.
+//!
+//! The record is a simulated cycle at the resolution of a SCADA export
+//! (beam angle 0.001 deg, crank angle 0.01 deg, displacement 0.1 mm), as
+//! field data come; `BACKLOG_PRECISION=full` sends the simulator's
+//! full-precision floats instead.
 //!
 //! Run with `cargo bench --bench backlog`.
 
 use std::process::{Child, Command, Stdio};
+
+use bpu_ssp::jobs::model::JobInput;
+use bpu_ssp::storage::record::encode_input;
+use bpu_ssp_core::identify::Measurements;
 use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
@@ -39,7 +48,47 @@ fn memory(pid: u32) -> (f64, f64) {
     (kib("VmRSS:") / 1024.0, kib("VmHWM:") / 1024.0)
 }
 
+/// `values` rounded to `decimals`, as an export with that many would give.
+fn rounded(values: &Value, decimals: i32, wrap: Option<f64>) -> Value {
+    let scale = 10f64.powi(decimals);
+    let v: Vec<f64> = values
+        .as_array()
+        .expect("an array of samples")
+        .iter()
+        .map(|x| {
+            let r = (x.as_f64().unwrap() * scale).round() / scale;
+            // A crank reading of 359.996 reads 0.00 at 0.01 deg.
+            wrap.map_or(r, |w| if r >= w { r - w } else { r })
+        })
+        .collect();
+    json!(v)
+}
+
+fn samples(values: &Value) -> Vec<f64> {
+    values
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// Bytes of the stored input of `record`, as the durable stores keep it.
+fn stored_input_bytes(record: &Value) -> usize {
+    let c = &record["cycle"];
+    let measurements = Measurements::new(
+        samples(&c["beam_angle_deg"]),
+        samples(&c["crank_angle_deg"]),
+        Some(samples(&c["displacement_m"])),
+        None,
+        record["crank_radius_m"].as_f64().unwrap(),
+    )
+    .expect("a valid record");
+    encode_input(&JobInput { measurements }).len()
+}
+
 fn main() {
+    let full = std::env::var("BACKLOG_PRECISION").is_ok_and(|p| p == "full");
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -66,7 +115,7 @@ fn main() {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         let (idle, _) = memory(pid);
-        let record: Value = client
+        let mut record: Value = client
             .post(format!("{base}/v1/simulate"))
             .json(&json!({
                 "ssp": {"crank_radius_m": 1.12, "link_length_m": 3.4, "base_length_m": 4.424,
@@ -79,6 +128,13 @@ fn main() {
             .json()
             .await
             .unwrap();
+        if !full {
+            let c = &mut record["cycle"];
+            c["beam_angle_deg"] = rounded(&c["beam_angle_deg"], 3, None);
+            c["crank_angle_deg"] = rounded(&c["crank_angle_deg"], 2, Some(360.0));
+            c["displacement_m"] = rounded(&c["displacement_m"], 4, None);
+        }
+        let input_bytes = stored_input_bytes(&record);
         let mut long = record.clone();
         long["options"] = json!({"preset": "paper", "population": 1000, "max_iterations": 3000, "max_restarts": 0});
         let r = client.post(format!("{base}/v1/jobs")).json(&long).send().await.unwrap();
@@ -102,7 +158,12 @@ fn main() {
         let ready: Value = client.get(format!("{base}/readyz")).send().await.unwrap().json().await.unwrap();
         let (rss, peak) = memory(pid);
         let file = std::fs::metadata(dir.path().join("jobs.redb")).map_or(0, |m| m.len());
-        println!("backlog: {JOBS} jobs of 511 samples queued behind one running job, one worker, durable store");
+        let precision = if full {
+            "full-precision floats"
+        } else {
+            "beam 0.001 deg, crank 0.01 deg, displacement 0.1 mm"
+        };
+        println!("backlog: {JOBS} jobs of 511 samples ({precision}) queued behind one running job, one worker, durable store");
         println!(
             "  submitted in {:.1} s ({:.0} submissions/s from {CLIENTS} clients); queue depth {}",
             submit.as_secs_f64(),
@@ -111,6 +172,10 @@ fn main() {
         );
         println!("  resident memory: {idle:.1} MiB idle, {rss:.1} MiB with the backlog, {peak:.1} MiB at the peak");
         println!("  database file: {:.1} MiB", file as f64 / (1024.0 * 1024.0));
+        println!(
+            "  one job's stored input: {input_bytes} bytes for 511 samples of 3 channels ({:.2} bytes a value)",
+            input_bytes as f64 / (511.0 * 3.0)
+        );
         assert_eq!(ready["queue_depth"], JOBS, "every job waits in the queue");
         drop(child);
     });

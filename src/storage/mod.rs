@@ -14,4 +14,3 @@ pub mod postgres;
 pub mod record;
 pub mod redb_store;
 pub mod samples;
-mod schema1;

@@ -1108,13 +1108,22 @@ mod tests {
         assert_eq!(invalid, None);
         let i = &back.result.as_ref().unwrap().identification;
         let f = i.front_arm.as_ref().unwrap();
-        assert_eq!((f.front_arm, f.method, f.used), (3.6399423481722746, FrontArmMethod::LeastSquares, 48));
+        assert_eq!(
+            (f.front_arm, f.method, f.used),
+            (3.6399423481722746, FrontArmMethod::LeastSquares, 48)
+        );
         assert_eq!(f.residual_std_m, 0.006067068905810586);
         assert_eq!(i.linkage.link_length, 3.4055011376532907);
-        assert_eq!((i.frame.bdc_reading_deg, i.frame.rotation), (0.0015284800604799642, Rotation::Counterclockwise));
+        assert_eq!(
+            (i.frame.bdc_reading_deg, i.frame.rotation),
+            (0.0015284800604799642, Rotation::Counterclockwise)
+        );
         assert!(i.offset_estimated && i.rotation_estimated);
         let u = i.uncertainty.unwrap();
-        assert_eq!((u.lengths[3], u.front_arm, u.bdc_reading_deg), (0.02484848032176828, Some(0.00212256775945979), 0.0693262524477071));
+        assert_eq!(
+            (u.lengths[3], u.front_arm, u.bdc_reading_deg),
+            (0.02484848032176828, Some(0.00212256775945979), 0.0693262524477071)
+        );
         assert_eq!(u.horizontal_offset, Some(0.010301380892528317));
         assert_eq!(i.noise.unwrap().crank_angle_deg, 0.28723570465984033);
         assert_eq!(i.quality.verdict, Verdict::Good);
@@ -1141,9 +1150,17 @@ mod tests {
         assert_eq!(record.displacement_m.as_ref().unwrap()[0], -0.002096331525364184);
         let binary = record.to_bytes();
         assert!(binary.starts_with(&INPUT_MAGIC));
-        assert_eq!(InputRecord::from_bytes(&binary).unwrap(), InputRecord { version: RECORD_VERSION, ..record });
+        assert_eq!(
+            InputRecord::from_bytes(&binary).unwrap(),
+            InputRecord {
+                version: RECORD_VERSION,
+                ..record
+            }
+        );
         let v9 = v2.replace(r#""version": 2"#, r#""version": 9"#);
-        assert!(InputRecord::from_bytes(v9.as_bytes()).unwrap_err().contains("version 9"));
+        assert!(InputRecord::from_bytes(v9.as_bytes())
+            .unwrap_err()
+            .contains("version 9"));
 
         let mut s = Synthetic::table1();
         s.noise = Noise::REALISTIC;
@@ -1151,10 +1168,22 @@ mod tests {
             measurements: s.generate().unwrap().measurements(true).unwrap(),
         };
         let n = input.measurements.beam_angle_deg().len();
-        let (json, binary) = (serde_json::to_vec(&InputRecord::from(&input)).unwrap(), encode_input(&input));
+        let (json, binary) = (
+            serde_json::to_vec(&InputRecord::from(&input)).unwrap(),
+            encode_input(&input),
+        );
         // Full-precision floats: 8 bytes a sample and channel, and a header.
-        assert!(binary.len() < 3 * 8 * n + 200, "{} bytes for {n} samples", binary.len());
-        assert!(binary.len() * 2 < json.len(), "{} binary, {} JSON", binary.len(), json.len());
+        assert!(
+            binary.len() < 3 * 8 * n + 200,
+            "{} bytes for {n} samples",
+            binary.len()
+        );
+        assert!(
+            binary.len() * 2 < json.len(),
+            "{} binary, {} JSON",
+            binary.len(),
+            json.len()
+        );
         assert_eq!(decode_input(&binary).unwrap(), input);
         for cut in [0, 5, binary.len() / 2, binary.len() - 1] {
             assert!(decode_input(&binary[..cut]).is_err(), "cut at {cut}");

@@ -7,10 +7,11 @@
 //!   disk before its 202 goes out and a result before it is reported.
 //!   Progress-only changes are committed with `Durability::None`: they are
 //!   frequent, and after a crash the job runs again from the start anyway.
-//! - Records are those of [`super::record`], version 2; a file of another
-//!   schema, a file redb cannot read, or a record that does not parse stops
-//!   the start-up with a message naming the file, rather than starting
-//!   empty.
+//! - Records are those of [`super::record`]: version 3 is written, 2 and 3
+//!   are read. A file of schema 1 is converted and one of schema 2 marked 3
+//!   as they open ([`SCHEMA_VERSION`]); a file of a newer schema, a file
+//!   redb cannot read, or a record that does not parse stops the start-up
+//!   with a message naming the file, rather than starting empty.
 //! - Queued jobs wait on disk in their own table, in submission order; a
 //!   worker reads a job's input only when it claims the job, so a long
 //!   backlog costs disk, not memory. The page cache is bounded
@@ -44,16 +45,18 @@ use crate::jobs::store::{
     Page, StatusCounts, StoreError,
 };
 
+mod schema1;
+
 /// Job id -> job record (JSON).
-pub(super) const JOBS: TableDefinition<u128, &[u8]> = TableDefinition::new("jobs");
-/// Job id -> input record (JSON).
-pub(super) const INPUTS: TableDefinition<u128, &[u8]> = TableDefinition::new("inputs");
+const JOBS: TableDefinition<u128, &[u8]> = TableDefinition::new("jobs");
+/// Job id -> input record (binary, version 3; JSON in version 2).
+const INPUTS: TableDefinition<u128, &[u8]> = TableDefinition::new("inputs");
 /// Submission sequence number -> job id: the listing order.
 const ORDER: TableDefinition<u64, u128> = TableDefinition::new("order");
 /// Job id -> its sequence number.
-pub(super) const SEQ_OF: TableDefinition<u128, u64> = TableDefinition::new("seq_of");
+const SEQ_OF: TableDefinition<u128, u64> = TableDefinition::new("seq_of");
 /// Sequence number -> job id of the queued jobs, oldest first.
-pub(super) const QUEUE: TableDefinition<u64, u128> = TableDefinition::new("queue");
+const QUEUE: TableDefinition<u64, u128> = TableDefinition::new("queue");
 /// Job id -> the owner of its lease, while running.
 const OWNERS: TableDefinition<u128, &str> = TableDefinition::new("owners");
 /// Idempotency key -> job id.
@@ -61,7 +64,7 @@ const KEYS: TableDefinition<&str, u128> = TableDefinition::new("idempotency_keys
 /// Job id -> its idempotency key.
 const KEY_OF: TableDefinition<u128, &str> = TableDefinition::new("key_of");
 /// (finished_at in ms since the epoch, job id) of finished jobs.
-pub(super) const FINISHED: TableDefinition<(i64, u128), u8> = TableDefinition::new("finished");
+const FINISHED: TableDefinition<(i64, u128), u8> = TableDefinition::new("finished");
 /// (due time in ms since the epoch, job id) of the callback deliveries
 /// that may be taken from then on (see `Callback::due_at`).
 const CALLBACKS_DUE: TableDefinition<(i64, u128), u8> = TableDefinition::new("callbacks_due");
@@ -70,7 +73,7 @@ const META: TableDefinition<&str, u64> = TableDefinition::new("meta");
 
 /// The schema this code writes. 3: records of version 3 (binary inputs),
 /// tables as in 2. A file of schema 2 is marked 3 as it opens (its records
-/// read as they are); one of schema 1 is converted (see [`super::schema1`]).
+/// read as they are); one of schema 1 is converted (see [`schema1`]).
 pub const SCHEMA_VERSION: u64 = 3;
 /// The earliest schema this code opens.
 pub const EARLIEST_SCHEMA_VERSION: u64 = 1;
@@ -128,7 +131,7 @@ fn unavailable(e: impl std::fmt::Display) -> StoreError {
     StoreError::Unavailable(e.to_string())
 }
 
-pub(super) fn finished_key(job: &Job) -> Option<(i64, u128)> {
+fn finished_key(job: &Job) -> Option<(i64, u128)> {
     job.status.is_finished().then(|| {
         (
             job.finished_at.unwrap_or(job.created_at).timestamp_millis(),
@@ -255,7 +258,7 @@ impl RedbStore {
                 Some(found) => {
                     if found == 1 {
                         drop(meta);
-                        super::schema1::migrate(&txn).map_err(|reason| OpenError::Corrupt {
+                        schema1::migrate(&txn).map_err(|reason| OpenError::Corrupt {
                             path: path.clone(),
                             reason: format!("schema 1 cannot be converted: {reason}"),
                         })?;
@@ -862,9 +865,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         set_schema(dir.path(), SCHEMA_VERSION + 1);
         let e = RedbStore::open(dir.path()).err().expect("must not open");
-        assert!(matches!(e, OpenError::Schema { found, .. } if found == SCHEMA_VERSION + 1), "{e}");
+        assert!(
+            matches!(e, OpenError::Schema { found, .. } if found == SCHEMA_VERSION + 1),
+            "{e}"
+        );
         assert!(e.to_string().contains("newer build"), "{e}");
-        assert!(!e.to_string().contains("move"), "never a hint to throw jobs away: {e}");
+        assert!(
+            !e.to_string().contains("move"),
+            "never a hint to throw jobs away: {e}"
+        );
     }
 
     #[test]

@@ -185,7 +185,12 @@ pub fn decode_f64s(r: &mut Reader<'_>) -> Result<Vec<f64>, DecodeError> {
 pub fn encode_bools(out: &mut Vec<u8>, flags: &[bool]) {
     out.extend_from_slice(&(flags.len() as u32).to_le_bytes());
     for chunk in flags.chunks(8) {
-        out.push(chunk.iter().enumerate().fold(0u8, |b, (i, f)| b | (u8::from(*f) << i)));
+        out.push(
+            chunk
+                .iter()
+                .enumerate()
+                .fold(0u8, |b, (i, f)| b | (u8::from(*f) << i)),
+        );
     }
 }
 
@@ -226,7 +231,14 @@ mod tests {
 
     #[test]
     fn full_precision_values_and_awkward_ones_are_kept_raw_bit_for_bit() {
-        let awkward = [0.1 + 0.2, -0.0, 1e300, f64::MIN_POSITIVE, 2.0f64.powi(60), -359.999_999_999_9];
+        let awkward = [
+            0.1 + 0.2,
+            -0.0,
+            1e300,
+            f64::MIN_POSITIVE,
+            2.0f64.powi(60),
+            -359.999_999_999_9,
+        ];
         for v in awkward {
             let (_, back) = round_trip(&[1.5, v, 2.25]);
             assert_eq!(bits(&back), bits(&[1.5, v, 2.25]), "{v:e}");
@@ -263,7 +275,10 @@ mod tests {
         let mut out = Vec::new();
         encode_f64s(&mut out, &[1.25, 2.5, 1e-300]);
         for cut in 0..out.len() {
-            assert!(decode_f64s(&mut Reader::new(&out[..cut])).is_err(), "cut at {cut}");
+            assert!(
+                decode_f64s(&mut Reader::new(&out[..cut])).is_err(),
+                "cut at {cut}"
+            );
         }
         let huge = [0xff, 0xff, 0xff, 0xff, DECIMAL, 2, 1];
         assert!(decode_f64s(&mut Reader::new(&huge)).is_err());

@@ -14,14 +14,18 @@ use bpu_ssp::config::{ServiceConfig, Storage};
 use serde_json::Value;
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
 }
 
 /// What the old build answered to `GET /v1/jobs/{id}`, by role.
 fn answers(name: &str) -> BTreeMap<String, Value> {
     let text = std::fs::read_to_string(fixture(name).join("jobs.json")).expect("the fixture's jobs.json");
     let jobs: BTreeMap<String, Value> = serde_json::from_str(&text).unwrap();
-    jobs.into_iter().map(|(role, j)| (role, j["answer"].clone())).collect()
+    jobs.into_iter()
+        .map(|(role, j)| (role, j["answer"].clone()))
+        .collect()
 }
 
 /// Where `new` differs from `old`: every value of `old` must be in `new`
@@ -57,7 +61,11 @@ fn assert_served_unchanged(role: &str, old: &Value, new: &Value, ignore: &[&str]
     }
     let mut out = Vec::new();
     differences(role, &old, &new, &mut out);
-    assert!(out.is_empty(), "the {role} job is not served as before:\n{}", out.join("\n"));
+    assert!(
+        out.is_empty(),
+        "the {role} job is not served as before:\n{}",
+        out.join("\n")
+    );
 }
 
 /// Opens the store of the fixture `name` with this build and checks every
@@ -72,7 +80,10 @@ async fn serves_every_job_as_before(app: &TestApp, name: &str, same_algorithm: b
             job["options"].as_object_mut().unwrap().remove(*option);
         }
     }
-    assert!(old["succeeded"]["result"]["ssp"].is_object(), "the fixture has a result");
+    assert!(
+        old["succeeded"]["result"]["ssp"].is_object(),
+        "the fixture has a result"
+    );
     let id = |role: &str| old[role]["id"].as_str().unwrap().to_string();
 
     // Seen before anything runs: the worker is on the long job, first in
@@ -94,18 +105,35 @@ async fn serves_every_job_as_before(app: &TestApp, name: &str, same_algorithm: b
     assert!(app.cancel(&id("interrupted")).await.status().is_success());
 
     let list: Value = app.get("/v1/jobs?limit=100").await.json().await.unwrap();
-    let listed: Vec<&str> = list["jobs"].as_array().unwrap().iter().map(|j| j["id"].as_str().unwrap()).collect();
+    let listed: Vec<&str> = list["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j["id"].as_str().unwrap())
+        .collect();
     for role in old.keys() {
-        assert!(listed.contains(&id(role).as_str()), "{role} is not listed: {list}");
+        assert!(
+            listed.contains(&id(role).as_str()),
+            "{role} is not listed: {list}"
+        );
     }
-    let succeeded = list["jobs"].as_array().unwrap().iter().find(|j| j["id"] == old["succeeded"]["id"]).unwrap();
+    let succeeded = list["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|j| j["id"] == old["succeeded"]["id"])
+        .unwrap();
     assert_served_unchanged("listed succeeded", &old["succeeded"], succeeded, &[]);
 
     let plot = app.get(&format!("/v1/jobs/{}/plot.svg", id("succeeded"))).await;
     assert_eq!(plot.status(), 200);
     assert!(plot.text().await.unwrap().starts_with("<svg"));
 
-    let ran = app.wait_job(&id("queued"), JOB_TIMEOUT, |j| j["status"] != "queued" && j["status"] != "running").await;
+    let ran = app
+        .wait_job(&id("queued"), JOB_TIMEOUT, |j| {
+            j["status"] != "queued" && j["status"] != "running"
+        })
+        .await;
     assert_eq!(ran["status"], "succeeded", "{ran}");
     if same_algorithm {
         let mut expected = old["succeeded"]["result"].clone();
@@ -115,7 +143,11 @@ async fn serves_every_job_as_before(app: &TestApp, name: &str, same_algorithm: b
         }
         assert_served_unchanged("queued result", &expected, &got, &[]);
     }
-    let cancelled = app.wait_job(&id("interrupted"), Duration::from_secs(60), |j| j["status"] == "cancelled").await;
+    let cancelled = app
+        .wait_job(&id("interrupted"), Duration::from_secs(60), |j| {
+            j["status"] == "cancelled"
+        })
+        .await;
     assert_eq!(cancelled["result"], Value::Null);
 }
 
@@ -180,5 +212,8 @@ async fn a_redb_file_of_schema_1_is_converted_and_serves_every_job_as_it_did() {
     let old = answers("redb-9d1cc20");
     let job = app.job(old["succeeded"]["id"].as_str().unwrap()).await;
     assert_eq!(job["options"]["preset"], "paper");
-    assert_eq!(job["result"]["quality"], "questionable", "no quality check was made then");
+    assert_eq!(
+        job["result"]["quality"], "questionable",
+        "no quality check was made then"
+    );
 }

@@ -23,8 +23,8 @@
 //! request would be.
 
 use bpu_ssp_core::identify::{
-    AlgorithmKind, FrontArmEstimate, FrontArmMethod, Identification, IdentifyConfig,
-    LeverFinding, Measurements, Preset, Quality, Settings, Verdict,
+    AlgorithmKind, FrontArmEstimate, FrontArmMethod, Identification, IdentifyConfig, LeverFinding,
+    Measurements, Preset, Quality, Settings, Verdict,
 };
 use bpu_ssp_core::model::{CrankFrame, Linkage, Stroke};
 use bpu_ssp_core::optimize::{Range, Termination};
@@ -34,9 +34,11 @@ use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use uuid::Uuid;
 
-use super::record::{encode_input, encode_job};
-use super::redb_store::{finished_key, FINISHED, INPUTS, JOBS, QUEUE, SEQ_OF};
-use crate::jobs::model::{Fingerprint, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus, Progress};
+use super::{finished_key, FINISHED, INPUTS, JOBS, QUEUE, SEQ_OF};
+use crate::jobs::model::{
+    Fingerprint, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus, Progress,
+};
+use crate::storage::record::{encode_input, encode_job};
 
 /// Schema 1's requests, job id -> the request as received (JSON).
 const REQUESTS: TableDefinition<u128, &[u8]> = TableDefinition::new("requests");
@@ -144,9 +146,16 @@ fn settings(o: &Options) -> Settings {
     let pso = o.algorithm.as_deref() == Some("pso");
     let mut s = Settings::defaults(
         Preset::Paper,
-        if pso { AlgorithmKind::Pso } else { AlgorithmKind::Cepso },
+        if pso {
+            AlgorithmKind::Pso
+        } else {
+            AlgorithmKind::Cepso
+        },
     );
-    let range = |r: MinMax| Range { min: r.min, max: r.max };
+    let range = |r: MinMax| Range {
+        min: r.min,
+        max: r.max,
+    };
     if let Some(m) = o.population {
         s.population = m as usize;
     }
@@ -227,7 +236,11 @@ fn result(r: &ResultV1, method: FrontArmMethod) -> JobResult {
         ssp.rear_arm_m,
     ]);
     let scale = r.scale_factor;
-    let raw = Linkage::from_vector(linkage.to_vector().map(|v| if scale != 0.0 { v / scale } else { v }));
+    let raw = Linkage::from_vector(
+        linkage
+            .to_vector()
+            .map(|v| if scale != 0.0 { v / scale } else { v }),
+    );
     JobResult {
         elapsed_ms: r.elapsed_ms,
         identification: Identification {
@@ -287,7 +300,8 @@ fn convert(old: JobV1, request_bytes: &[u8]) -> Result<(Job, JobInput), String> 
         serde_json::from_slice(request_bytes).map_err(|e| format!("job {}: request: {e}", old.id))?;
     let input = input(&request).map_err(|e| format!("job {}: request: {e}", old.id))?;
     let settings = settings(&old.options);
-    let status = JobStatus::parse(&old.status).ok_or_else(|| format!("job {}: status {:?}", old.id, old.status))?;
+    let status =
+        JobStatus::parse(&old.status).ok_or_else(|| format!("job {}: status {:?}", old.id, old.status))?;
     let (config, mut invalid) = match IdentifyConfig::try_from(&settings) {
         Ok(c) => (c, None),
         Err(e) => (IdentifyConfig::paper(), Some(e.to_string())),
@@ -363,8 +377,11 @@ pub fn migrate(txn: &WriteTransaction) -> Result<(), String> {
     let seq_of = txn.open_table(SEQ_OF).map_err(|x| x.to_string())?;
     for (job, input) in &converted {
         let id = job.id.0.as_u128();
-        jobs.insert(id, encode_job(job).as_slice()).map_err(|x| x.to_string())?;
-        inputs.insert(id, encode_input(input).as_slice()).map_err(|x| x.to_string())?;
+        jobs.insert(id, encode_job(job).as_slice())
+            .map_err(|x| x.to_string())?;
+        inputs
+            .insert(id, encode_input(input).as_slice())
+            .map_err(|x| x.to_string())?;
         if job.status == JobStatus::Queued {
             let seq = seq_of
                 .get(id)
