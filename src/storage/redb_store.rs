@@ -252,8 +252,12 @@ impl RedbStore {
                 .map(|v| v.value());
             match version {
                 Some(SCHEMA_VERSION) => {}
-                Some(found) if found > SCHEMA_VERSION || found < EARLIEST_SCHEMA_VERSION => {
-                    return Err(OpenError::Schema { path, found })
+                Some(found) if found > SCHEMA_VERSION => return Err(OpenError::Schema { path, found }),
+                Some(found) if found < EARLIEST_SCHEMA_VERSION => {
+                    return Err(OpenError::Corrupt {
+                        path,
+                        reason: format!("schema version {found}, which no build wrote"),
+                    })
                 }
                 Some(found) => {
                     if found == 1 {

@@ -399,3 +399,121 @@ pub fn migrate(txn: &WriteTransaction) -> Result<(), String> {
     txn.delete_table(REQUESTS).map_err(|x| x.to_string())?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{RedbStore, META, ORDER};
+    use super::*;
+    use crate::jobs::store::JobStore;
+    use bpu_ssp_core::synthetic::Synthetic;
+    use redb::{Database, ReadableDatabase};
+
+    /// A queued job as the build of schema 1 stored it (from the fixture
+    /// `tests/fixtures/redb-9d1cc20`).
+    const QUEUED_V1: &str = r#"{"created_at": "2026-12-17T04:48:46.379420626Z", "error": null, "finished_at": null, "id": "7b1c5b66-cec7-4b25-aef8-a85ac07b3e36", "options": {"algorithm": "cepso", "boundary_rebound": true, "bounds_m": {"max": 10.0, "min": 0.0}, "cognitive": {"max": 3.0, "min": 2.0}, "inertia": {"max": 0.8, "min": 0.5}, "max_iterations": 10, "max_restarts": 0, "opposition": true, "population": 10, "refine": true, "seed": 1, "social": {"max": 2.0, "min": 1.0}, "tolerance_deg": 1.0, "velocity_limit": 1.0}, "progress": null, "result": null, "started_at": null, "status": "queued", "well_id": "W-quick"}"#;
+
+    /// A data directory of schema 1 holding `QUEUED_V1` with `request`.
+    fn schema1_dir(request: &serde_json::Value) -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        let db = Database::create(dir.path().join(super::super::DB_FILE)).unwrap();
+        let txn = db.begin_write().unwrap();
+        let id = Uuid::parse_str("7b1c5b66-cec7-4b25-aef8-a85ac07b3e36")
+            .unwrap()
+            .as_u128();
+        {
+            let mut meta = txn.open_table(META).unwrap();
+            meta.insert("schema_version", 1).unwrap();
+            meta.insert("next_seq", 1).unwrap();
+            txn.open_table(JOBS)
+                .unwrap()
+                .insert(id, QUEUED_V1.as_bytes())
+                .unwrap();
+            let request = serde_json::to_vec(request).unwrap();
+            txn.open_table(REQUESTS)
+                .unwrap()
+                .insert(id, request.as_slice())
+                .unwrap();
+            txn.open_table(ORDER).unwrap().insert(0, id).unwrap();
+            txn.open_table(SEQ_OF).unwrap().insert(id, 0).unwrap();
+        }
+        txn.commit().unwrap();
+        dir
+    }
+
+    fn request(options: serde_json::Value) -> serde_json::Value {
+        let c = Synthetic::table1().generate().unwrap();
+        let m = c.measurements(false).unwrap();
+        serde_json::json!({
+            "well_id": "W-quick",
+            "crank_radius_m": m.crank_radius_m(),
+            "cycle": {"beam_angle_deg": m.beam_angle_deg(), "crank_angle_deg": m.crank_angle_deg()},
+            "options": options,
+        })
+    }
+
+    fn schema_of(dir: &std::path::Path) -> u64 {
+        let db = Database::open(dir.join(super::super::DB_FILE)).unwrap();
+        let txn = db.begin_read().unwrap();
+        let v = txn
+            .open_table(META)
+            .unwrap()
+            .get("schema_version")
+            .unwrap()
+            .unwrap()
+            .value();
+        v
+    }
+
+    #[test]
+    fn a_queued_job_of_schema_1_is_queued_with_its_options_seed_and_samples() {
+        let dir = schema1_dir(&request(serde_json::json!({"population": 10, "seed": 1})));
+        let store = RedbStore::open(dir.path()).unwrap();
+        let id = JobId(Uuid::parse_str("7b1c5b66-cec7-4b25-aef8-a85ac07b3e36").unwrap());
+        let job = store.get(id).unwrap().unwrap();
+        assert_eq!(job.status, JobStatus::Queued);
+        let s = Settings::from(&job.config);
+        assert_eq!(
+            (s.preset, s.population, s.max_iterations, s.seed),
+            (Preset::Paper, 10, 10, 1)
+        );
+        assert_eq!(s.tolerance_deg, Some(1.0));
+        let input = store.input(id).unwrap().unwrap();
+        let m = Synthetic::table1()
+            .generate()
+            .unwrap()
+            .measurements(false)
+            .unwrap();
+        assert_eq!(input.measurements.beam_angle_deg(), m.beam_angle_deg());
+        drop(store);
+        assert_eq!(schema_of(dir.path()), super::super::SCHEMA_VERSION);
+    }
+
+    #[test]
+    fn a_queued_job_of_schema_1_that_asked_for_refinement_is_failed_saying_so() {
+        let dir = schema1_dir(&request(serde_json::json!({"refine": true, "seed": 1})));
+        let store = RedbStore::open(dir.path()).unwrap();
+        let id = JobId(Uuid::parse_str("7b1c5b66-cec7-4b25-aef8-a85ac07b3e36").unwrap());
+        let job = store.get(id).unwrap().unwrap();
+        assert_eq!(job.status, JobStatus::Failed);
+        let error = job.error.unwrap();
+        assert_eq!(error.code, JobErrorCode::InvalidSettings);
+        assert!(error.message.starts_with("refine:"), "{}", error.message);
+        // In the finished index, so that the retention purge takes it.
+        assert_eq!(
+            store
+                .purge_finished(Utc::now() + chrono::Duration::days(1))
+                .unwrap(),
+            1
+        );
+    }
+
+    #[test]
+    fn a_schema_1_file_with_a_record_it_cannot_convert_is_refused_and_left_as_it_was() {
+        let mut bad = request(serde_json::json!({}));
+        bad["cycle"]["stroke"] = serde_json::json!(["sideways"]);
+        let dir = schema1_dir(&bad);
+        let e = RedbStore::open(dir.path()).err().expect("must not open");
+        assert!(e.to_string().contains("7b1c5b66"), "{e}");
+        assert_eq!(schema_of(dir.path()), 1, "nothing written");
+    }
+}
