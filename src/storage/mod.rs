@@ -13,3 +13,4 @@ pub mod memory;
 pub mod postgres;
 pub mod record;
 pub mod redb_store;
+pub mod samples;

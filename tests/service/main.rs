@@ -24,3 +24,4 @@ mod plot;
 mod robustness;
 mod stores;
 mod tenants;
+mod upgrades;
