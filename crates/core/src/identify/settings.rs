@@ -3,7 +3,7 @@
 //! rather than the solver types; the mapping to and from
 //! [`IdentifyConfig`] (which validates) is defined here, once.
 
-use crate::optimize::{Cepso, ConfigError, Pso, Range, Stagnation, SwarmConfig};
+use crate::optimize::{Cepso, ConfigError, InertiaSchedule, Pso, Range, Stagnation, SwarmConfig};
 
 use super::config::{Algorithm, GlobalObjective, IdentifyConfig, Preset};
 use super::front_arm::FrontArmMethod;
@@ -49,15 +49,36 @@ pub struct CepsoSettings {
     pub boundary_rebound: bool,
 }
 
-/// PSO's constant coefficients.
+/// PSO's coefficients.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PsoSettings {
-    /// w.
-    pub inertia: f64,
+    /// w, constant or moving linearly over the run.
+    pub inertia: InertiaSchedule,
     /// c1.
     pub cognitive: f64,
     /// c2.
     pub social: f64,
+}
+
+impl PsoSettings {
+    /// Clerc and Kennedy's constriction coefficients ([`Pso::default`]).
+    pub fn constriction() -> Self {
+        Self::of(&Pso::default())
+    }
+
+    /// Shi and Eberhart's linearly decreasing inertia ([`Pso::shi_eberhart`]).
+    pub fn shi_eberhart() -> Self {
+        Self::of(&Pso::shi_eberhart())
+    }
+
+    fn of(p: &Pso) -> Self {
+        let (_, cognitive, social) = p.coefficients();
+        PsoSettings {
+            inertia: p.inertia_schedule(),
+            cognitive,
+            social,
+        }
+    }
 }
 
 /// Every setting of an identification, resolved.
@@ -130,22 +151,15 @@ impl From<&IdentifyConfig> for Settings {
                     }),
                     None,
                 ),
-                Algorithm::Pso(s) => {
-                    let (w, c1, c2) = s.coefficients();
-                    (
-                        AlgorithmKind::Pso,
-                        s.population(),
-                        s.max_iterations(),
-                        s.velocity_limit(),
-                        s.stagnation(),
-                        None,
-                        Some(PsoSettings {
-                            inertia: w,
-                            cognitive: c1,
-                            social: c2,
-                        }),
-                    )
-                }
+                Algorithm::Pso(s) => (
+                    AlgorithmKind::Pso,
+                    s.population(),
+                    s.max_iterations(),
+                    s.velocity_limit(),
+                    s.stagnation(),
+                    None,
+                    Some(PsoSettings::of(s)),
+                ),
             };
         Settings {
             preset: c.preset(),
@@ -199,7 +213,7 @@ impl TryFrom<&Settings> for IdentifyConfig {
                     .with_stagnation(s.stagnation);
                 if let Some(k) = &s.pso {
                     p = p
-                        .with_inertia(k.inertia)?
+                        .with_inertia_schedule(k.inertia)?
                         .with_cognitive(k.cognitive)?
                         .with_social(k.social)?;
                 }
@@ -239,12 +253,29 @@ mod tests {
     }
 
     #[test]
+    fn the_linearly_decreasing_inertia_survives_the_round_trip() {
+        for preset in [Preset::Field, Preset::Paper] {
+            let mut s = Settings::defaults(preset, AlgorithmKind::Pso);
+            assert_eq!(s.pso, Some(PsoSettings::constriction()));
+            s.pso = Some(PsoSettings::shi_eberhart());
+            let config = IdentifyConfig::try_from(&s).unwrap();
+            assert_eq!(Settings::from(&config), s, "{preset:?}");
+            let Algorithm::Pso(p) = config.algorithm() else {
+                panic!("{preset:?}: PSO expected")
+            };
+            assert_eq!(p.inertia_at(1), 0.9);
+            assert_eq!(p.inertia_at(s.max_iterations), 0.4);
+            assert_eq!(p.coefficients().1, 2.0);
+        }
+    }
+
+    #[test]
     fn a_broken_setting_is_named() {
         let mut s = Settings::defaults(Preset::Field, AlgorithmKind::Cepso);
         s.population = 1;
         assert_eq!(IdentifyConfig::try_from(&s).unwrap_err().field, "population");
         let mut s = Settings::defaults(Preset::Paper, AlgorithmKind::Pso);
-        s.pso.as_mut().unwrap().inertia = -1.0;
+        s.pso.as_mut().unwrap().inertia = InertiaSchedule::Constant(-1.0);
         assert_eq!(IdentifyConfig::try_from(&s).unwrap_err().field, "inertia");
     }
 }
