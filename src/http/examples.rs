@@ -4,9 +4,11 @@
 
 use serde_json::{json, Value};
 
+use bpu_ssp_core::identify::{AlgorithmKind, Preset, Settings};
 use bpu_ssp_core::model::api11e::inches;
 use bpu_ssp_core::synthetic::Synthetic;
 
+use super::options::{self, OPTIONS};
 use super::wire::{
     Api11eIn, CrankAngleReferenceName, Cycle, JobRequest, KinematicsRequest, RotationName, SimulateRequest,
     Ssp,
@@ -190,14 +192,9 @@ fn api_11e_std_error_in() -> Value {
 
 /// The effective options of the example jobs: the field preset with seed 42.
 fn effective_options() -> Value {
-    json!({
-        "preset": "field", "algorithm": "cepso", "population": 24, "max_iterations": 60,
-        "max_restarts": 2, "bounds_ratio": {"min": 1.0, "max": 12.0},
-        "velocity_limit": 0.25, "inertia": {"min": 0.5, "max": 0.8},
-        "cognitive": {"min": 2.0, "max": 3.0}, "social": {"min": 1.0, "max": 2.0},
-        "opposition": true, "boundary_rebound": true, "refine": true, "subsample": 64,
-        "global_objective": "beam_angle", "front_arm_method": "least_squares", "seed": 42
-    })
+    let mut s = Settings::defaults(Preset::Field, AlgorithmKind::Cepso);
+    s.seed = 42;
+    serde_json::to_value(options::effective(OPTIONS, &s)).expect("options serialise")
 }
 
 /// A job just accepted.

@@ -9,6 +9,7 @@ use serde_json::{Map, Number, Value};
 
 use super::error::ApiError;
 use super::extract::{body_bytes, from_value, is_json, media_type, parse_json, syntax_error};
+use super::options::{self, OptionSpec, OPTIONS};
 use super::wire::JobRequest;
 use super::AppState;
 
@@ -51,9 +52,9 @@ enum Kind {
     Pair,
 }
 
-/// Every query parameter of `POST /v1/jobs`: its name and where it goes in
-/// the request. Options carry their `options` field's name.
-const QUERY_FIELDS: &[(&str, &[&str], Kind)] = &[
+/// The query parameters of `POST /v1/jobs` other than the options: the
+/// name and where it goes in the request.
+const RECORD_FIELDS: &[(&str, &[&str], Kind)] = &[
     ("well_id", &["well_id"], Kind::Text),
     ("crank_radius_m", &["crank_radius_m"], Kind::Number),
     ("crank_radius_std_m", &["crank_radius_std_m"], Kind::Number),
@@ -69,31 +70,43 @@ const QUERY_FIELDS: &[(&str, &[&str], Kind)] = &[
         &["cycle", "beam_angle_positive"],
         Kind::Text,
     ),
-    ("preset", &["options", "preset"], Kind::Text),
-    ("algorithm", &["options", "algorithm"], Kind::Text),
-    ("population", &["options", "population"], Kind::Whole),
-    ("max_iterations", &["options", "max_iterations"], Kind::Whole),
-    ("tolerance_deg", &["options", "tolerance_deg"], Kind::Number),
-    ("max_restarts", &["options", "max_restarts"], Kind::Whole),
-    ("bounds_m", &["options", "bounds_m"], Kind::Pair),
-    ("bounds_ratio", &["options", "bounds_ratio"], Kind::Pair),
-    ("velocity_limit", &["options", "velocity_limit"], Kind::Number),
-    ("inertia", &["options", "inertia"], Kind::Pair),
-    ("cognitive", &["options", "cognitive"], Kind::Pair),
-    ("social", &["options", "social"], Kind::Pair),
-    ("opposition", &["options", "opposition"], Kind::Bool),
-    ("boundary_rebound", &["options", "boundary_rebound"], Kind::Bool),
-    ("refine", &["options", "refine"], Kind::Bool),
-    ("subsample", &["options", "subsample"], Kind::Whole),
-    ("global_objective", &["options", "global_objective"], Kind::Text),
-    ("front_arm_method", &["options", "front_arm_method"], Kind::Text),
-    ("seed", &["options", "seed"], Kind::Whole),
     ("callback_url", &["callback_url"], Kind::Text),
 ];
 
+/// Where a query parameter goes: a field of the request, or an option of
+/// `specs` by its name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Place {
+    /// A field of the request, by its path.
+    Field(&'static [&'static str]),
+    /// `options.<name>`.
+    Option(&'static str),
+}
+
+fn kind_of(kind: options::Kind) -> Kind {
+    match kind {
+        options::Kind::Bool => Kind::Bool,
+        options::Kind::Whole { .. } => Kind::Whole,
+        options::Kind::Number { .. } => Kind::Number,
+        options::Kind::Pair { .. } => Kind::Pair,
+        options::Kind::Choice { .. } => Kind::Text,
+    }
+}
+
+/// Every query parameter: its name, its place and how its text is read.
+fn query_params(specs: &'static [OptionSpec]) -> impl Iterator<Item = (&'static str, Place, Kind)> {
+    let (record, callback) = RECORD_FIELDS.split_at(RECORD_FIELDS.len() - 1);
+    let field = |(name, path, kind): &(&'static str, &'static [&'static str], Kind)| (*name, Place::Field(path), *kind);
+    record
+        .iter()
+        .map(field)
+        .chain(specs.iter().map(|s| (s.name, Place::Option(s.name), kind_of(s.kind))))
+        .chain(callback.iter().map(field))
+}
+
 /// The names of the query parameters, for the OpenAPI document's test.
 pub fn query_parameter_names() -> impl Iterator<Item = &'static str> {
-    QUERY_FIELDS.iter().map(|(name, _, _)| *name)
+    query_params(OPTIONS).map(|(name, _, _)| name)
 }
 
 fn is_csv(headers: &HeaderMap) -> bool {
@@ -112,7 +125,7 @@ impl FromRequest<AppState> for JobBody {
         }
         let query = req.uri().query().unwrap_or("").to_string();
         let bytes = body_bytes(req, state).await?;
-        let overrides = query_fields(&query)?;
+        let overrides = query_fields(OPTIONS, &query)?;
         if !csv && overrides.is_empty() {
             return parse_json(&bytes).map(|request| JobBody { request, csv: None });
         }
@@ -173,7 +186,16 @@ impl JobBody {
     }
 }
 
-fn set(object: &mut Map<String, Value>, path: &[&str], value: Value) {
+/// Puts a query parameter's value at its place in the request's object.
+pub(crate) fn set(object: &mut Map<String, Value>, place: Place, value: Value) {
+    let option;
+    let path: &[&str] = match place {
+        Place::Field(path) => path,
+        Place::Option(name) => {
+            option = ["options", name];
+            &option
+        }
+    };
     let (last, parents) = path.split_last().expect("a query field has a path");
     let mut at = object;
     for p in parents {
@@ -197,8 +219,9 @@ fn bad_query(name: &str, message: String) -> ApiError {
     }
 }
 
-/// The query parameters as JSON values at their places in the request.
-fn query_fields(query: &str) -> Result<Vec<(&'static [&'static str], Value)>, ApiError> {
+/// The query parameters as JSON values at their places in the request,
+/// the options those of `specs`.
+pub(crate) fn query_fields(specs: &'static [OptionSpec], query: &str) -> Result<Vec<(Place, Value)>, ApiError> {
     let pairs: Vec<(String, String)> =
         serde_urlencoded::from_str(query).map_err(|_| ApiError::InvalidQuery {
             field: None,
@@ -207,18 +230,18 @@ fn query_fields(query: &str) -> Result<Vec<(&'static [&'static str], Value)>, Ap
     let mut seen: Vec<&str> = Vec::new();
     let mut out = Vec::new();
     for (name, text) in &pairs {
-        let Some((known, path, kind)) = QUERY_FIELDS.iter().find(|(n, _, _)| n == name) else {
-            let names: Vec<&str> = query_parameter_names().collect();
+        let Some((known, place, kind)) = query_params(specs).find(|(n, _, _)| n == name) else {
+            let names: Vec<&str> = query_params(specs).map(|(n, _, _)| n).collect();
             return Err(bad_query(
                 name,
                 format!("unknown query parameter; the parameters are {}", names.join(", ")),
             ));
         };
-        if seen.contains(known) {
+        if seen.contains(&known) {
             return Err(bad_query(name, "is given more than once".into()));
         }
         seen.push(known);
-        out.push((*path, query_value(name, text, *kind)?));
+        out.push((place, query_value(name, text, kind)?));
     }
     Ok(out)
 }
@@ -261,7 +284,7 @@ mod tests {
     #[test]
     fn query_parameters_go_to_their_places_with_their_types() {
         let fields =
-            query_fields("crank_radius_m=1.12&seed=7&inertia=0.5,0.8&refine=false&rotation=clockwise")
+            query_fields(OPTIONS, "crank_radius_m=1.12&seed=7&inertia=0.5,0.8&refine=false&rotation=clockwise")
                 .unwrap();
         let mut object = Map::new();
         for (path, value) in fields {
@@ -280,7 +303,7 @@ mod tests {
             ("colour=red", "colour"),
             ("seed=1&seed=2", "seed"),
         ] {
-            match query_fields(query).unwrap_err() {
+            match query_fields(OPTIONS, query).unwrap_err() {
                 ApiError::InvalidQuery { field, .. } => assert_eq!(field.as_deref(), Some(name), "{query}"),
                 other => panic!("{query}: {other:?}"),
             }

@@ -19,6 +19,7 @@ pub mod examples;
 pub mod extract;
 pub mod job_body;
 pub mod openapi;
+pub mod options;
 pub mod router;
 pub mod routes;
 pub mod rules;

@@ -6,24 +6,19 @@
 //! other preset) stays in the descriptions; the service answers it with a
 //! 422 naming the field.
 
-use bpu_ssp_core::identify::config::{
-    MAX_BOUND_M, MAX_BOUND_RATIO, MAX_RESTARTS, MAX_SUBSAMPLE, MAX_TOLERANCE_DEG, MIN_SUBSAMPLE,
-};
 use bpu_ssp_core::identify::input::{
     MAX_BEAM_ANGLE_DEG, MAX_CRANK_RADIUS_STD_FRACTION, MAX_CRANK_READING_DEG, MAX_DISPLACEMENT_M,
     MAX_SAMPLES, MIN_SAMPLES,
 };
 use bpu_ssp_core::model::api11e::inches;
 use bpu_ssp_core::model::linkage::{MAX_CRANK_RADIUS_M, MAX_LENGTH_M, MIN_LENGTH_M};
-use bpu_ssp_core::optimize::{
-    MAX_COEFFICIENT, MAX_ITERATIONS, MAX_POPULATION, MAX_VELOCITY_LIMIT, MIN_POPULATION,
-};
 use bpu_ssp_core::synthetic::{MAX_NOISE, MAX_SPEED_VARIATION, MAX_SPIKE_DEG, MAX_TURNS, MIN_TURNS};
 use utoipa::openapi::schema::{ArrayItems, Object, ObjectBuilder, Schema, SchemaType, Type};
 use utoipa::openapi::{OpenApi, RefOr};
 use utoipa::Modify;
 
 use super::convert::job_request::{MAX_SEED, MAX_WELL_ID_CHARS};
+use super::options::OPTIONS;
 use super::convert::tools::MAX_STROKES_PER_MINUTE;
 use super::extract::MAX_PAGE;
 use super::routes::jobs::MAX_IDEMPOTENCY_KEY_LEN;
@@ -92,7 +87,10 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         each,
         contains: &[],
     };
-    vec![
+    let options = OPTIONS
+        .iter()
+        .filter_map(|spec| Some(("JobOptions", spec.name, spec.rule()?)));
+    let mut all = vec![
         ("JobRequest", "well_id", Rule::WellId),
         (
             "JobRequest",
@@ -119,26 +117,6 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
             },
         ),
         ("Cycle", "crank_angle_at_bdc_deg", range(-c, c)),
-        (
-            "JobOptions",
-            "population",
-            range(MIN_POPULATION as f64, MAX_POPULATION as f64),
-        ),
-        ("JobOptions", "max_iterations", range(1.0, MAX_ITERATIONS as f64)),
-        ("JobOptions", "tolerance_deg", positive_up_to(MAX_TOLERANCE_DEG)),
-        ("JobOptions", "max_restarts", range(0.0, MAX_RESTARTS as f64)),
-        ("JobOptions", "velocity_limit", positive_up_to(MAX_VELOCITY_LIMIT)),
-        (
-            "JobOptions",
-            "subsample",
-            range(MIN_SUBSAMPLE as f64, MAX_SUBSAMPLE as f64),
-        ),
-        ("JobOptions", "seed", range(0.0, MAX_SEED as f64)),
-        ("JobOptions", "bounds_m", Rule::Pair(0.0, MAX_BOUND_M)),
-        ("JobOptions", "bounds_ratio", Rule::Pair(1.0, MAX_BOUND_RATIO)),
-        ("JobOptions", "inertia", Rule::Pair(0.0, MAX_COEFFICIENT)),
-        ("JobOptions", "cognitive", Rule::Pair(0.0, MAX_COEFFICIENT)),
-        ("JobOptions", "social", Rule::Pair(0.0, MAX_COEFFICIENT)),
         ("Ssp", "crank_radius_m", range(MIN_LENGTH_M, MAX_CRANK_RADIUS_M)),
         ("Ssp", "link_length_m", range(MIN_LENGTH_M, MAX_LENGTH_M)),
         ("Ssp", "base_length_m", range(MIN_LENGTH_M, MAX_LENGTH_M)),
@@ -185,7 +163,9 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("KinematicsRequest", "crank_angle_deg", angles(Some((0.0, 360.0)))),
         ("KinematicsRequest", "beam_angle_deg", angles(Some((-b, b)))),
         ("KinematicsRequest", "stroke", angles(None)),
-    ]
+    ];
+    all.extend(options);
+    all
 }
 
 fn number(v: f64) -> utoipa::Number {
@@ -196,7 +176,7 @@ fn number(v: f64) -> utoipa::Number {
     }
 }
 
-fn apply_range(o: &mut Object, lo: Option<Bound>, hi: Option<Bound>) {
+pub(crate) fn apply_range(o: &mut Object, lo: Option<Bound>, hi: Option<Bound>) {
     match lo {
         Some(Inclusive(v)) => o.minimum = Some(number(v)),
         Some(Exclusive(v)) => o.exclusive_minimum = Some(number(v)),
@@ -215,7 +195,7 @@ fn apply_range(o: &mut Object, lo: Option<Bound>, hi: Option<Bound>) {
 /// OpenAPI 3.1 uses, applies both; generators read the reference).
 /// utoipa's `Ref` holds no other keywords, so the reference goes in as a
 /// raw keyword of a typeless schema.
-fn pair(lo: f64, hi: f64, description: Option<String>, nullable: bool) -> RefOr<Schema> {
+pub(crate) fn pair(lo: f64, hi: f64, description: Option<String>, nullable: bool) -> RefOr<Schema> {
     let value = || {
         ObjectBuilder::new()
             .schema_type(SchemaType::AnyValue)

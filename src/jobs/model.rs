@@ -243,6 +243,19 @@ pub struct Job {
     /// Where the job's view is POSTed once it has ended, and how that
     /// delivery stands; none without a `callback_url`.
     pub callback: Option<Callback>,
+    /// Settings a store kept that this version no longer accepts; `config`
+    /// then holds the preset's defaults, which the job never runs with.
+    pub unusable_settings: Option<UnusableSettings>,
+}
+
+/// A stored job's settings that no longer validate: shown as they were
+/// stored, and failed with `invalid_settings` should the job have to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnusableSettings {
+    /// The options as stored, by name, as the API writes them.
+    pub stored: Vec<(String, serde_json::Value)>,
+    /// The rule they break.
+    pub reason: String,
 }
 
 impl Job {
@@ -261,6 +274,7 @@ impl Job {
             error: None,
             fingerprint,
             callback: None,
+            unusable_settings: None,
         }
     }
 

@@ -454,6 +454,16 @@ impl Inner {
     fn run(&self, claimed: Claimed, owner: &str) {
         let Claimed { job, input } = claimed;
         let id = job.id;
+        if let Some(u) = &job.unusable_settings {
+            // Never run with settings the job did not ask for.
+            let message = format!("the stored options cannot be used: {}", u.reason);
+            self.finish(
+                id,
+                owner,
+                Outcome::Failed(JobFailure::new(JobErrorCode::InvalidSettings, message)),
+            );
+            return;
+        }
         let input = match input {
             Ok(i) => i,
             Err(why) => {
@@ -638,6 +648,26 @@ mod tests {
             bpu_ssp_core::identify::Verdict::Good
         );
         assert!(done.progress.is_some(), "the last progress is kept");
+        r.shutdown(Duration::from_secs(5)).await;
+    }
+
+    #[tokio::test]
+    async fn a_job_whose_stored_settings_no_longer_validate_fails_with_invalid_settings() {
+        let r = runner(1, 4);
+        let mut new = new_job(IdentifyConfig::default(), None, 1);
+        new.job.unusable_settings = Some(crate::jobs::model::UnusableSettings {
+            stored: vec![("population".into(), serde_json::json!(1))],
+            reason: "population: must be between 2 and 1000, got 1".into(),
+        });
+        let Submitted::Accepted(job) = r.submit(new).await.unwrap() else {
+            panic!("accepted")
+        };
+        let done = wait_for(&r, job.id, |j| j.status.is_finished()).await;
+        assert_eq!(done.status, JobStatus::Failed);
+        let error = done.error.unwrap();
+        assert_eq!(error.code, JobErrorCode::InvalidSettings);
+        assert!(error.message.contains("population"), "{}", error.message);
+        assert!(done.result.is_none(), "never run with the defaults");
         r.shutdown(Duration::from_secs(5)).await;
     }
 

@@ -9,20 +9,23 @@
 
 use bpu_ssp_core::identify::beam_fit::NoiseEstimate;
 use bpu_ssp_core::identify::{
-    AlgorithmKind, CepsoSettings, FrameSpec, FrontArmEstimate, FrontArmMethod, GlobalObjective,
-    Identification, IdentifyConfig, LeverFinding, LeverSpec, Measurements, Preset, PsoSettings, Quality,
-    Settings, Source, Uncertainty, Verdict,
+    AlgorithmKind, FrameSpec, FrontArmEstimate, FrontArmMethod, Identification, IdentifyConfig, LeverFinding,
+    LeverSpec, Measurements, Preset, PsoSettings, Quality, Settings, Source, Uncertainty, Verdict,
 };
 use bpu_ssp_core::model::{CrankFrame, LeverClass, Linkage, Rotation, Stroke, TiltConvention, UnitType};
-use bpu_ssp_core::optimize::{Range, Stagnation, Termination};
+use bpu_ssp_core::optimize::InertiaSchedule::Constant;
+use bpu_ssp_core::optimize::{Stagnation, Termination};
 use chrono::{DateTime, Utc};
 use serde::{Deserialize, Serialize};
+use serde_json::{json, Map, Value as Json};
 use uuid::Uuid;
+
+use crate::http::options::{self, Draw, JobOptions, OptionSpec, OPTIONS};
 
 use crate::jobs::callback::{Callback, DeliveryLease, DeliveryState};
 use crate::jobs::model::{
     best_objective, Fingerprint, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus,
-    Progress,
+    Progress, UnusableSettings,
 };
 use crate::jobs::store::StoreError;
 
@@ -124,9 +127,38 @@ impl CallbackRecord {
     }
 }
 
-/// Every setting (see [`Settings`]).
+/// Every setting, as the options of a job (`http::options::OPTIONS`) name
+/// them: option name -> value as the API writes it, under `options`, so
+/// that a new option needs nothing here. Records of builds before kept the
+/// fields of [`Settings`] ([`LegacySettingsRecord`]); they read back as
+/// the same options.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "StoredSettings")]
 pub struct SettingsRecord {
+    /// The options, every one that applies, the seed included.
+    pub options: Map<String, Json>,
+}
+
+/// The two forms of stored settings.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum StoredSettings {
+    Options { options: Map<String, Json> },
+    Legacy(LegacySettingsRecord),
+}
+
+impl From<StoredSettings> for SettingsRecord {
+    fn from(s: StoredSettings) -> Self {
+        match s {
+            StoredSettings::Options { options } => SettingsRecord { options },
+            StoredSettings::Legacy(l) => SettingsRecord::from(&l),
+        }
+    }
+}
+
+/// Every setting as builds before the options' declaration kept them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LegacySettingsRecord {
     /// `field` or `paper`.
     pub preset: String,
     /// `cepso` or `pso`.
@@ -174,6 +206,65 @@ pub struct CepsoRecord {
     pub opposition: bool,
     /// Boundary rebound.
     pub boundary_rebound: bool,
+}
+
+impl From<&LegacySettingsRecord> for SettingsRecord {
+    /// The options those builds took; the settings they could not set
+    /// (the stagnation stop, PSO's coefficients) are kept under their old
+    /// names should they differ from the defaults, which then makes the
+    /// settings refused rather than silently changed.
+    fn from(l: &LegacySettingsRecord) -> Self {
+        let mut o = Map::new();
+        let pair = |(min, max): (f64, f64)| json!({"min": min, "max": max});
+        o.insert("preset".into(), json!(l.preset));
+        o.insert("algorithm".into(), json!(l.algorithm));
+        o.insert("population".into(), json!(l.population));
+        o.insert("max_iterations".into(), json!(l.max_iterations));
+        if let Some(t) = l.tolerance_deg {
+            o.insert("tolerance_deg".into(), json!(t));
+        }
+        o.insert("max_restarts".into(), json!(l.max_restarts));
+        let paper = l.preset == Preset::Paper.as_str();
+        let bounds = if paper { "bounds_m" } else { "bounds_ratio" };
+        o.insert(bounds.into(), pair(l.bounds));
+        o.insert("velocity_limit".into(), json!(l.velocity_limit));
+        if let Some(c) = &l.cepso {
+            o.insert("inertia".into(), pair(c.inertia));
+            o.insert("cognitive".into(), pair(c.cognitive));
+            o.insert("social".into(), pair(c.social));
+            o.insert("opposition".into(), json!(c.opposition));
+            o.insert("boundary_rebound".into(), json!(c.boundary_rebound));
+        }
+        let defaults = Preset::parse(&l.preset)
+            .zip(AlgorithmKind::parse(&l.algorithm))
+            .map(|(p, a)| Settings::defaults(p, a));
+        if let Some((w, c1, c2)) = l.pso {
+            let constriction = PsoSettings::constriction();
+            let (Constant(w0), c10, c20) = (constriction.inertia, constriction.cognitive, constriction.social)
+            else {
+                unreachable!("the constriction's w is constant")
+            };
+            if (w, c1, c2) == (w0, c10, c20) {
+                o.insert("inertia_schedule".into(), json!("constriction"));
+            } else {
+                o.insert("pso".into(), json!([w, c1, c2]));
+            }
+        }
+        let stagnation = |s: Option<Stagnation>| s.map(|g| (g.window, g.tolerance));
+        if defaults.as_ref().map(|d| stagnation(d.stagnation)) != Some(l.stagnation) {
+            o.insert("stagnation".into(), json!(l.stagnation));
+        }
+        if !paper {
+            o.insert("refine".into(), json!(l.refine));
+            if let Some(n) = l.subsample {
+                o.insert("subsample".into(), json!(n));
+            }
+            o.insert("global_objective".into(), json!(l.global_objective));
+        }
+        o.insert("front_arm_method".into(), json!(l.front_arm_method));
+        o.insert("seed".into(), json!(l.seed));
+        SettingsRecord { options: o }
+    }
 }
 
 /// Progress.
@@ -343,73 +434,34 @@ fn unhex(s: &str) -> Option<[u8; 32]> {
 
 impl From<&Settings> for SettingsRecord {
     fn from(s: &Settings) -> Self {
-        SettingsRecord {
-            preset: s.preset.as_str().into(),
-            algorithm: s.algorithm.as_str().into(),
-            population: s.population,
-            max_iterations: s.max_iterations,
-            velocity_limit: s.velocity_limit,
-            stagnation: s.stagnation.map(|g| (g.window, g.tolerance)),
-            cepso: s.cepso.map(|c| CepsoRecord {
-                inertia: (c.inertia.min, c.inertia.max),
-                cognitive: (c.cognitive.min, c.cognitive.max),
-                social: (c.social.min, c.social.max),
-                opposition: c.opposition,
-                boundary_rebound: c.boundary_rebound,
-            }),
-            pso: s.pso.map(|p| (p.inertia, p.cognitive, p.social)),
-            bounds: s.bounds,
-            tolerance_deg: s.tolerance_deg,
-            max_restarts: s.max_restarts,
-            refine: s.refine,
-            subsample: s.subsample,
-            front_arm_method: s.front_arm_method.as_str().into(),
-            global_objective: s.global_objective.as_str().into(),
-            seed: s.seed,
-        }
+        SettingsRecord::of(OPTIONS, s)
     }
 }
 
 impl SettingsRecord {
-    /// The settings, validated again: a record this version no longer
-    /// accepts is an error naming the setting.
-    pub fn to_config(&self) -> Result<IdentifyConfig, String> {
-        let range = |(min, max): (f64, f64)| Range { min, max };
-        let settings = Settings {
-            preset: Preset::parse(&self.preset).ok_or("unknown preset")?,
-            algorithm: AlgorithmKind::parse(&self.algorithm).ok_or("unknown algorithm")?,
-            population: self.population,
-            max_iterations: self.max_iterations,
-            velocity_limit: self.velocity_limit,
-            stagnation: self
-                .stagnation
-                .map(|(w, t)| Stagnation::new(w, t))
-                .transpose()
-                .map_err(|e| e.to_string())?,
-            cepso: self.cepso.map(|c| CepsoSettings {
-                inertia: range(c.inertia),
-                cognitive: range(c.cognitive),
-                social: range(c.social),
-                opposition: c.opposition,
-                boundary_rebound: c.boundary_rebound,
-            }),
-            pso: self.pso.map(|(w, c1, c2)| PsoSettings {
-                inertia: w,
-                cognitive: c1,
-                social: c2,
-            }),
-            bounds: self.bounds,
-            tolerance_deg: self.tolerance_deg,
-            max_restarts: self.max_restarts,
-            refine: self.refine,
-            subsample: self.subsample,
-            front_arm_method: FrontArmMethod::parse(&self.front_arm_method)
-                .ok_or("unknown front_arm_method")?,
-            global_objective: GlobalObjective::parse(&self.global_objective)
-                .ok_or("unknown global_objective")?,
-            seed: self.seed,
-        };
+    /// The settings `s` as the options of `specs`.
+    pub fn of(specs: &[OptionSpec], s: &Settings) -> Self {
+        SettingsRecord {
+            options: options::effective(specs, s).to_map(),
+        }
+    }
+
+    /// The options in the API's terms.
+    fn job_options(&self) -> JobOptions {
+        JobOptions::from_entries(self.options.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+    }
+
+    /// The settings, validated again by the options of `specs` and the
+    /// core: a record this version no longer accepts is an error naming
+    /// the option.
+    pub fn to_config_by(&self, specs: &[OptionSpec]) -> Result<IdentifyConfig, String> {
+        let settings = options::resolve(specs, &self.job_options(), Draw::Never).map_err(|e| e.to_string())?;
         IdentifyConfig::try_from(&settings).map_err(|e| e.to_string())
+    }
+
+    /// [`SettingsRecord::to_config_by`] the options of this version.
+    pub fn to_config(&self) -> Result<IdentifyConfig, String> {
+        self.to_config_by(OPTIONS)
     }
 }
 
@@ -532,7 +584,13 @@ impl From<&Job> for JobRecord {
             created_at: j.created_at,
             started_at: j.started_at,
             finished_at: j.finished_at,
-            settings: SettingsRecord::from(&Settings::from(&j.config)),
+            settings: match &j.unusable_settings {
+                // Kept as stored, not replaced by the defaults in `config`.
+                Some(u) => SettingsRecord {
+                    options: u.stored.iter().cloned().collect(),
+                },
+                None => SettingsRecord::from(&Settings::from(&j.config)),
+            },
             progress: j.progress.map(|p| ProgressRecord {
                 run: p.run,
                 iteration: p.iteration,
@@ -551,9 +609,10 @@ impl From<&Job> for JobRecord {
 
 impl JobRecord {
     /// The job. Its settings are validated again; should they no longer be
-    /// valid, the job keeps the defaults of its preset and the error says
-    /// why (a queued job is then failed by the runner, never run with
-    /// settings it did not ask for).
+    /// valid, the job keeps them as stored (its view shows them), its
+    /// `config` the defaults of its preset, and the error says why (a
+    /// queued job is then failed by the runner with `invalid_settings`,
+    /// never run with settings it did not ask for).
     pub fn to_job(&self) -> Result<(Job, Option<String>), StoreError> {
         if self.version != RECORD_VERSION {
             return Err(corrupt(
@@ -564,7 +623,8 @@ impl JobRecord {
         let (config, invalid) = match self.settings.to_config() {
             Ok(c) => (c, None),
             Err(e) => {
-                let preset = Preset::parse(&self.settings.preset).unwrap_or(Preset::Field);
+                let preset = self.settings.options.get("preset").and_then(|p| p.as_str());
+                let preset = preset.and_then(Preset::parse).unwrap_or(Preset::Field);
                 (IdentifyConfig::for_preset(preset), Some(e))
             }
         };
@@ -598,6 +658,10 @@ impl JobRecord {
                 unhex(&self.fingerprint).ok_or_else(|| corrupt("fingerprint", "not 64 hex digits"))?,
             ),
             callback: self.callback.as_ref().map(|c| c.to_callback()).transpose()?,
+            unusable_settings: invalid.clone().map(|reason| UnusableSettings {
+                stored: self.settings.job_options().entries().to_vec(),
+                reason,
+            }),
         };
         Ok((job, invalid))
     }
@@ -825,6 +889,93 @@ mod tests {
         );
     }
 
+    /// The settings as builds before the options' declaration wrote them.
+    fn legacy(s: &Settings) -> LegacySettingsRecord {
+        LegacySettingsRecord {
+            preset: s.preset.as_str().into(),
+            algorithm: s.algorithm.as_str().into(),
+            population: s.population,
+            max_iterations: s.max_iterations,
+            velocity_limit: s.velocity_limit,
+            stagnation: s.stagnation.map(|g| (g.window, g.tolerance)),
+            cepso: s.cepso.map(|c| CepsoRecord {
+                inertia: (c.inertia.min, c.inertia.max),
+                cognitive: (c.cognitive.min, c.cognitive.max),
+                social: (c.social.min, c.social.max),
+                opposition: c.opposition,
+                boundary_rebound: c.boundary_rebound,
+            }),
+            pso: s.pso.map(|p| {
+                let Constant(w) = p.inertia else {
+                    unreachable!("builds before had constant coefficients only")
+                };
+                (w, p.cognitive, p.social)
+            }),
+            bounds: s.bounds,
+            tolerance_deg: s.tolerance_deg,
+            max_restarts: s.max_restarts,
+            refine: s.refine,
+            subsample: s.subsample,
+            front_arm_method: s.front_arm_method.as_str().into(),
+            global_objective: s.global_objective.as_str().into(),
+            seed: s.seed,
+        }
+    }
+
+    #[test]
+    fn settings_kept_by_builds_before_the_options_table_read_back_unchanged() {
+        for preset in [Preset::Field, Preset::Paper] {
+            for algorithm in [AlgorithmKind::Cepso, AlgorithmKind::Pso] {
+                let mut s = Settings::defaults(preset, algorithm);
+                s.seed = 77;
+                s.population = 31;
+                s.bounds = (2.0, 9.0);
+                if let Some(c) = s.cepso.as_mut() {
+                    c.opposition = false;
+                }
+                let config = IdentifyConfig::try_from(&s).unwrap();
+                let job = Job::queued(Some("W".into()), config, Fingerprint([2; 32]));
+                let mut record: serde_json::Value = serde_json::from_slice(&encode_job(&job)).unwrap();
+                assert!(record["settings"]["options"].is_object(), "written as options");
+                record["settings"] = serde_json::to_value(legacy(&s)).unwrap();
+                let (back, invalid) = decode_job(&serde_json::to_vec(&record).unwrap()).unwrap();
+                assert_eq!(invalid, None, "{preset:?} {algorithm:?}");
+                assert_eq!(back, job, "{preset:?} {algorithm:?}");
+                assert_eq!(Settings::from(&back.config), s);
+            }
+        }
+        // What those builds could not set is refused if it differs, never
+        // replaced by the defaults.
+        let s = Settings::defaults(Preset::Field, AlgorithmKind::Pso);
+        let mut old = legacy(&s);
+        old.pso = Some((0.5, 1.0, 1.0));
+        let record = SettingsRecord::from(&old);
+        assert!(record.to_config().unwrap_err().contains("pso"));
+    }
+
+    #[test]
+    fn settings_that_no_longer_validate_are_kept_and_shown_as_stored() {
+        let job = Job::queued(None, IdentifyConfig::paper().with_seed(4), Fingerprint([6; 32]));
+        let mut record = JobRecord::from(&job);
+        record.settings.options.insert("population".into(), json!(1));
+        record.settings.options.insert("retired_option".into(), json!("kept"));
+        let bytes = serde_json::to_vec(&record).unwrap();
+        let (back, invalid) = decode_job(&bytes).unwrap();
+        let reason = invalid.unwrap();
+        let unusable = back.unusable_settings.clone().unwrap();
+        assert_eq!(unusable.reason, reason);
+        let stored: Map<String, Json> = unusable.stored.into_iter().collect();
+        assert_eq!(stored, record.settings.options, "as stored, not the defaults");
+        let view = crate::http::wire::Job::from(&back);
+        let shown = serde_json::to_value(&view.options).unwrap();
+        assert_eq!(shown["population"], 1);
+        assert_eq!(shown["retired_option"], "kept");
+        assert_eq!(shown["preset"], "paper");
+        // Written again (a status change), the stored values stay.
+        let again: serde_json::Value = serde_json::from_slice(&encode_job(&back)).unwrap();
+        assert_eq!(again["settings"]["options"]["population"], 1);
+    }
+
     #[test]
     fn a_record_of_another_version_or_with_unknown_names_is_corrupt() {
         let job = Job::queued(None, IdentifyConfig::paper(), Fingerprint([1; 32]));
@@ -835,7 +986,7 @@ mod tests {
         record.status = "done".into();
         assert!(matches!(record.to_job(), Err(StoreError::Corrupt(_))));
         let mut record = JobRecord::from(&job);
-        record.settings.population = 0;
+        record.settings.options.insert("population".into(), json!(0));
         let (_, invalid) = record.to_job().unwrap();
         assert!(invalid.unwrap().contains("population"));
     }

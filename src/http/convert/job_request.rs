@@ -4,18 +4,17 @@
 //! idempotent retries.
 
 use bpu_ssp_core::identify::{
-    readings_tried, AlgorithmKind, FrameSpec, FrontArmMethod, GlobalObjective, IdentifyConfig, LeverSpec,
-    Measurements, Preset, Settings,
+    readings_tried, FrameSpec, FrontArmMethod, GlobalObjective, IdentifyConfig, LeverSpec, Measurements,
+    Preset, Settings,
 };
 use bpu_ssp_core::model::Stroke;
-use bpu_ssp_core::optimize::{ConfigError, Range};
+use bpu_ssp_core::optimize::ConfigError;
 use sha2::{Digest, Sha256};
 use url::{Host, Url};
 
 use crate::http::error::ApiError;
-use crate::http::wire::{
-    AlgorithmName, Cycle, FrontArmMethodName, GlobalObjectiveName, JobOptions, JobRequest, MinMax, PresetName,
-};
+use crate::http::options::{self, Draw, OPTIONS};
+use crate::http::wire::{Cycle, FrontArmMethodName, GlobalObjectiveName, JobOptions, JobRequest, PresetName};
 use crate::jobs::callback::{check_target, CallbackPolicy, MAX_CALLBACK_URL_LEN};
 use crate::jobs::model::{Fingerprint, Job, JobInput, NewJob};
 
@@ -178,20 +177,6 @@ impl From<GlobalObjective> for GlobalObjectiveName {
     }
 }
 
-fn range(m: MinMax) -> Range {
-    Range {
-        min: m.min,
-        max: m.max,
-    }
-}
-
-fn min_max(r: Range) -> MinMax {
-    MinMax {
-        min: r.min,
-        max: r.max,
-    }
-}
-
 /// A setting's error, named as in `options`.
 fn option_error(e: ConfigError) -> ApiError {
     if e.field == "options" {
@@ -201,142 +186,17 @@ fn option_error(e: ConfigError) -> ApiError {
     }
 }
 
-/// The settings `o` asks for: the preset's defaults with the given fields
-/// over them, each checked to apply to the preset and the algorithm.
+/// The settings `o` asks for: the preset's defaults with the given options
+/// over them, each checked by its declaration (see [`options`]); a seed
+/// not given is drawn.
 pub fn settings(o: &JobOptions) -> Result<Settings, ApiError> {
-    let preset = Preset::from(o.preset.unwrap_or(PresetName::Field));
-    let algorithm = match o.algorithm.unwrap_or(AlgorithmName::Cepso) {
-        AlgorithmName::Cepso => AlgorithmKind::Cepso,
-        AlgorithmName::Pso => AlgorithmKind::Pso,
-    };
-    let only = |field: &str, given: bool, applies: bool, why: &str| {
-        if given && !applies {
-            Err(ApiError::invalid(format!("options.{field}"), why.to_string()))
-        } else {
-            Ok(())
-        }
-    };
-    let cepso_only = "applies to algorithm \"cepso\" only; \"pso\" uses the constant coefficients \
-                      w = 0.7298, c1 = c2 = 1.49618 and clamps at the bounds";
-    for (field, given) in [
-        ("inertia", o.inertia.is_some()),
-        ("cognitive", o.cognitive.is_some()),
-        ("social", o.social.is_some()),
-        ("opposition", o.opposition.is_some()),
-        ("boundary_rebound", o.boundary_rebound.is_some()),
-    ] {
-        only(field, given, algorithm == AlgorithmKind::Cepso, cepso_only)?;
-    }
-    let field_only = "applies to preset \"field\" only";
-    let paper_only =
-        "applies to preset \"paper\" only (the field preset searches multiples of R_m: bounds_ratio)";
-    only(
-        "bounds_m",
-        o.bounds_m.is_some(),
-        preset == Preset::Paper,
-        paper_only,
-    )?;
-    for (field, given) in [
-        ("bounds_ratio", o.bounds_ratio.is_some()),
-        ("refine", o.refine.is_some()),
-        ("subsample", o.subsample.is_some()),
-        ("global_objective", o.global_objective.is_some()),
-    ] {
-        only(field, given, preset == Preset::Field, field_only)?;
-    }
-    let mut s = Settings::defaults(preset, algorithm);
-    if let Some(m) = o.population {
-        s.population = m as usize;
-    }
-    if let Some(t) = o.max_iterations {
-        s.max_iterations = t as usize;
-    }
-    if let Some(v) = o.velocity_limit {
-        s.velocity_limit = v;
-    }
-    if let Some(c) = s.cepso.as_mut() {
-        if let Some(r) = o.inertia {
-            c.inertia = range(r);
-        }
-        if let Some(r) = o.cognitive {
-            c.cognitive = range(r);
-        }
-        if let Some(r) = o.social {
-            c.social = range(r);
-        }
-        if let Some(on) = o.opposition {
-            c.opposition = on;
-        }
-        if let Some(on) = o.boundary_rebound {
-            c.boundary_rebound = on;
-        }
-    }
-    if let Some(b) = o.bounds_m.or(o.bounds_ratio) {
-        s.bounds = (b.min, b.max);
-    }
-    if let Some(t) = o.tolerance_deg {
-        s.tolerance_deg = Some(t);
-    }
-    if let Some(n) = o.max_restarts {
-        s.max_restarts = n as usize;
-    }
-    if let Some(r) = o.refine {
-        s.refine = r;
-    }
-    if let Some(n) = o.subsample {
-        s.subsample = Some(n as usize);
-    }
-    if let Some(g) = o.global_objective {
-        s.global_objective = g.into();
-    }
-    if let Some(m) = o.front_arm_method {
-        s.front_arm_method = m.into();
-    }
-    s.seed = match o.seed {
-        Some(seed) => check_seed(seed, "options.seed")?,
-        None => draw_seed(),
-    };
-    Ok(s)
+    options::resolve(OPTIONS, o, Draw::Fresh(draw_seed))
+        .map_err(|e| ApiError::invalid(format!("options.{}", e.field), e.rule))
 }
 
 /// The options as the job runs them, every applicable field filled.
 pub fn effective_options(s: &Settings) -> JobOptions {
-    let mut o = JobOptions {
-        preset: Some(s.preset.into()),
-        algorithm: Some(match s.algorithm {
-            AlgorithmKind::Cepso => AlgorithmName::Cepso,
-            AlgorithmKind::Pso => AlgorithmName::Pso,
-        }),
-        population: Some(s.population as u32),
-        max_iterations: Some(s.max_iterations as u32),
-        tolerance_deg: s.tolerance_deg,
-        max_restarts: Some(s.max_restarts as u32),
-        velocity_limit: Some(s.velocity_limit),
-        front_arm_method: Some(s.front_arm_method.into()),
-        seed: Some(s.seed),
-        ..JobOptions::default()
-    };
-    let bounds = Some(MinMax {
-        min: s.bounds.0,
-        max: s.bounds.1,
-    });
-    match s.preset {
-        Preset::Paper => o.bounds_m = bounds,
-        Preset::Field => {
-            o.bounds_ratio = bounds;
-            o.refine = Some(s.refine);
-            o.subsample = s.subsample.map(|n| n as u32);
-            o.global_objective = Some(s.global_objective.into());
-        }
-    }
-    if let Some(c) = &s.cepso {
-        o.inertia = Some(min_max(c.inertia));
-        o.cognitive = Some(min_max(c.cognitive));
-        o.social = Some(min_max(c.social));
-        o.opposition = Some(c.opposition);
-        o.boundary_rebound = Some(c.boundary_rebound);
-    }
-    o
+    options::effective(OPTIONS, s)
 }
 
 /// The record of a request, checked by [`Measurements`]' rules.
@@ -436,64 +296,52 @@ mod tests {
         }
     }
 
+    fn options(o: serde_json::Value) -> JobOptions {
+        serde_json::from_value(o).unwrap()
+    }
+
     #[test]
     fn effective_options_posted_back_give_the_same_settings() {
-        for preset in [PresetName::Field, PresetName::Paper] {
-            for algorithm in [AlgorithmName::Cepso, AlgorithmName::Pso] {
-                let given = JobOptions {
-                    preset: Some(preset),
-                    algorithm: Some(algorithm),
-                    seed: Some(5),
-                    ..JobOptions::default()
-                };
-                let s = settings(&given).unwrap();
+        for preset in ["field", "paper"] {
+            for (algorithm, extra) in [
+                ("cepso", serde_json::json!({})),
+                ("pso", serde_json::json!({})),
+                ("pso", serde_json::json!({"inertia_schedule": "linear_decreasing"})),
+            ] {
+                let mut given = serde_json::json!({"preset": preset, "algorithm": algorithm, "seed": 5});
+                given.as_object_mut().unwrap().extend(extra.as_object().unwrap().clone());
+                let s = settings(&options(given)).unwrap();
                 let again = settings(&effective_options(&s)).unwrap();
-                assert_eq!(s, again, "{preset:?} {algorithm:?}");
+                assert_eq!(s, again, "{preset} {algorithm}");
             }
         }
     }
 
     #[test]
     fn options_of_the_other_preset_or_algorithm_are_refused_by_name() {
-        let e = |o: JobOptions| submission(&request(o), None, CallbackPolicy::default()).unwrap_err();
+        let e = |o: serde_json::Value| {
+            submission(&request(options(o)), None, CallbackPolicy::default()).unwrap_err()
+        };
         let field = |err: ApiError| match err {
             ApiError::InvalidField { field, .. } => field.unwrap(),
             other => panic!("{other:?}"),
         };
-        let paper = JobOptions {
-            preset: Some(PresetName::Paper),
-            refine: Some(true),
-            ..JobOptions::default()
-        };
-        assert_eq!(field(e(paper)), "options.refine");
-        let pso = JobOptions {
-            algorithm: Some(AlgorithmName::Pso),
-            inertia: Some(MinMax { min: 0.1, max: 0.2 }),
-            ..JobOptions::default()
-        };
-        assert_eq!(field(e(pso)), "options.inertia");
-        let bounds = JobOptions {
-            bounds_m: Some(MinMax { min: 0.0, max: 5.0 }),
-            ..JobOptions::default()
-        };
-        assert_eq!(field(e(bounds)), "options.bounds_m");
-        let seed = JobOptions {
-            seed: Some(1 << 60),
-            ..JobOptions::default()
-        };
-        assert_eq!(field(e(seed)), "options.seed");
-        let population = JobOptions {
-            population: Some(1),
-            ..JobOptions::default()
-        };
-        assert_eq!(field(e(population)), "options.population");
-        let huge = JobOptions {
-            preset: Some(PresetName::Paper),
-            population: Some(1000),
-            max_iterations: Some(5000),
-            max_restarts: Some(50),
-            ..JobOptions::default()
-        };
+        let cases = [
+            (serde_json::json!({"preset": "paper", "refine": true}), "options.refine"),
+            (
+                serde_json::json!({"algorithm": "pso", "inertia": {"min": 0.1, "max": 0.2}}),
+                "options.inertia",
+            ),
+            (serde_json::json!({"inertia_schedule": "linear_decreasing"}), "options.inertia_schedule"),
+            (serde_json::json!({"bounds_m": {"min": 0.0, "max": 5.0}}), "options.bounds_m"),
+            (serde_json::json!({"seed": 1u64 << 60}), "options.seed"),
+            (serde_json::json!({"population": 1}), "options.population"),
+        ];
+        for (o, name) in cases {
+            assert_eq!(field(e(o.clone())), name, "{o}");
+        }
+        let huge = serde_json::json!({"preset": "paper", "population": 1000, "max_iterations": 5000,
+            "max_restarts": 50});
         assert!(matches!(e(huge), ApiError::JobTooLarge(_)));
     }
 

@@ -7,7 +7,7 @@ use bpu_ssp_core::model::api11e::inches;
 use super::job_request::effective_options;
 use crate::http::wire::{
     Api11eStdError, Api11eView, CallbackStateName, CallbackView, CrankFrameView, IdentifiedSsp,
-    Job as WireJob, JobError, JobProgress, JobResult as WireResult, JobStatusName, NoiseView, QualityName,
+    Job as WireJob, JobError, JobOptions, JobProgress, JobResult as WireResult, JobStatusName, NoiseView, QualityName,
     Source, SspIntervals,
 };
 use crate::jobs::callback::{Callback, DeliveryState};
@@ -195,7 +195,10 @@ impl From<&Job> for WireJob {
             created_at: j.created_at,
             started_at: j.started_at,
             finished_at: j.finished_at,
-            options: effective_options(&Settings::from(&j.config)),
+            options: match &j.unusable_settings {
+                Some(u) => JobOptions::from_entries(u.stored.clone()),
+                None => effective_options(&Settings::from(&j.config)),
+            },
             progress: j.progress.map(|p| JobProgress {
                 restart: p.run,
                 iteration: p.iteration,

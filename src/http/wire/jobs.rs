@@ -6,7 +6,7 @@ use utoipa::{IntoParams, ToSchema};
 use uuid::Uuid;
 
 use super::{
-    Api11eStdError, Api11eView, BeamAnglePositiveName, LeverClassName, MinMax, RotationName, StrokeFlag,
+    Api11eStdError, Api11eView, BeamAnglePositiveName, LeverClassName, RotationName, StrokeFlag,
     UnitClassName,
 };
 
@@ -116,112 +116,7 @@ pub enum GlobalObjectiveName {
     CrankAngle,
 }
 
-/// Settings of one identification. Every field is optional and defaults to
-/// the preset's value; in a job's answer this object holds the *effective*
-/// options, the seed included, so posting it back as `options`
-/// reproduces the job. Options that do not apply are refused with 422
-/// rather than ignored: the CEPSO-only ones with `algorithm: "pso"`, and
-/// those of one preset with the other.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct JobOptions {
-    /// The procedure; default `field`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub preset: Option<PresetName>,
-    /// Optimiser of the global stage; default `cepso`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub algorithm: Option<AlgorithmName>,
-    /// Swarm size m (field: 24, paper: Table 2's 100).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "super::whole::optional"
-    )]
-    #[schema(example = 100)]
-    pub population: Option<u32>,
-    /// Iterations per run t_max (field: 60, paper: 200).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "super::whole::optional"
-    )]
-    #[schema(example = 200)]
-    pub max_iterations: Option<u32>,
-    /// Paper preset only: Delta (deg), a fresh run is started while the best
-    /// objective (eq 11) is above it and restarts remain; default 1. (The
-    /// field preset restarts while no run finds a linkage that follows the
-    /// data as closely as a smooth curve does.)
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[schema(example = 1.0)]
-    pub tolerance_deg: Option<f64>,
-    /// Restarts allowed after the first run (field: 2, paper: 10).
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "super::whole::optional"
-    )]
-    #[schema(example = 10)]
-    pub max_restarts: Option<u32>,
-    /// Paper preset only: search box of eq 13 for all five lengths (m);
-    /// default [0, 10].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bounds_m: Option<MinMax>,
-    /// Field preset only: L, P and L_B searched in [min, max] x R_m and H in
-    /// [0, max] x R_m; default [1, 12].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bounds_ratio: Option<MinMax>,
-    /// v_max: velocities are kept in [-v_max, v_max] per iteration, in
-    /// metres for the paper preset (Table 2: 1) and as a fraction of each
-    /// coordinate's range for the field preset (0.25, at most 1).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[schema(example = 1.0)]
-    pub velocity_limit: Option<f64>,
-    /// CEPSO only: w_min and w_max of eq 18; default [0.5, 0.8].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub inertia: Option<MinMax>,
-    /// CEPSO only: c1_min and c1_max of eq 19; default [2, 3].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cognitive: Option<MinMax>,
-    /// CEPSO only: c2_min and c2_max of eq 20; default [1, 2].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub social: Option<MinMax>,
-    /// CEPSO only: opposition-based learning (eq 21); default true.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub opposition: Option<bool>,
-    /// CEPSO only: boundary rebound of positions and velocities (eqs 22-23)
-    /// instead of clamping; default true.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub boundary_rebound: Option<bool>,
-    /// Field preset only: the robust weighted beam-angle fit after the
-    /// global stage; default true. Without it the answer is the global
-    /// stage's, accurate to a few per cent.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub refine: Option<bool>,
-    /// Field preset only: samples of the global stage, spread evenly in
-    /// crank angle; default 64.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "super::whole::optional"
-    )]
-    pub subsample: Option<u32>,
-    /// Field preset only: what the global stage minimises; default
-    /// `beam_angle`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub global_objective: Option<GlobalObjectiveName>,
-    /// How L_A is estimated (field: `least_squares`, paper: `chauvenet`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub front_arm_method: Option<FrontArmMethodName>,
-    /// Seed of every random draw. When absent the service draws one (below
-    /// 2^53, so that JavaScript clients keep it exactly) and reports it here.
-    #[serde(
-        default,
-        skip_serializing_if = "Option::is_none",
-        deserialize_with = "super::whole::optional"
-    )]
-    #[schema(example = 42)]
-    pub seed: Option<u64>,
-}
+pub use crate::http::options::JobOptions;
 
 /// Body of `POST /v1/jobs`: one record to identify.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -577,10 +472,31 @@ pub struct ListQuery {
 /// cannot hold, named as in the JSON body (options by their name in
 /// `options`). With a JSON body they override its fields. Documented here;
 /// read by the job body's extractor.
+#[derive(Debug, Clone, Default)]
+pub struct JobQuery;
+
+impl IntoParams for JobQuery {
+    fn into_params(
+        parameter_in_provider: impl Fn() -> Option<utoipa::openapi::path::ParameterIn>,
+    ) -> Vec<utoipa::openapi::path::Parameter> {
+        let place = parameter_in_provider();
+        let mut params = JobRecordQuery::into_params(|| place.clone());
+        // The callback goes last, after the options.
+        let callback = params.pop();
+        params.extend(crate::http::options::query_parameters(
+            crate::http::options::OPTIONS,
+            place,
+        ));
+        params.extend(callback);
+        params
+    }
+}
+
+/// The query parameters of `POST /v1/jobs` that are not options.
 #[derive(Debug, Clone, Default, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 #[allow(dead_code)]
-pub struct JobQuery {
+struct JobRecordQuery {
     /// `well_id` of the request.
     pub well_id: Option<String>,
     /// `crank_radius_m` (m); required with a CSV body.
@@ -596,44 +512,6 @@ pub struct JobQuery {
     pub unit_class: Option<UnitClassName>,
     /// `cycle.beam_angle_positive`.
     pub beam_angle_positive: Option<BeamAnglePositiveName>,
-    /// `options.preset`.
-    pub preset: Option<PresetName>,
-    /// `options.algorithm`.
-    pub algorithm: Option<AlgorithmName>,
-    /// `options.population`.
-    pub population: Option<u32>,
-    /// `options.max_iterations`.
-    pub max_iterations: Option<u32>,
-    /// `options.tolerance_deg` (deg).
-    pub tolerance_deg: Option<f64>,
-    /// `options.max_restarts`.
-    pub max_restarts: Option<u32>,
-    /// `options.bounds_m` as `min,max` (m).
-    pub bounds_m: Option<String>,
-    /// `options.bounds_ratio` as `min,max`.
-    pub bounds_ratio: Option<String>,
-    /// `options.velocity_limit`.
-    pub velocity_limit: Option<f64>,
-    /// `options.inertia` as `min,max`.
-    pub inertia: Option<String>,
-    /// `options.cognitive` as `min,max`.
-    pub cognitive: Option<String>,
-    /// `options.social` as `min,max`.
-    pub social: Option<String>,
-    /// `options.opposition`.
-    pub opposition: Option<bool>,
-    /// `options.boundary_rebound`.
-    pub boundary_rebound: Option<bool>,
-    /// `options.refine`.
-    pub refine: Option<bool>,
-    /// `options.subsample`.
-    pub subsample: Option<u32>,
-    /// `options.global_objective`.
-    pub global_objective: Option<GlobalObjectiveName>,
-    /// `options.front_arm_method`.
-    pub front_arm_method: Option<FrontArmMethodName>,
-    /// `options.seed`.
-    pub seed: Option<u64>,
     /// `callback_url`.
     #[param(max_length = 2048, format = "uri", pattern = "^[Hh][Tt][Tt][Pp][Ss]?://")]
     pub callback_url: Option<String>,
