@@ -96,11 +96,17 @@ fn kind_of(kind: options::Kind) -> Kind {
 /// Every query parameter: its name, its place and how its text is read.
 fn query_params(specs: &'static [OptionSpec]) -> impl Iterator<Item = (&'static str, Place, Kind)> {
     let (record, callback) = RECORD_FIELDS.split_at(RECORD_FIELDS.len() - 1);
-    let field = |(name, path, kind): &(&'static str, &'static [&'static str], Kind)| (*name, Place::Field(path), *kind);
+    let field = |(name, path, kind): &(&'static str, &'static [&'static str], Kind)| {
+        (*name, Place::Field(path), *kind)
+    };
     record
         .iter()
         .map(field)
-        .chain(specs.iter().map(|s| (s.name, Place::Option(s.name), kind_of(s.kind))))
+        .chain(
+            specs
+                .iter()
+                .map(|s| (s.name, Place::Option(s.name), kind_of(s.kind))),
+        )
         .chain(callback.iter().map(field))
 }
 
@@ -221,7 +227,10 @@ fn bad_query(name: &str, message: String) -> ApiError {
 
 /// The query parameters as JSON values at their places in the request,
 /// the options those of `specs`.
-pub(crate) fn query_fields(specs: &'static [OptionSpec], query: &str) -> Result<Vec<(Place, Value)>, ApiError> {
+pub(crate) fn query_fields(
+    specs: &'static [OptionSpec],
+    query: &str,
+) -> Result<Vec<(Place, Value)>, ApiError> {
     let pairs: Vec<(String, String)> =
         serde_urlencoded::from_str(query).map_err(|_| ApiError::InvalidQuery {
             field: None,
@@ -283,9 +292,11 @@ mod tests {
 
     #[test]
     fn query_parameters_go_to_their_places_with_their_types() {
-        let fields =
-            query_fields(OPTIONS, "crank_radius_m=1.12&seed=7&inertia=0.5,0.8&refine=false&rotation=clockwise")
-                .unwrap();
+        let fields = query_fields(
+            OPTIONS,
+            "crank_radius_m=1.12&seed=7&inertia=0.5,0.8&refine=false&rotation=clockwise",
+        )
+        .unwrap();
         let mut object = Map::new();
         for (path, value) in fields {
             set(&mut object, path, value);

@@ -21,7 +21,9 @@ use serde::de::{self, DeserializeSeed, Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
 use serde_json::{json, Map, Value as Json};
 use utoipa::openapi::path::{Parameter, ParameterBuilder, ParameterIn};
-use utoipa::openapi::schema::{AdditionalProperties, KnownFormat, ObjectBuilder, OneOfBuilder, Schema, SchemaFormat, SchemaType, Type};
+use utoipa::openapi::schema::{
+    AdditionalProperties, KnownFormat, ObjectBuilder, OneOfBuilder, Schema, SchemaFormat, SchemaType, Type,
+};
 use utoipa::openapi::{Ref, RefOr, Required};
 
 use super::convert::job_request::MAX_SEED;
@@ -61,7 +63,7 @@ pub enum Kind {
         /// The names, the default of a [`DefaultFrom::First`] option first.
         names: &'static [&'static str],
         /// The component schema of the names, by [`named`].
-        schema: Option<fn() -> (String, RefOr<Schema>)>,
+        schema: Option<Component>,
     },
 }
 
@@ -80,6 +82,9 @@ impl Kind {
         }
     }
 }
+
+/// A component schema of the document and its name.
+pub type Component = fn() -> (String, RefOr<Schema>);
 
 /// A wire type's component schema, by its name.
 pub fn named<T: utoipa::ToSchema>() -> (String, RefOr<Schema>) {
@@ -122,7 +127,9 @@ impl Value {
                 min: json.get("min")?.as_f64()?,
                 max: json.get("max")?.as_f64()?,
             }),
-            Kind::Choice { names, .. } => Value::Name(names.iter().copied().find(|n| json.as_str() == Some(*n))?),
+            Kind::Choice { names, .. } => {
+                Value::Name(names.iter().copied().find(|n| json.as_str() == Some(*n))?)
+            }
         })
     }
 
@@ -350,7 +357,12 @@ impl OptionSpec {
     /// Why it is refused with `preset` and `algorithm` (which it does not
     /// apply to).
     fn refusal(&self, preset: Preset) -> String {
-        let names = |n: Vec<&str>| n.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(" or ");
+        let names = |n: Vec<&str>| {
+            n.iter()
+                .map(|n| format!("{n:?}"))
+                .collect::<Vec<_>>()
+                .join(" or ")
+        };
         let what = if !self.presets.contains(&preset) {
             let p = names(self.presets.iter().map(|p| p.as_str()).collect());
             format!("preset {p}")
@@ -383,7 +395,10 @@ impl OptionSpec {
             (Kind::Pair { lo, hi }, Value::Pair(r)) => {
                 let inside = |x: f64| (lo..=hi).contains(&x);
                 if !(inside(r.min) && inside(r.max)) {
-                    Err(format!("min and max must lie in [{lo}, {hi}], got [{}, {}]", r.min, r.max))
+                    Err(format!(
+                        "min and max must lie in [{lo}, {hi}], got [{}, {}]",
+                        r.min, r.max
+                    ))
                 } else if r.min >= r.max {
                     Err("min must be less than max".into())
                 } else {
@@ -425,9 +440,17 @@ impl OptionSpec {
     /// The description the document gives it.
     fn description(&self) -> String {
         let mut only = Vec::new();
-        let names = |n: Vec<&str>| n.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(" or ");
+        let names = |n: Vec<&str>| {
+            n.iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(" or ")
+        };
         if self.presets.len() < BOTH_PRESETS.len() {
-            only.push(format!("preset {}", names(self.presets.iter().map(|p| p.as_str()).collect())));
+            only.push(format!(
+                "preset {}",
+                names(self.presets.iter().map(|p| p.as_str()).collect())
+            ));
         }
         if self.algorithms.len() < BOTH_ALGORITHMS.len() {
             only.push(format!(
@@ -565,7 +588,8 @@ impl<'de> Visitor<'de> for OptionsSeed {
             }
         }
         // The table's order, whatever the body's.
-        out.0.sort_by_key(|(n, _)| self.0.iter().position(|s| s.name == n));
+        out.0
+            .sort_by_key(|(n, _)| self.0.iter().position(|s| s.name == n));
         Ok(out)
     }
 }
@@ -600,7 +624,10 @@ impl<'de> DeserializeSeed<'de> for ValueSeed {
 
     fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
         if self.duplicate {
-            return Err(de::Error::custom(format_args!("duplicate field `{}`", self.spec.name)));
+            return Err(de::Error::custom(format_args!(
+                "duplicate field `{}`",
+                self.spec.name
+            )));
         }
         Ok(match self.spec.kind {
             Kind::Bool => Option::<bool>::deserialize(d)?.map(Json::Bool),
@@ -611,7 +638,9 @@ impl<'de> DeserializeSeed<'de> for ValueSeed {
             }
             Kind::Whole { .. } => whole::optional::<D, u64>(d)?.map(|n| json!(n)),
             Kind::Number { .. } => Option::<f64>::deserialize(d)?.map(|x| json!(x)),
-            Kind::Pair { .. } => Option::<MinMax>::deserialize(d)?.map(|m| json!({"min": m.min, "max": m.max})),
+            Kind::Pair { .. } => {
+                Option::<MinMax>::deserialize(d)?.map(|m| json!({"min": m.min, "max": m.max}))
+            }
             Kind::Choice { names, .. } => match Option::<Cow<str>>::deserialize(d)? {
                 Some(n) if names.contains(&n.as_ref()) => Some(Json::String(n.into_owned())),
                 Some(n) => return Err(de::Error::unknown_variant(&n, names)),
@@ -819,7 +848,9 @@ pub fn query_parameters(specs: &[OptionSpec], place: Option<ParameterIn>) -> Vec
                     )),
                     " as `min,max`",
                 ),
-                (Kind::Choice { schema: Some(c), .. }, None) => (RefOr::Ref(Ref::from_schema_name(c().0)), ""),
+                (Kind::Choice { schema: Some(c), .. }, None) => {
+                    (RefOr::Ref(Ref::from_schema_name(c().0)), "")
+                }
                 _ => unreachable!("every kind has a query schema"),
             };
             ParameterBuilder::new()

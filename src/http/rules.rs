@@ -18,9 +18,9 @@ use utoipa::openapi::{OpenApi, RefOr};
 use utoipa::Modify;
 
 use super::convert::job_request::{MAX_SEED, MAX_WELL_ID_CHARS};
-use super::options::OPTIONS;
 use super::convert::tools::MAX_STROKES_PER_MINUTE;
 use super::extract::MAX_PAGE;
+use super::options::OPTIONS;
 use super::routes::jobs::MAX_IDEMPOTENCY_KEY_LEN;
 use crate::jobs::store::CURSOR_PATTERN;
 

@@ -144,14 +144,14 @@ pub struct SettingsRecord {
 #[serde(untagged)]
 enum StoredSettings {
     Options { options: Map<String, Json> },
-    Legacy(LegacySettingsRecord),
+    Legacy(Box<LegacySettingsRecord>),
 }
 
 impl From<StoredSettings> for SettingsRecord {
     fn from(s: StoredSettings) -> Self {
         match s {
             StoredSettings::Options { options } => SettingsRecord { options },
-            StoredSettings::Legacy(l) => SettingsRecord::from(&l),
+            StoredSettings::Legacy(l) => SettingsRecord::from(&*l),
         }
     }
 }
@@ -240,7 +240,8 @@ impl From<&LegacySettingsRecord> for SettingsRecord {
             .map(|(p, a)| Settings::defaults(p, a));
         if let Some((w, c1, c2)) = l.pso {
             let constriction = PsoSettings::constriction();
-            let (Constant(w0), c10, c20) = (constriction.inertia, constriction.cognitive, constriction.social)
+            let (Constant(w0), c10, c20) =
+                (constriction.inertia, constriction.cognitive, constriction.social)
             else {
                 unreachable!("the constriction's w is constant")
             };
@@ -455,7 +456,8 @@ impl SettingsRecord {
     /// core: a record this version no longer accepts is an error naming
     /// the option.
     pub fn to_config_by(&self, specs: &[OptionSpec]) -> Result<IdentifyConfig, String> {
-        let settings = options::resolve(specs, &self.job_options(), Draw::Never).map_err(|e| e.to_string())?;
+        let settings =
+            options::resolve(specs, &self.job_options(), Draw::Never).map_err(|e| e.to_string())?;
         IdentifyConfig::try_from(&settings).map_err(|e| e.to_string())
     }
 
@@ -958,7 +960,10 @@ mod tests {
         let job = Job::queued(None, IdentifyConfig::paper().with_seed(4), Fingerprint([6; 32]));
         let mut record = JobRecord::from(&job);
         record.settings.options.insert("population".into(), json!(1));
-        record.settings.options.insert("retired_option".into(), json!("kept"));
+        record
+            .settings
+            .options
+            .insert("retired_option".into(), json!("kept"));
         let bytes = serde_json::to_vec(&record).unwrap();
         let (back, invalid) = decode_job(&bytes).unwrap();
         let reason = invalid.unwrap();

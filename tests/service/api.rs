@@ -807,3 +807,56 @@ async fn the_healthcheck_command_sees_a_live_service_and_not_a_dead_one() {
         .unwrap();
     assert!(check(closed).await.is_err());
 }
+
+#[tokio::test]
+async fn pso_takes_shi_and_eberharts_decreasing_inertia_from_the_body_or_the_query_and_shows_it() {
+    let app = spawn_app().await;
+    let record = app.simulate(table1_simulation(128)).await;
+    let quick = json!({"algorithm": "pso", "population": 12, "max_iterations": 20, "seed": 4});
+    let (status, plain) = app.submit(&with_options(record.clone(), quick.clone())).await;
+    assert_eq!(status, 202, "{plain}");
+    assert_eq!(
+        plain["options"]["inertia_schedule"], "constriction",
+        "the default"
+    );
+
+    let mut linear = quick.clone();
+    linear["inertia_schedule"] = json!("linear_decreasing");
+    let (status, body) = app.submit(&with_options(record.clone(), linear)).await;
+    assert_eq!(status, 202, "{body}");
+    assert_eq!(body["options"]["inertia_schedule"], "linear_decreasing");
+    let r = app
+        .post(
+            "/v1/jobs?inertia_schedule=linear_decreasing",
+            &with_options(record.clone(), quick),
+        )
+        .await;
+    assert_eq!(r.status().as_u16(), 202);
+    let query: Value = r.json().await.unwrap();
+    assert_eq!(query["options"]["inertia_schedule"], "linear_decreasing");
+    for id in [&plain["id"], &body["id"], &query["id"]] {
+        let done = app.wait_finished(id.as_str().unwrap()).await;
+        assert_eq!(done["status"], "succeeded", "{done}");
+    }
+
+    let cepso = with_options(record.clone(), json!({"inertia_schedule": "linear_decreasing"}));
+    let e = assert_error(
+        app.post("/v1/jobs", &cepso).await,
+        422,
+        "invalid_field",
+        Some("options.inertia_schedule"),
+    )
+    .await;
+    assert!(
+        error_message(&e).contains("applies to algorithm \"pso\" only"),
+        "{e}"
+    );
+    let unknown = with_options(record, json!({"algorithm": "pso", "inertia_schedule": "chaotic"}));
+    assert_error(
+        app.post("/v1/jobs", &unknown).await,
+        422,
+        "invalid_field",
+        Some("options.inertia_schedule"),
+    )
+    .await;
+}

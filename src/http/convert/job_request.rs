@@ -306,10 +306,16 @@ mod tests {
             for (algorithm, extra) in [
                 ("cepso", serde_json::json!({})),
                 ("pso", serde_json::json!({})),
-                ("pso", serde_json::json!({"inertia_schedule": "linear_decreasing"})),
+                (
+                    "pso",
+                    serde_json::json!({"inertia_schedule": "linear_decreasing"}),
+                ),
             ] {
                 let mut given = serde_json::json!({"preset": preset, "algorithm": algorithm, "seed": 5});
-                given.as_object_mut().unwrap().extend(extra.as_object().unwrap().clone());
+                given
+                    .as_object_mut()
+                    .unwrap()
+                    .extend(extra.as_object().unwrap().clone());
                 let s = settings(&options(given)).unwrap();
                 let again = settings(&effective_options(&s)).unwrap();
                 assert_eq!(s, again, "{preset} {algorithm}");
@@ -327,13 +333,22 @@ mod tests {
             other => panic!("{other:?}"),
         };
         let cases = [
-            (serde_json::json!({"preset": "paper", "refine": true}), "options.refine"),
+            (
+                serde_json::json!({"preset": "paper", "refine": true}),
+                "options.refine",
+            ),
             (
                 serde_json::json!({"algorithm": "pso", "inertia": {"min": 0.1, "max": 0.2}}),
                 "options.inertia",
             ),
-            (serde_json::json!({"inertia_schedule": "linear_decreasing"}), "options.inertia_schedule"),
-            (serde_json::json!({"bounds_m": {"min": 0.0, "max": 5.0}}), "options.bounds_m"),
+            (
+                serde_json::json!({"inertia_schedule": "linear_decreasing"}),
+                "options.inertia_schedule",
+            ),
+            (
+                serde_json::json!({"bounds_m": {"min": 0.0, "max": 5.0}}),
+                "options.bounds_m",
+            ),
             (serde_json::json!({"seed": 1u64 << 60}), "options.seed"),
             (serde_json::json!({"population": 1}), "options.population"),
         ];

@@ -7,8 +7,8 @@ use bpu_ssp_core::model::api11e::inches;
 use super::job_request::effective_options;
 use crate::http::wire::{
     Api11eStdError, Api11eView, CallbackStateName, CallbackView, CrankFrameView, IdentifiedSsp,
-    Job as WireJob, JobError, JobOptions, JobProgress, JobResult as WireResult, JobStatusName, NoiseView, QualityName,
-    Source, SspIntervals,
+    Job as WireJob, JobError, JobOptions, JobProgress, JobResult as WireResult, JobStatusName, NoiseView,
+    QualityName, Source, SspIntervals,
 };
 use crate::jobs::callback::{Callback, DeliveryState};
 use crate::jobs::model::{best_objective, Job, JobResult, JobStatus};

@@ -81,7 +81,10 @@ fn an_option_declared_once_is_read_checked_documented_shown_and_stored() {
     assert_eq!(property["maximum"], 1000);
     assert_eq!(property["default"], 10, "the field preset's window");
     let description = property["description"].as_str().unwrap();
-    assert!(description.starts_with("Iterations the stagnation stop"), "{description}");
+    assert!(
+        description.starts_with("Iterations the stagnation stop"),
+        "{description}"
+    );
     assert!(description.contains("Only with preset `field`"), "{description}");
     let parameter = query_parameters(specs, None)
         .into_iter()
@@ -150,18 +153,30 @@ fn pso_runs_shi_and_eberharts_decreasing_inertia_only_when_asked() {
     };
     for preset in ["field", "paper"] {
         let (schedule, (w, c1, c2)) = run(json!({"preset": preset, "algorithm": "pso"}));
-        assert_eq!(schedule, InertiaSchedule::Constant(0.7298), "{preset}: the default is unchanged");
+        assert_eq!(
+            schedule,
+            InertiaSchedule::Constant(0.7298),
+            "{preset}: the default is unchanged"
+        );
         assert_eq!((w, c1, c2), (0.7298, 1.49618, 1.49618));
         let (schedule, (_, c1, c2)) = run(json!({"preset": preset, "algorithm": "pso",
             "inertia_schedule": "linear_decreasing"}));
-        assert_eq!(schedule, InertiaSchedule::Linear { start: 0.9, end: 0.4 }, "{preset}");
+        assert_eq!(
+            schedule,
+            InertiaSchedule::Linear { start: 0.9, end: 0.4 },
+            "{preset}"
+        );
         assert_eq!((c1, c2), (2.0, 2.0));
     }
     let cepso = read(OPTIONS, json!({"inertia_schedule": "constriction"})).unwrap();
     let e = resolve(OPTIONS, &cepso, Draw::Fresh(seed)).unwrap_err();
     assert_eq!(e.field, "inertia_schedule");
     assert!(e.rule.starts_with("applies to algorithm \"pso\" only"), "{e}");
-    let unknown = read(OPTIONS, json!({"algorithm": "pso", "inertia_schedule": "chaotic"})).unwrap_err();
+    let unknown = read(
+        OPTIONS,
+        json!({"algorithm": "pso", "inertia_schedule": "chaotic"}),
+    )
+    .unwrap_err();
     assert!(unknown.contains("unknown variant `chaotic`"), "{unknown}");
 }
 
