@@ -18,6 +18,7 @@ pub mod config;
 pub mod http;
 pub mod jobs;
 pub mod observability;
+pub mod options;
 pub mod report;
 pub mod server;
 pub mod storage;

@@ -8,11 +8,11 @@ use bpu_ssp_core::identify::{AlgorithmKind, Preset, Settings};
 use bpu_ssp_core::model::api11e::inches;
 use bpu_ssp_core::synthetic::Synthetic;
 
-use super::options::{self, OPTIONS};
 use super::wire::{
     Api11eIn, CrankAngleReferenceName, Cycle, JobRequest, KinematicsRequest, RotationName, SimulateRequest,
     Ssp,
 };
+use crate::options::{self, OPTIONS};
 
 fn round(v: &[f64], digits: i32) -> Vec<f64> {
     let k = 10f64.powi(digits);

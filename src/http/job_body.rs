@@ -9,9 +9,9 @@ use serde_json::{Map, Number, Value};
 
 use super::error::ApiError;
 use super::extract::{body_bytes, from_value, is_json, media_type, parse_json, syntax_error};
-use super::options::{self, OptionSpec, OPTIONS};
 use super::wire::JobRequest;
 use super::AppState;
+use crate::options::{self, OptionSpec, OPTIONS};
 
 mod csv_record;
 

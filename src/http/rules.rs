@@ -20,9 +20,9 @@ use utoipa::Modify;
 use super::convert::job_request::{MAX_SEED, MAX_WELL_ID_CHARS};
 use super::convert::tools::MAX_STROKES_PER_MINUTE;
 use super::extract::MAX_PAGE;
-use super::options::OPTIONS;
 use super::routes::jobs::MAX_IDEMPOTENCY_KEY_LEN;
 use crate::jobs::store::CURSOR_PATTERN;
+use crate::options::{Kind, Lower, OPTIONS};
 
 /// A bound of a numeric rule.
 #[derive(Debug, Clone, Copy)]
@@ -58,6 +58,22 @@ pub enum Rule {
 
 use Bound::{Exclusive, Inclusive};
 
+/// The rule the document states for an option of `kind`, if it has bounds.
+pub fn rule_of(kind: Kind) -> Option<Rule> {
+    match kind {
+        Kind::Whole { min, max } => Some(range(min as f64, max as f64)),
+        Kind::Number { min, max } => Some(Rule::Range(
+            Some(match min {
+                Lower::Inclusive(v) => Inclusive(v),
+                Lower::Exclusive(v) => Exclusive(v),
+            }),
+            Some(Inclusive(max)),
+        )),
+        Kind::Pair { lo, hi } => Some(Rule::Pair(lo, hi)),
+        Kind::Bool | Kind::Choice { .. } => None,
+    }
+}
+
 fn range(lo: f64, hi: f64) -> Rule {
     Rule::Range(Some(Inclusive(lo)), Some(Inclusive(hi)))
 }
@@ -89,7 +105,7 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
     };
     let options = OPTIONS
         .iter()
-        .filter_map(|spec| Some(("JobOptions", spec.name, spec.rule()?)));
+        .filter_map(|spec| Some(("JobOptions", spec.name, rule_of(spec.kind)?)));
     let mut all = vec![
         ("JobRequest", "well_id", Rule::WellId),
         (

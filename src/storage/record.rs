@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value as Json};
 use uuid::Uuid;
 
-use crate::http::options::{self, Draw, JobOptions, OptionSpec, OPTIONS};
+use crate::options::{self, Draw, JobOptions, OptionSpec, OPTIONS};
 
 use crate::jobs::callback::{Callback, DeliveryLease, DeliveryState};
 use crate::jobs::model::{

@@ -13,10 +13,10 @@ use sha2::{Digest, Sha256};
 use url::{Host, Url};
 
 use crate::http::error::ApiError;
-use crate::http::options::{self, Draw, OPTIONS};
 use crate::http::wire::{Cycle, FrontArmMethodName, GlobalObjectiveName, JobOptions, JobRequest, PresetName};
 use crate::jobs::callback::{check_target, CallbackPolicy, MAX_CALLBACK_URL_LEN};
 use crate::jobs::model::{Fingerprint, Job, JobInput, NewJob};
+use crate::options::{self, Draw, OPTIONS};
 
 /// Longest accepted `well_id` (characters).
 pub const MAX_WELL_ID_CHARS: usize = 128;
@@ -103,8 +103,7 @@ pub fn draw_seed() -> u64 {
     uuid::Uuid::new_v4().as_u64_pair().0 & ((1u64 << 53) - 1)
 }
 
-/// Largest seed accepted: 2^53 - 1, exact in a JavaScript number.
-pub const MAX_SEED: u64 = (1 << 53) - 1;
+pub use crate::options::MAX_SEED;
 
 /// Checks a seed: at most [`MAX_SEED`].
 pub fn check_seed(seed: u64, field: &str) -> Result<u64, ApiError> {

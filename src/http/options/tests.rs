@@ -4,7 +4,11 @@ use utoipa::openapi::schema::Schema;
 
 use super::*;
 use crate::http::job_body::{query_fields, set, Place};
+use crate::options::{effective, error, resolve, whole, DefaultFrom, Draw, Value, BOTH_ALGORITHMS, FIELD};
 use crate::storage::record::SettingsRecord;
+use bpu_ssp_core::identify::{AlgorithmKind, Preset, Settings};
+use bpu_ssp_core::optimize::InertiaSchedule;
+use serde_json::Map;
 
 /// The options of this version and one more: the field preset's
 /// stagnation window, which the core has and the API does not take.

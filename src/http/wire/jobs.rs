@@ -116,7 +116,7 @@ pub enum GlobalObjectiveName {
     CrankAngle,
 }
 
-pub use crate::http::options::JobOptions;
+pub use crate::options::JobOptions;
 
 /// Body of `POST /v1/jobs`: one record to identify.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -471,32 +471,16 @@ pub struct ListQuery {
 /// Query of `POST /v1/jobs`: the fields of a [`JobRequest`] that a CSV body
 /// cannot hold, named as in the JSON body (options by their name in
 /// `options`). With a JSON body they override its fields. Documented here;
-/// read by the job body's extractor.
+/// read by the job body's extractor; its parameters are listed by
+/// `http::options`, from the options' table.
 #[derive(Debug, Clone, Default)]
 pub struct JobQuery;
-
-impl IntoParams for JobQuery {
-    fn into_params(
-        parameter_in_provider: impl Fn() -> Option<utoipa::openapi::path::ParameterIn>,
-    ) -> Vec<utoipa::openapi::path::Parameter> {
-        let place = parameter_in_provider();
-        let mut params = JobRecordQuery::into_params(|| place.clone());
-        // The callback goes last, after the options.
-        let callback = params.pop();
-        params.extend(crate::http::options::query_parameters(
-            crate::http::options::OPTIONS,
-            place,
-        ));
-        params.extend(callback);
-        params
-    }
-}
 
 /// The query parameters of `POST /v1/jobs` that are not options.
 #[derive(Debug, Clone, Default, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 #[allow(dead_code)]
-struct JobRecordQuery {
+pub struct JobRecordQuery {
     /// `well_id` of the request.
     pub well_id: Option<String>,
     /// `crank_radius_m` (m); required with a CSV body.
