@@ -525,7 +525,30 @@ impl JobOptions {
 
 impl Serialize for JobOptions {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_map(self.0.iter().map(|(k, v)| (k, v)))
+        s.collect_map(self.0.iter().map(|(k, v)| (k, Written(v))))
+    }
+}
+
+/// A value written as the API always has: a pair `min` first (a JSON map
+/// here sorts its keys), so that a request's canonical form, which its
+/// fingerprint digests, is the one earlier builds wrote.
+struct Written<'a>(&'a Json);
+
+impl Serialize for Written<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Pair<'a> {
+            min: &'a Json,
+            max: &'a Json,
+        }
+        match self.0 {
+            Json::Object(o) if o.len() == 2 && o.contains_key("min") && o.contains_key("max") => Pair {
+                min: &o["min"],
+                max: &o["max"],
+            }
+            .serialize(s),
+            other => other.serialize(s),
+        }
     }
 }
 

@@ -193,6 +193,12 @@ fn options_are_written_in_the_tables_order_whatever_the_bodys() {
         serde_json::to_string(&o).unwrap(),
         r#"{"preset":"paper","population":30,"seed":1}"#
     );
+    let pair = read(OPTIONS, json!({"inertia": {"max": 0.8, "min": 0.5}})).unwrap();
+    assert_eq!(
+        serde_json::to_string(&pair).unwrap(),
+        r#"{"inertia":{"min":0.5,"max":0.8}}"#,
+        "min first, as a request's fingerprint has always read it"
+    );
     let twice = serde_json::from_str::<JobOptions>(r#"{"seed": 1, "seed": 2}"#).unwrap_err();
     assert!(twice.to_string().contains("duplicate field `seed`"), "{twice}");
 }
