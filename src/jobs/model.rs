@@ -274,6 +274,19 @@ pub struct Job {
     /// The tenant that submitted it; none for the default tenant (and for
     /// the jobs of builds before tenants).
     pub owner: Option<String>,
+    /// Settings a store kept that this version no longer accepts; `config`
+    /// then holds the preset's defaults, which the job never runs with.
+    pub unusable_settings: Option<UnusableSettings>,
+}
+
+/// A stored job's settings that no longer validate: shown as they were
+/// stored, and failed with `invalid_settings` should the job have to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UnusableSettings {
+    /// The options as stored, by name, as the API writes them.
+    pub stored: Vec<(String, serde_json::Value)>,
+    /// The rule they break.
+    pub reason: String,
 }
 
 impl Job {
@@ -293,6 +306,7 @@ impl Job {
             fingerprint,
             callback: None,
             owner: None,
+            unusable_settings: None,
         }
     }
 

@@ -90,7 +90,7 @@ pub enum RecordError {
     },
     /// Its settings break a rule of this version.
     #[error("its settings: {0}")]
-    Settings(#[source] bpu_ssp_core::optimize::ConfigError),
+    Settings(String),
     /// Its measurements break a rule of this version.
     #[error("its measurements: {0}")]
     Measurements(#[source] bpu_ssp_core::identify::InputError),
