@@ -10,7 +10,8 @@
 use bpu_ssp_core::identify::beam_fit::NoiseEstimate;
 use bpu_ssp_core::identify::{
     AlgorithmKind, FrameSpec, FrontArmEstimate, FrontArmMethod, Identification, IdentifyConfig, LeverFinding,
-    LeverSpec, Measurements, Preset, PsoSettings, Quality, Settings, Source, Uncertainty, Verdict,
+    LeverSpec, Measurements, Preset, PsoSettings, Quality, Settings, Source, StrokeMeaning, Uncertainty,
+    Verdict,
 };
 use bpu_ssp_core::model::{CrankFrame, LeverClass, Linkage, Rotation, Stroke, TiltConvention, UnitType};
 use bpu_ssp_core::optimize::InertiaSchedule::Constant;
@@ -551,6 +552,10 @@ pub struct InputRecord {
     pub displacement_m: Option<Vec<f64>>,
     /// Strokes, true for up.
     pub up_stroke: Option<Vec<bool>>,
+    /// What the strokes mean: `physical`, or absent for the paper's
+    /// branches, which every record before the name holds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stroke_meaning: Option<String>,
     /// R_m (m).
     pub crank_radius_m: f64,
     /// Uncertainty of R_m (m).
@@ -851,6 +856,10 @@ impl From<&JobInput> for InputRecord {
             crank_angle_deg: m.crank_angle_deg().to_vec(),
             displacement_m: m.displacement_m().map(<[f64]>::to_vec),
             up_stroke: m.stroke().map(|s| s.iter().map(|x| *x == Stroke::Up).collect()),
+            stroke_meaning: match m.stroke_meaning() {
+                StrokeMeaning::PaperBranch => None,
+                meaning => Some(meaning.as_str().to_string()),
+            },
             crank_radius_m: m.crank_radius_m(),
             crank_radius_std_m: m.crank_radius_std_m(),
             bdc_reading_deg: m.frame().bdc_reading_deg,
@@ -891,6 +900,12 @@ impl InputRecord {
             })
         })
         .map_err(RecordError::Measurements)?;
+        let stroke_meaning = match &self.stroke_meaning {
+            None => StrokeMeaning::PaperBranch,
+            Some(m) => StrokeMeaning::parse(m)
+                .ok_or_else(|| RecordError::malformed("stroke meaning", format!("unknown value {m:?}")))?,
+        };
+        let measurements = measurements.with_stroke_meaning(stroke_meaning);
         let unit_type = match &self.unit_class {
             Some(u) => Some(
                 UnitType::parse(u)
@@ -927,6 +942,8 @@ struct InputHeader {
     unit_class: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     beam_angle_positive: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    stroke_meaning: Option<String>,
 }
 
 impl InputRecord {
@@ -942,6 +959,7 @@ impl InputRecord {
             rotation: self.rotation.clone(),
             unit_class: self.unit_class.clone(),
             beam_angle_positive: self.beam_angle_positive.clone(),
+            stroke_meaning: self.stroke_meaning.clone(),
         })
         .expect("an input header serialises");
         let n = self.beam_angle_deg.len();
@@ -1012,6 +1030,7 @@ impl InputRecord {
                 rotation: header.rotation,
                 unit_class: header.unit_class,
                 beam_angle_positive: header.beam_angle_positive,
+                stroke_meaning: header.stroke_meaning,
             })
         };
         let record = read(&mut r).map_err(|e| RecordError::malformed("input record", e))?;
@@ -1226,6 +1245,26 @@ mod tests {
     }
 
     #[test]
+    fn stroke_flags_of_earlier_builds_read_back_as_the_papers_branches_and_new_ones_as_physical() {
+        let mut s = Synthetic::table1();
+        s.noise = Noise::REALISTIC;
+        let input = JobInput {
+            measurements: s.generate().unwrap().measurements(true).unwrap(),
+        };
+        assert_eq!(input.measurements.stroke_meaning(), StrokeMeaning::Physical);
+        assert_eq!(decode_input(&encode_input(&input)).unwrap(), input);
+        let mut old = InputRecord::from(&input);
+        old.version = 2;
+        old.stroke_meaning = None;
+        let back = decode_input(&serde_json::to_vec(&old).unwrap()).unwrap();
+        assert_eq!(back.measurements.stroke_meaning(), StrokeMeaning::PaperBranch);
+        assert_eq!(back.measurements.stroke(), input.measurements.stroke());
+        // Written again, the meaning stays with the flags.
+        let again = decode_input(&encode_input(&back)).unwrap();
+        assert_eq!(again.measurements.stroke_meaning(), StrokeMeaning::PaperBranch);
+    }
+
+    #[test]
     fn an_input_of_version_2_json_reads_as_it_is_and_one_of_version_3_is_binary_and_smaller() {
         let v2 = r#"{"version": 2, "beam_angle_deg": [22.405284952373787, 22.079208254535157], "crank_angle_deg": [359.77431560711733, 7.570881779485343], "displacement_m": [-0.002096331525364184, 0.024293468083123375], "up_stroke": null, "crank_radius_m": 1.12, "crank_radius_std_m": 0.0, "bdc_reading_deg": null, "rotation": null}"#;
         let record = InputRecord::from_bytes(v2.as_bytes()).unwrap();
@@ -1256,9 +1295,10 @@ mod tests {
             serde_json::to_vec(&InputRecord::from(&input)).unwrap(),
             encode_input(&input),
         );
-        // Full-precision floats: 8 bytes a sample and channel, and a header.
+        // Full-precision floats: 8 bytes a sample and channel, a bit a
+        // sample for the strokes, and a header.
         assert!(
-            binary.len() < 3 * 8 * n + 200,
+            binary.len() < 3 * 8 * n + n.div_ceil(8) + 200,
             "{} bytes for {n} samples",
             binary.len()
         );

@@ -5,6 +5,7 @@
 //! spikes, all from one seed.
 
 use crate::identify::input::{InputError, Measurements, MAX_SAMPLES, MIN_SAMPLES};
+use crate::identify::stroke::paper_branch;
 use crate::model::angles::{wrap_360, wrap_tau};
 use crate::model::{
     CrankFrame, Kinematics, LeverClass, Linkage, PumpingUnit, Stroke, TiltConvention, UnitMotion,
@@ -309,7 +310,8 @@ impl Synthetic {
                 continue;
             }
             out.true_crank_angle_deg.push(phi.to_degrees());
-            out.stroke.push(k.stroke_at(phi));
+            out.stroke
+                .push(paper_branch(k.stroke_at(phi), self.class, self.frame.rotation));
             out.beam_angle_deg
                 .push(quantise(tilt * theta.to_degrees() + et, qb));
             out.crank_angle_deg.push(wrap_360(quantise(reading + ep, qc)));
@@ -356,7 +358,8 @@ pub struct SyntheticCycle {
     pub crank_angle_deg: Vec<f64>,
     /// Displacement above BDC per sample, with noise (m).
     pub displacement_m: Vec<f64>,
-    /// True stroke per sample.
+    /// True stroke per sample: `up` while the polished rod rises (the
+    /// readings increase as the unit turns).
     pub stroke: Vec<Stroke>,
     /// The paper's crank angle per sample, without noise (deg).
     pub true_crank_angle_deg: Vec<f64>,

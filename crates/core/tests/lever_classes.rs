@@ -406,3 +406,78 @@ fn a_mark_ii_crank_speed_is_a_whole_turn_per_stroke() {
     assert!(at(0.0).abs() < 1e-9 && at(360.0).abs() < 1e-9);
     assert!((at(m.upstroke_crank_angle_deg()) - m.stroke_length()).abs() < 1e-9);
 }
+
+/// Stroke flags mean the physical stroke (`up` while the rod rises as the
+/// readings increase), as `/v1/kinematics` counts them, on every class and
+/// rotation: the paper preset, whose crank-angle objective takes the flags
+/// as given, identifies each unit from its physical flags, and the same
+/// flags read as the paper's branches (what records of earlier builds
+/// hold) fit the units turning against the paper's way far worse.
+#[test]
+fn physical_stroke_flags_identify_every_class_and_rotation_with_the_paper_preset() {
+    use bpu_ssp_core::identify::{FrameSpec, StrokeMeaning};
+    use bpu_ssp_core::model::{CrankFrame, Stroke};
+    for (unit, class) in [
+        (PumpingUnit::TABLE1, LeverClass::I),
+        (MARK_II.unit(0), LeverClass::III),
+    ] {
+        for rotation in Rotation::BOTH {
+            let mut s = Synthetic::of(unit);
+            s.class = class;
+            s.frame = CrankFrame::new(0.0, rotation);
+            s.noise = Noise {
+                beam_angle_deg: 0.01,
+                crank_angle_deg: 0.05,
+                displacement_m: 0.001,
+            };
+            s.seed = 5;
+            let c = s.generate().unwrap();
+            let spec = LeverSpec {
+                unit_type: Some(if class == LeverClass::I {
+                    UnitType::Conventional
+                } else {
+                    UnitType::MarkII
+                }),
+                tilt: Some(TiltConvention::PitmanEndUp),
+            };
+            let m = c
+                .measurements(true)
+                .unwrap()
+                .with_lever(spec)
+                .with_frame(FrameSpec {
+                    bdc_reading_deg: None,
+                    rotation: Some(class.named_rotation(rotation)),
+                })
+                .unwrap();
+            let config = IdentifyConfig::paper().with_seed(5);
+            let r = identify_quietly(&m, &config).unwrap();
+            let worst = errors_percent(&r, &unit)
+                .into_iter()
+                .fold(0.0_f64, |m, (_, e)| m.max(e.abs()));
+            // The paper preset's own precision on this record: its single
+            // run lands within 10 % of the lengths and 1 deg of f (eq 11)
+            // on the unit the paper studies, and the same on the others.
+            assert!(
+                worst < 12.0 && r.objective_deg < 1.0,
+                "{class:?} {rotation:?}: {worst:.3} %, f = {} deg",
+                r.objective_deg
+            );
+            // The physical flags hold both strokes where the rod rises and falls.
+            assert!(c.stroke.contains(&Stroke::Up) && c.stroke.contains(&Stroke::Down));
+            let as_branches = m.clone().with_stroke_meaning(StrokeMeaning::PaperBranch);
+            let old = identify_quietly(&as_branches, &config).unwrap();
+            // A physical stroke is its paper branch on a Class I unit read
+            // the paper's way and on a Class III unit read against it (the
+            // two flips cancel); on the others, the branches are wrong.
+            let same = (class == LeverClass::I) == (rotation == Rotation::Counterclockwise);
+            if !same {
+                assert!(
+                    old.objective_deg > 10.0 * r.objective_deg.max(1e-3),
+                    "{class:?} {rotation:?}: {} against {}",
+                    old.objective_deg,
+                    r.objective_deg
+                );
+            }
+        }
+    }
+}

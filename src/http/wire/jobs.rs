@@ -45,8 +45,11 @@ pub struct Cycle {
     /// horsehead's side of the pivot, so the lever class.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub displacement_m: Option<Vec<f64>>,
-    /// Stroke per sample, if known (must contain both). When absent the
-    /// service derives the strokes from the data.
+    /// Stroke per sample, if known (must contain both): the physical
+    /// stroke, `up` while the polished rod rises (the unit turning the way
+    /// its crank readings increase), as `/v1/kinematics` counts it, on
+    /// every lever class and rotation. When absent the service derives the
+    /// strokes from the data.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stroke: Option<Vec<StrokeFlag>>,
     /// The crank-angle reading with the horsehead at bottom dead centre

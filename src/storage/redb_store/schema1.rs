@@ -24,7 +24,7 @@
 
 use bpu_ssp_core::identify::{
     AlgorithmKind, FrontArmEstimate, FrontArmMethod, Identification, IdentifyConfig, LeverFinding,
-    Measurements, Preset, Quality, Settings, Verdict,
+    Measurements, Preset, Quality, Settings, StrokeMeaning, Verdict,
 };
 use bpu_ssp_core::model::{CrankFrame, Linkage, Stroke};
 use bpu_ssp_core::optimize::{Range, Termination};
@@ -221,8 +221,10 @@ fn input(request: &Request) -> Result<JobInput, String> {
         request.crank_radius_m,
     )
     // Nothing declared, as a request to the paper's procedure today: it
-    // reads the crank angle as the paper's phi, as schema 1's build did.
-    .map_err(|e| e.to_string())?;
+    // reads the crank angle as the paper's phi, as schema 1's build did,
+    // and the stroke flags as the paper's branches.
+    .map_err(|e| e.to_string())?
+    .with_stroke_meaning(StrokeMeaning::PaperBranch);
     Ok(JobInput { measurements })
 }
 

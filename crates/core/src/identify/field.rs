@@ -28,7 +28,7 @@ use super::front_arm::{self, FrontArmEstimate, FrontArmMethod};
 use super::lever;
 use super::objective::{BeamAngleObjective, CrankAngleObjective, FieldBox, FieldCost, ShiftedObjective};
 use super::quality::{self, Evidence};
-use super::stroke::HarmonicFit;
+use super::stroke::{self, HarmonicFit};
 use super::uncertainty::{theta_bottom_variance, uncertainty, Uncertainty};
 use super::{
     spread_in_phase, warnings, Identification, IdentifyConfig, IdentifyError, IdentifyProgress, Measurements,
@@ -241,13 +241,22 @@ pub(super) fn run(
             let objective: Box<dyn ShiftedObjective> = match config.global_objective() {
                 GlobalObjective::BeamAngle => Box::new(BeamAngleObjective::new(&sd.beam_sub, &phi_sub)),
                 GlobalObjective::CrankAngle => {
-                    let strokes: Vec<Stroke> = match data.stroke() {
-                        Some(s) => sub.iter().map(|&i| s[i]).collect(),
-                        None => {
-                            let all = sd.harmonic.strokes(reading, &frame0);
-                            sub.iter().map(|&i| all[i]).collect()
+                    let detected = sd.harmonic.strokes(reading, &frame0);
+                    let all = match data.stroke() {
+                        Some(s) => {
+                            let classes =
+                                lever::classes_with(&hypotheses, spec.rotation, (r.beam_sign, r.rotation));
+                            stroke::paper_branches(
+                                s,
+                                data.stroke_meaning(),
+                                &classes,
+                                r.rotation,
+                                Some(&detected),
+                            )
                         }
+                        None => detected,
                     };
+                    let strokes: Vec<Stroke> = sub.iter().map(|&i| all[i]).collect();
                     Box::new(CrankAngleObjective::new(&sd.beam_sub, &phi_sub, &strokes))
                 }
             };

@@ -81,6 +81,37 @@ pub struct FrameSpec {
     pub rotation: Option<Rotation>,
 }
 
+/// What a record's stroke flags mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StrokeMeaning {
+    /// The physical stroke: `up` while the polished rod rises, the unit
+    /// turning the way its crank readings increase (as `/v1/kinematics`
+    /// and API 11E count it).
+    #[default]
+    Physical,
+    /// The paper's branch of eqs 5 and 6 (phi from 0 to TDC is `up`),
+    /// which is the physical stroke of a Class I unit turning the paper's
+    /// way only: what records of earlier builds hold.
+    PaperBranch,
+}
+
+impl StrokeMeaning {
+    /// The name the stores keep.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StrokeMeaning::Physical => "physical",
+            StrokeMeaning::PaperBranch => "paper_branch",
+        }
+    }
+
+    /// Parses [`StrokeMeaning::as_str`].
+    pub fn parse(s: &str) -> Option<Self> {
+        [StrokeMeaning::Physical, StrokeMeaning::PaperBranch]
+            .into_iter()
+            .find(|m| m.as_str() == s)
+    }
+}
+
 /// One validated record of measurements.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Measurements {
@@ -88,6 +119,7 @@ pub struct Measurements {
     crank_angle_deg: Vec<f64>,
     displacement_m: Option<Vec<f64>>,
     stroke: Option<Vec<Stroke>>,
+    stroke_meaning: StrokeMeaning,
     crank_radius_m: f64,
     crank_radius_std_m: f64,
     frame: FrameSpec,
@@ -220,6 +252,7 @@ impl Measurements {
             crank_angle_deg,
             displacement_m,
             stroke,
+            stroke_meaning: StrokeMeaning::Physical,
             crank_radius_m,
             crank_radius_std_m: 0.0,
             frame: FrameSpec::default(),
@@ -301,9 +334,24 @@ impl Measurements {
         self.displacement_m.as_deref()
     }
 
-    /// Stroke flags per sample, if the caller gave them.
+    /// Stroke flags per sample, if the caller gave them, in the meaning of
+    /// [`Measurements::stroke_meaning`].
     pub fn stroke(&self) -> Option<&[Stroke]> {
         self.stroke.as_deref()
+    }
+
+    /// What the stroke flags mean: the physical stroke unless declared
+    /// otherwise (records of earlier builds hold the paper's branches).
+    pub fn stroke_meaning(&self) -> StrokeMeaning {
+        self.stroke_meaning
+    }
+
+    /// The same record with stroke flags of `meaning`.
+    pub fn with_stroke_meaning(self, meaning: StrokeMeaning) -> Self {
+        Measurements {
+            stroke_meaning: meaning,
+            ..self
+        }
     }
 
     /// Measured crank radius R_m (m).

@@ -31,7 +31,7 @@ use std::ops::ControlFlow;
 
 pub use config::{Algorithm, GlobalObjective, IdentifyConfig, Preset, TooMuchWork};
 pub use front_arm::{FrontArmEstimate, FrontArmMethod};
-pub use input::{FrameSpec, InputError, Measurements};
+pub use input::{FrameSpec, InputError, Measurements, StrokeMeaning};
 pub use lever::{LeverFinding, LeverSpec, Source};
 pub use quality::{Quality, Verdict};
 pub use settings::{AlgorithmKind, CepsoSettings, PsoSettings, Settings};

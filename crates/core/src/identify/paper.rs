@@ -19,7 +19,7 @@ use super::field::{estimate_front_arm, paper_angles};
 use super::lever;
 use super::objective::{CrankAngleObjective, PaperCost};
 use super::quality::{self, Evidence};
-use super::stroke::HarmonicFit;
+use super::stroke::{self, HarmonicFit};
 use super::uncertainty::{theta_bottom_variance, uncertainty, Uncertainty};
 use super::{warnings, Identification, IdentifyConfig, IdentifyError, IdentifyProgress, Measurements};
 use crate::model::Linkage;
@@ -69,13 +69,16 @@ pub(super) fn run(
     let phi = paper_angles(reading, &frame);
     let phi_deg: Vec<f64> = phi.iter().map(|p| p.to_degrees()).collect();
     let harmonic = HarmonicFit::new(beam, &phi_deg);
+    let detected = harmonic.as_ref().map(|h| {
+        let at_max = CrankFrame::new(h.bdc_reading_deg(), Rotation::Counterclockwise);
+        h.strokes(&phi_deg, &at_max)
+    });
     let (strokes, strokes_detected): (Vec<Stroke>, bool) = match data.stroke() {
-        Some(s) => (s.to_vec(), false),
-        None => {
-            let h = harmonic.as_ref().ok_or(IdentifyError::StrokeDetection)?;
-            let at_max = CrankFrame::new(h.bdc_reading_deg(), Rotation::Counterclockwise);
-            (h.strokes(&phi_deg, &at_max), true)
-        }
+        Some(s) => (
+            stroke::paper_branches(s, data.stroke_meaning(), &classes, chosen.1, detected.as_deref()),
+            false,
+        ),
+        None => (detected.ok_or(IdentifyError::StrokeDetection)?, true),
     };
     let objective = CrankAngleObjective::new(beam, &phi, &strokes);
     let (lo, hi) = config.bounds();

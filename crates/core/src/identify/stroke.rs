@@ -11,8 +11,9 @@
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::TAU;
 
+use super::input::StrokeMeaning;
 use crate::model::angles::wrap_360;
-use crate::model::{CrankFrame, Stroke};
+use crate::model::{CrankFrame, LeverClass, Rotation, Stroke};
 
 /// Harmonics in the fit: the four-bar's theta(phi) is captured to well under
 /// 0.01 deg by six.
@@ -200,4 +201,100 @@ pub fn detect(beam_angle_deg: &[f64], crank_angle_deg: &[f64]) -> Option<(Vec<St
         fit.bdc_reading_deg(),
         fit.tdc_reading_deg(),
     ))
+}
+
+/// The paper's branch (eqs 5 and 6) of a physical stroke on a unit of
+/// `class` read in a frame of `paper_rotation`, and, the map being its own
+/// inverse, the physical stroke of a branch: the paper's up branch (phi
+/// from 0 to TDC) lowers theta as phi grows, which raises a Class I rod
+/// when the readings (so the unit) go the paper's way and lowers a Class
+/// III one (see [`crate::model::UnitMotion::physical_stroke`]).
+pub fn paper_branch(stroke: Stroke, class: LeverClass, paper_rotation: Rotation) -> Stroke {
+    let s = stroke.turning(paper_rotation);
+    match class {
+        LeverClass::I => s,
+        LeverClass::III => s.opposite(),
+    }
+}
+
+/// A record's stroke flags as the paper's branches in a reading of
+/// `paper_rotation`, for a unit of one of `classes` (those the reading
+/// leaves possible, [`super::lever::classes_with`]). Flags of
+/// [`StrokeMeaning::PaperBranch`] are branches already. Physical flags map
+/// by [`paper_branch`]; when both classes remain, by the class whose
+/// branches agree with `detected` (the branches the data show) on more
+/// samples, Class I without them: the two maps are opposite, so at most one
+/// of them matches the data.
+pub fn paper_branches(
+    flags: &[Stroke],
+    meaning: StrokeMeaning,
+    classes: &[LeverClass],
+    paper_rotation: Rotation,
+    detected: Option<&[Stroke]>,
+) -> Vec<Stroke> {
+    if meaning == StrokeMeaning::PaperBranch {
+        return flags.to_vec();
+    }
+    let map = |class: LeverClass| -> Vec<Stroke> {
+        flags
+            .iter()
+            .map(|s| paper_branch(*s, class, paper_rotation))
+            .collect()
+    };
+    let class = match (classes, detected) {
+        ([only], _) => *only,
+        (_, Some(detected)) => {
+            let class_i = map(LeverClass::I);
+            let agree = class_i.iter().zip(detected).filter(|(a, b)| a == b).count();
+            if 2 * agree >= class_i.len() {
+                return class_i;
+            }
+            LeverClass::III
+        }
+        (_, None) => LeverClass::I,
+    };
+    map(class)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Kinematics, Linkage, UnitMotion};
+
+    #[test]
+    fn a_physical_stroke_maps_to_the_branch_the_unit_motion_reads_back_on_both_classes_and_rotations() {
+        let k = Kinematics::new(Linkage::TABLE1).unwrap();
+        for class in LeverClass::BOTH {
+            for named in Rotation::BOTH {
+                let motion = UnitMotion::new(k, 3.64, class, named);
+                let paper = class.named_rotation(named);
+                for branch in [Stroke::Up, Stroke::Down] {
+                    let physical = motion.physical_stroke(branch);
+                    assert_eq!(
+                        paper_branch(physical, class, paper),
+                        branch,
+                        "{class:?} {named:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn physical_flags_of_an_undecided_class_follow_the_branches_the_data_show() {
+        let detected = vec![Stroke::Up, Stroke::Up, Stroke::Down, Stroke::Down];
+        // Class III turning the paper's way: physical down is the up branch.
+        let flags = vec![Stroke::Down, Stroke::Down, Stroke::Up, Stroke::Up];
+        let both = LeverClass::BOTH;
+        let ccw = Rotation::Counterclockwise;
+        let branches = paper_branches(&flags, StrokeMeaning::Physical, &both, ccw, Some(&detected));
+        assert_eq!(branches, detected);
+        // Flags kept as branches by earlier builds are taken as they are.
+        let cw = Rotation::Clockwise;
+        let kept = paper_branches(&flags, StrokeMeaning::PaperBranch, &both, cw, Some(&detected));
+        assert_eq!(kept, flags);
+        // One class left: its map, whatever the data show.
+        let class_i = paper_branches(&flags, StrokeMeaning::Physical, &[LeverClass::I], cw, None);
+        assert_eq!(class_i, detected);
+    }
 }
