@@ -13,5 +13,7 @@
 
 pub mod fit;
 pub mod plot;
+pub mod torque;
 
 pub use plot::{fit_plot_svg, PlotError};
+pub use torque::torque_plot_svg;

@@ -36,9 +36,9 @@ const BEAM_HEIGHT: u32 = 340;
 const RESIDUAL_HEIGHT: u32 = 280;
 const CONVERGENCE_HEIGHT: u32 = 250;
 /// Room above each panel's chart for its title and legend (px).
-const PANEL_TITLE_HEIGHT: u32 = 34;
+pub(super) const PANEL_TITLE_HEIGHT: u32 = 34;
 /// Left edge of every text (px).
-const LEFT: i32 = 20;
+pub(super) const LEFT: i32 = 20;
 
 /// Legend label of the measured beam angles.
 pub const LEGEND_MEASURED: &str = "measured";
@@ -59,10 +59,10 @@ const CONVERGENCE_COLOR: RGBColor = RGBColor(44, 130, 60);
 /// Thin, so that the measured samples around it stay visible.
 const MODEL_WIDTH: u32 = 1;
 const CONVERGENCE_WIDTH: u32 = 2;
-const INK: RGBColor = RGBColor(25, 25, 25);
-const MUTED: RGBColor = RGBColor(100, 100, 100);
-const GUIDE: RGBColor = RGBColor(160, 160, 160);
-const GRID: RGBColor = RGBColor(225, 225, 225);
+pub(super) const INK: RGBColor = RGBColor(25, 25, 25);
+pub(super) const MUTED: RGBColor = RGBColor(100, 100, 100);
+pub(super) const GUIDE: RGBColor = RGBColor(160, 160, 160);
+pub(super) const GRID: RGBColor = RGBColor(225, 225, 225);
 
 /// Longest well id shown in full in the title (characters).
 const MAX_TITLE_WELL_CHARS: usize = 48;
@@ -91,7 +91,7 @@ impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotE
     }
 }
 
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+pub(super) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
 /// A length as the plot prints it (m): to a tenth of a millimetre, finer
 /// than any interval of a real record.
@@ -131,7 +131,7 @@ pub fn fit_plot_svg(job: &Job, input: &JobInput) -> Result<String, PlotError> {
 /// are the ones the viewer renders (px).
 const SVG_FONT_SCALE: f64 = 1.24;
 
-fn font(size: u32, bold: bool, color: RGBColor) -> TextStyle<'static> {
+pub(super) fn font(size: u32, bold: bool, color: RGBColor) -> TextStyle<'static> {
     let style = if bold { FontStyle::Bold } else { FontStyle::Normal };
     let mut text = TextStyle::from(FontDesc::new(
         FontFamily::SansSerif,
@@ -143,7 +143,7 @@ fn font(size: u32, bold: bool, color: RGBColor) -> TextStyle<'static> {
 }
 
 /// `text` cut to `max` characters, with an ellipsis when cut.
-fn truncated(text: &str, max: usize) -> String {
+pub(super) fn truncated(text: &str, max: usize) -> String {
     if text.chars().count() <= max {
         text.to_string()
     } else {
@@ -155,7 +155,7 @@ fn truncated(text: &str, max: usize) -> String {
 
 /// `text` broken at spaces into lines of at most `width` characters, at
 /// most `lines` of them, the last cut with an ellipsis if the text goes on.
-fn wrapped(text: &str, width: usize, lines: usize) -> Vec<String> {
+pub(super) fn wrapped(text: &str, width: usize, lines: usize) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     let mut current = String::new();
     for word in text.split_whitespace() {
@@ -305,7 +305,7 @@ fn draw_header(area: &Area, job: &Job, id: &Identification, samples: usize) -> R
 
 /// A legend's mark.
 #[derive(Clone, Copy)]
-enum Mark {
+pub(super) enum Mark {
     Dot(RGBColor),
     /// A line of this colour and width (px).
     Line(RGBColor, u32),
@@ -314,13 +314,13 @@ enum Mark {
 
 /// Width plotters assumes for `text` at `size` (px), with a margin for
 /// fonts wider than its estimate.
-fn text_width(text: &str, size: u32) -> i32 {
+pub(super) fn text_width(text: &str, size: u32) -> i32 {
     (text.chars().count() as f64 * size as f64 * 0.54).ceil() as i32
 }
 
 /// A panel's title at the left and its legend at the right, above the
 /// chart.
-fn panel_title(area: &Area, title: &str, legend: &[(Mark, &str)]) -> Result<(), PlotError> {
+pub(super) fn panel_title(area: &Area, title: &str, legend: &[(Mark, &str)]) -> Result<(), PlotError> {
     area.draw_text(title, &font(16, true, INK), (LEFT, 10))?;
     const MARK_WIDTH: i32 = 22;
     const GAP: i32 = 8;
@@ -353,9 +353,9 @@ fn panel_title(area: &Area, title: &str, legend: &[(Mark, &str)]) -> Result<(), 
 
 /// The crank-angle axis: one turn from BDC, ticked every 30 deg (or 60 or
 /// 90 when there is less room), as angles are read.
-struct CrankAxis(RangedCoordf64);
+pub(super) struct CrankAxis(RangedCoordf64);
 
-fn crank_axis() -> CrankAxis {
+pub(super) fn crank_axis() -> CrankAxis {
     CrankAxis((0.0..360.0).into())
 }
 
@@ -437,7 +437,7 @@ impl Ranged for LogAxis {
 }
 
 /// `v` with about three significant digits and no trailing zeros.
-fn short_number(v: f64) -> String {
+pub(super) fn short_number(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return "0".into();
     }
@@ -458,7 +458,7 @@ fn short_number(v: f64) -> String {
 
 /// `(lo, hi)` of the finite `values`, widened by `pad` of the span on each
 /// side (by 1 when they are all equal).
-fn padded_range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
+pub(super) fn padded_range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {

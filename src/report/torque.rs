@@ -1,0 +1,524 @@
+//! The torque plot: one SVG page with a header and two panels, for the
+//! engineer who asks whether the gearbox is overloaded and the unit
+//! balanced.
+//!
+//! - The header gives the peak and minimum net torque with their 95 %
+//!   intervals (SI with the inch-pound twin field software shows), the
+//!   gearbox loading and the probability that the rating is exceeded, the
+//!   counterbalance in use (and where it came from) and the ideal one.
+//! - Net, rod and counterbalance torque over API 11E's crank angle (from 12
+//!   o'clock in the direction of rotation), the rating's lines at plus and
+//!   minus the rating, and the net torque the ideal counterbalance would
+//!   give: the gap between the two net curves is what rebalancing buys.
+//! - The card, load over polished-rod position, inside its permissible
+//!   load envelope (API 11E's net torque solved for the load at each crank
+//!   angle, `envelope`'s rearrangement), with the samples that cross it
+//!   ringed.
+
+use bpu_ssp_core::torque::units::inch_pounds;
+use bpu_ssp_core::torque::{Card, Extreme, TorqueAnalysis, TorqueUnit};
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+
+use super::plot::{
+    crank_axis, font, padded_range, short_number, text_width, truncated, wrapped, Area, CrankAxis, PlotError,
+    GRID, GUIDE, INK, LEFT, MUTED,
+};
+
+/// The page's width (px).
+pub const WIDTH: u32 = 1000;
+/// The page's height (px).
+pub const HEIGHT: u32 = HEADER_HEIGHT + TORQUE_HEIGHT + CARD_HEIGHT;
+const HEADER_HEIGHT: u32 = 178;
+const TORQUE_HEIGHT: u32 = 400;
+const CARD_HEIGHT: u32 = 400;
+
+/// Legend label of the net torque.
+pub const LEGEND_NET: &str = "net torque";
+/// Legend label of the net torque under the ideal counterbalance.
+pub const LEGEND_IDEAL: &str = "net, ideal counterbalance";
+/// Legend label of the rod's torque.
+pub const LEGEND_ROD: &str = "rod TF (W − SU)";
+/// Legend label of the counterbalance torque.
+pub const LEGEND_COUNTERBALANCE: &str = "counterbalance −M sin(θ + τ)";
+/// Legend label of the gearbox rating lines.
+pub const LEGEND_RATING: &str = "± rating";
+/// Legend label of the card.
+pub const LEGEND_CARD: &str = "card";
+/// Legend label of the envelope.
+pub const LEGEND_ENVELOPE: &str = "permissible load";
+/// Legend label of the samples outside the envelope.
+pub const LEGEND_OUTSIDE: &str = "outside the envelope";
+
+const NET_COLOR: RGBColor = RGBColor(20, 20, 20);
+const IDEAL_COLOR: RGBColor = RGBColor(44, 130, 60);
+const ROD_COLOR: RGBColor = RGBColor(31, 119, 180);
+const COUNTERBALANCE_COLOR: RGBColor = RGBColor(148, 103, 189);
+/// The rating and the envelope: the limits, in one colour.
+pub const LIMIT_COLOR: RGBColor = RGBColor(214, 39, 40);
+const CARD_COLOR: RGBColor = RGBColor(31, 119, 180);
+
+/// Room above each chart for its title, note and legend (px).
+const TITLE_HEIGHT: u32 = 62;
+
+/// A legend's mark.
+#[derive(Clone, Copy)]
+enum Mark {
+    /// A line of this colour and width (px).
+    Line(RGBColor, u32),
+    /// A dashed line of this colour.
+    Dashed(RGBColor),
+    /// A ring of this colour.
+    Ring(RGBColor),
+}
+
+/// A panel's title, with a note at its right, and its legend on a line
+/// of its own under them: five entries do not fit beside a title.
+fn panel_head(area: &Area, title: &str, note: &str, legend: &[(Mark, &str)]) -> Result<(), PlotError> {
+    area.draw_text(title, &font(16, true, INK), (LEFT, 10))?;
+    let right = area.dim_in_pixel().0 as i32 - 25;
+    area.draw_text(note, &font(13, false, MUTED), (right - text_width(note, 13), 12))?;
+    const MARK_WIDTH: i32 = 22;
+    let (mut x, y) = (LEFT + 60, 44);
+    for (mark, label) in legend {
+        match *mark {
+            Mark::Line(c, width) => area.draw(&PathElement::new(
+                vec![(x, y), (x + MARK_WIDTH, y)],
+                c.stroke_width(width),
+            ))?,
+            Mark::Dashed(c) => {
+                for k in [0, 9, 18] {
+                    area.draw(&PathElement::new(vec![(x + k, y), (x + k + 5, y)], c.stroke_width(1)))?;
+                }
+            }
+            Mark::Ring(c) => area.draw(&Circle::new((x + MARK_WIDTH / 2, y), 5, c.stroke_width(2)))?,
+        }
+        area.draw_text(label, &font(13, false, INK), (x + MARK_WIDTH + 8, y - 8))?;
+        x += MARK_WIDTH + 8 + text_width(label, 13) + 26;
+    }
+    Ok(())
+}
+
+/// Characters per line of the warnings under the header.
+const WARNING_LINE_CHARS: usize = 150;
+
+/// The torque plot of one card: `caption` names the well or the job.
+pub fn torque_plot_svg(
+    caption: &str,
+    unit: &TorqueUnit,
+    card: &Card,
+    analysis: &TorqueAnalysis,
+) -> Result<String, PlotError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (header, rest) = root.split_vertically(HEADER_HEIGHT);
+        let (torque, card_area) = rest.split_vertically(TORQUE_HEIGHT);
+        draw_header(&header, caption, analysis)?;
+        draw_torque(&torque, analysis)?;
+        draw_card(&card_area, unit, card, analysis)?;
+        root.present()?;
+    }
+    Ok(svg)
+}
+
+/// A torque in kN m with its inch-pound twin in thousands of in-lb.
+fn torque_text(n_m: f64) -> String {
+    format!("{:.2} kN·m ({:.1} k in-lb)", n_m / 1e3, inch_pounds(n_m) / 1e3)
+}
+
+fn extreme_line(name: &str, e: &Extreme) -> String {
+    let (lo, hi) = e.interval_95_n_m;
+    format!(
+        "{name} {} at θ = {:.0}° · ± {:.2} kN·m (1 s.e.) · 95 % interval {:.2} to {:.2} kN·m",
+        torque_text(e.net_torque_n_m),
+        e.crank_angle_deg,
+        e.std_error_n_m / 1e3,
+        lo / 1e3,
+        hi / 1e3
+    )
+}
+
+fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis) -> Result<(), PlotError> {
+    area.draw_text(&truncated(caption, 80), &font(20, true, INK), (LEFT, 12))?;
+    let loading = &a.loading;
+    let over = loading.probability_exceeds;
+    let colour = if loading.loading_percent > 100.0 || over > 0.05 {
+        LIMIT_COLOR
+    } else {
+        INK
+    };
+    area.draw_text(
+        &format!(
+            "Gearbox loading {:.0} % of the {} rating · probability the rating is exceeded {:.1} %",
+            loading.loading_percent,
+            torque_text(loading.rating_n_m),
+            100.0 * over
+        ),
+        &font(16, true, colour),
+        (LEFT, 42),
+    )?;
+    area.draw_text(&extreme_line("Peak", &a.peak), &font(14, false, INK), (LEFT, 68))?;
+    area.draw_text(&extreme_line("Minimum", &a.minimum), &font(14, false, INK), (LEFT, 88))?;
+    let cb = &a.counterbalance;
+    let source = match &cb.fit {
+        Some(f) => format!(
+            "estimated from motor power, ± {:.2} kN·m and ± {:.1}°",
+            f.std_error_moment_n_m / 1e3,
+            f.std_error_offset_deg
+        ),
+        None => "declared".to_string(),
+    };
+    area.draw_text(
+        &format!(
+            "Counterbalance M {} at τ = {:.1}° ({source})",
+            torque_text(cb.used.max_moment_n_m()),
+            cb.used.offset_deg()
+        ),
+        &font(14, false, INK),
+        (LEFT, 112),
+    )?;
+    let ideal = &a.ideal.ideal;
+    area.draw_text(
+        &format!(
+            "Ideal M {} ({:+.2} kN·m) gives a peak of {} against {} now",
+            torque_text(ideal.max_moment_n_m),
+            ideal.change_n_m / 1e3,
+            torque_text(ideal.peak_net_torque_n_m),
+            torque_text(ideal.present_peak_net_torque_n_m)
+        ),
+        &font(14, false, IDEAL_COLOR),
+        (LEFT, 132),
+    )?;
+    let w = &a.work;
+    let power = match (w.strokes_per_minute, w.polished_rod_power_w) {
+        (Some(spm), Some(p)) => format!(" · {spm:.2} strokes/min · polished-rod power {:.2} kW", p / 1e3),
+        _ => String::new(),
+    };
+    let inertia = if a.inertia_included {
+        "articulating inertia included"
+    } else {
+        "articulating inertia omitted"
+    };
+    let mut line = format!(
+        "Polished-rod work {:.1} kJ per stroke{power} · {inertia}",
+        w.polished_rod_work_per_stroke_j / 1e3
+    );
+    if let Some(first) = a.warnings.first() {
+        line = format!("{line} · {first}");
+    }
+    for (k, text) in wrapped(&line, WARNING_LINE_CHARS, 1).iter().enumerate() {
+        area.draw_text(text, &font(12, false, MUTED), (LEFT, 154 + 16 * k as i32))?;
+    }
+    Ok(())
+}
+
+/// The points `(x, y)` of a path split where the crank angle goes round
+/// (a jump of more than half a turn), so that no line is drawn across the
+/// panel from 360 deg back to 0.
+fn turns_of(points: impl Iterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    for p in points.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        let current = out.last_mut().expect("one path at least");
+        if current.last().is_some_and(|q| (p.0 - q.0).abs() > 180.0) {
+            out.push(vec![p]);
+        } else {
+            current.push(p);
+        }
+    }
+    out.retain(|p| p.len() > 1);
+    out
+}
+
+type TorqueChart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<CrankAxis, RangedCoordf64>>;
+
+fn lines(chart: &mut TorqueChart<'_, '_>, paths: Vec<Vec<(f64, f64)>>, style: ShapeStyle) -> Result<(), PlotError> {
+    for path in paths {
+        chart.draw_series(LineSeries::new(path, style))?;
+    }
+    Ok(())
+}
+
+fn draw_torque(area: &Area, a: &TorqueAnalysis) -> Result<(), PlotError> {
+    panel_head(
+        area,
+        "Gearbox torque over crank angle",
+        "net = rod + counterbalance; positive while the gearbox drives the crank",
+        &[
+            (Mark::Line(NET_COLOR, 2), LEGEND_NET),
+            (Mark::Line(IDEAL_COLOR, 2), LEGEND_IDEAL),
+            (Mark::Line(ROD_COLOR, 1), LEGEND_ROD),
+            (Mark::Line(COUNTERBALANCE_COLOR, 1), LEGEND_COUNTERBALANCE),
+            (Mark::Dashed(LIMIT_COLOR), LEGEND_RATING),
+        ],
+    )?;
+    let ideal_cb = a.counterbalance.used.with_moment(a.ideal.ideal.max_moment_n_m);
+    let kilo = |v: f64| v / 1e3;
+    let ideal_net = |s: &bpu_ssp_core::torque::TorqueSample| {
+        s.net_torque_n_m - s.counterbalance_torque_n_m + ideal_cb.torque_n_m(s.crank_angle_deg)
+    };
+    let rating = kilo(a.loading.rating_n_m);
+    let (lo, hi) = padded_range(
+        a.samples
+            .iter()
+            .flat_map(|s| {
+                [
+                    s.net_torque_n_m,
+                    s.rod_torque_n_m,
+                    s.counterbalance_torque_n_m,
+                    ideal_net(s),
+                ]
+            })
+            .map(kilo)
+            .chain([rating, -rating]),
+        0.05,
+    );
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(TITLE_HEIGHT)
+        .margin_left(10)
+        .margin_right(25)
+        .x_label_area_size(44)
+        .y_label_area_size(68)
+        .build_cartesian_2d(crank_axis(), lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("API crank angle θ from 12 o'clock in the direction of rotation (deg)")
+        .y_desc("torque (kN·m)")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| short_number(*y))
+        .label_style(font(13, false, INK))
+        .axis_desc_style(font(14, false, INK))
+        .bold_line_style(GRID)
+        .max_light_lines(0)
+        .draw()?;
+    chart.draw_series(LineSeries::new(vec![(0.0, 0.0), (360.0, 0.0)], GUIDE.stroke_width(1)))?;
+    for r in [rating, -rating] {
+        chart.draw_series(DashedLineSeries::new(
+            vec![(0.0, r), (360.0, r)],
+            8,
+            5,
+            LIMIT_COLOR.stroke_width(1),
+        ))?;
+    }
+    let series = |f: &dyn Fn(&bpu_ssp_core::torque::TorqueSample) -> f64| {
+        turns_of(a.samples.iter().map(|s| (s.crank_angle_deg, kilo(f(s)))))
+    };
+    lines(&mut chart, series(&|s| s.counterbalance_torque_n_m), COUNTERBALANCE_COLOR.stroke_width(1))?;
+    lines(&mut chart, series(&|s| s.rod_torque_n_m), ROD_COLOR.stroke_width(1))?;
+    lines(&mut chart, series(&ideal_net), IDEAL_COLOR.stroke_width(2))?;
+    lines(&mut chart, series(&|s| s.net_torque_n_m), NET_COLOR.stroke_width(2))?;
+    for e in [&a.peak, &a.minimum] {
+        let (lo, hi) = e.interval_95_n_m;
+        let x = e.crank_angle_deg;
+        chart.draw_series(LineSeries::new(vec![(x, kilo(lo)), (x, kilo(hi))], NET_COLOR.stroke_width(3)))?;
+        chart.draw_series(std::iter::once(
+            EmptyElement::at((x, kilo(e.net_torque_n_m)))
+                + Circle::new((0, 0), 4, NET_COLOR.filled())
+                + Text::new(
+                    format!("{:.1}", kilo(e.net_torque_n_m)),
+                    (7, if e.net_torque_n_m >= 0.0 { -18 } else { 4 }),
+                    font(12, true, NET_COLOR),
+                ),
+        ))?;
+    }
+    Ok(())
+}
+
+fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) -> Result<(), PlotError> {
+    let crossings = a.envelope.crossings();
+    let note = if crossings.is_empty() {
+        "The whole card is inside the envelope: the net torque stays within the rating.".to_string()
+    } else {
+        format!(
+            "{} of {} samples outside the envelope: the net torque exceeds the rating there.",
+            crossings.len(),
+            card.len()
+        )
+    };
+    panel_head(
+        area,
+        "Card inside the permissible load envelope",
+        &note,
+        &[
+            (Mark::Line(CARD_COLOR, 2), LEGEND_CARD),
+            (Mark::Line(LIMIT_COLOR, 1), LEGEND_ENVELOPE),
+            (Mark::Ring(LIMIT_COLOR), LEGEND_OUTSIDE),
+        ],
+    )?;
+    let kilo = |v: f64| v / 1e3;
+    let position = |deg: f64| unit.position(deg);
+    let card_points: Vec<(f64, f64)> = card
+        .crank_angle_deg()
+        .iter()
+        .zip(card.load_n())
+        .map(|(&deg, &w)| (position(deg), kilo(w)))
+        .collect();
+    let (load_lo, load_hi) = padded_range(card_points.iter().map(|p| p.1), 0.0);
+    // The envelope runs off to infinity at the dead centres (TF -> 0): the
+    // panel shows a band of the card's own span around it.
+    let span = (load_hi - load_lo).max(1.0);
+    let (lo, hi) = (load_lo - 0.6 * span, load_hi + 0.6 * span);
+    let (x_lo, x_hi) = padded_range(card_points.iter().map(|p| p.0), 0.03);
+    let mut chart = ChartBuilder::on(area)
+        .margin_top(TITLE_HEIGHT)
+        .margin_left(10)
+        .margin_right(25)
+        .x_label_area_size(44)
+        .y_label_area_size(68)
+        .build_cartesian_2d(x_lo..x_hi, lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("polished-rod position above the bottom of the stroke (m)")
+        .y_desc("polished-rod load (kN)")
+        .x_label_formatter(&|x| short_number(*x))
+        .y_label_formatter(&|y| short_number(*y))
+        .label_style(font(13, false, INK))
+        .axis_desc_style(font(14, false, INK))
+        .bold_line_style(GRID)
+        .max_light_lines(0)
+        .draw()?;
+    // One turn of the envelope, in crank-angle order: the up and the down
+    // stroke pass the same positions with different torque factors.
+    let mut limits = a.envelope.samples.clone();
+    limits.sort_by(|p, q| p.crank_angle_deg.total_cmp(&q.crank_angle_deg));
+    limits.dedup_by(|p, q| (p.crank_angle_deg - q.crank_angle_deg).abs() < 1e-9);
+    let inside = |v: f64| v > lo && v < hi;
+    for pick in [
+        (|l: &bpu_ssp_core::torque::LoadLimits| l.max_load_n) as fn(&_) -> Option<f64>,
+        |l| l.min_load_n,
+    ] {
+        let mut path: Vec<(f64, f64)> = Vec::new();
+        let mut flush = |path: &mut Vec<(f64, f64)>| -> Result<(), PlotError> {
+            if path.len() > 1 {
+                chart.draw_series(LineSeries::new(std::mem::take(path), LIMIT_COLOR.stroke_width(1)))?;
+            }
+            path.clear();
+            Ok(())
+        };
+        for l in &limits {
+            match pick(l).map(kilo).filter(|v| inside(*v)) {
+                Some(v) => path.push((position(l.crank_angle_deg), v)),
+                None => flush(&mut path)?,
+            }
+        }
+        flush(&mut path)?;
+    }
+    let mut closed = card_points.clone();
+    if card.closed_by_first_sample() {
+        if let Some(first) = card_points.first() {
+            closed.push(*first);
+        }
+    }
+    chart.draw_series(LineSeries::new(closed, CARD_COLOR.stroke_width(2)))?;
+    chart.draw_series(
+        crossings
+            .iter()
+            .filter_map(|&i| card_points.get(i))
+            .map(|&p| Circle::new(p, 5, LIMIT_COLOR.stroke_width(2))),
+    )?;
+    Ok(())
+}
+
+
+#[cfg(test)]
+mod tests {
+    use bpu_ssp_core::model::{LeverClass, Linkage, PumpingUnit, Rotation};
+    use bpu_ssp_core::torque::units::newtons;
+    use bpu_ssp_core::torque::{
+        analyse, simulate, Card, Counterbalance, CounterbalanceSource, Designation, RodSection, RodString,
+        Simulation, TorqueInput, Well,
+    };
+
+    use super::*;
+
+    const INCH: f64 = 0.0254;
+
+    /// A C-320D-256-120 on its 42 in hole (A 155, C 111.06, I 111.02,
+    /// H - G 135.99, P 132.01, R 42.01 in, as a manufacturer's catalogue
+    /// quotes it) pumping 1,200 m of 7/8 and 3/4 in rods.
+    fn case(moment_n_m: f64) -> (TorqueUnit, Card, TorqueAnalysis) {
+        let k = (111.02f64.powi(2) + 135.99f64.powi(2)).sqrt();
+        let unit = PumpingUnit {
+            linkage: Linkage {
+                crank_radius: 42.01 * INCH,
+                link_length: 132.01 * INCH,
+                base_length: k * INCH,
+                height: 135.99 * INCH,
+                rear_arm: 111.06 * INCH,
+            },
+            front_arm: 155.0 * INCH,
+        };
+        let unit = TorqueUnit::new(unit, LeverClass::I, Rotation::Clockwise, newtons(450.0)).unwrap();
+        let rods = RodString::new(vec![
+            RodSection::steel(400.0, 0.875 * INCH),
+            RodSection::steel(800.0, 0.75 * INCH),
+        ])
+        .unwrap();
+        let well = Well {
+            plunger_diameter_m: 1.25 * INCH,
+            fluid_level_m: 1_000.0,
+            fluid_density_kg_m3: 950.0,
+            tubing_head_pressure_pa: 3.0e5,
+            casing_head_pressure_pa: 1.0e5,
+            damping_per_s: 0.4,
+        };
+        let sim = Simulation {
+            strokes_per_minute: 7.0,
+            ..Simulation::DEFAULT
+        };
+        let s = simulate(&unit, &rods, &well, &sim).unwrap();
+        let card = Card::new(s.polished_rod_load_n, s.crank_angle_deg, s.time_s).unwrap();
+        let input = TorqueInput {
+            unit,
+            designation: Some(Designation::parse("C-320D-256-120").unwrap()),
+            gearbox_rating_n_m: None,
+            structure_rating_n: None,
+            card: card.clone(),
+            counterbalance: CounterbalanceSource::Declared(Counterbalance::new(moment_n_m, 0.0).unwrap()),
+            geometry_covariance: None,
+            load_noise_n: None,
+            articulating_inertia_kg_m2: None,
+            strokes_per_minute: None,
+            counterweights: None,
+        };
+        let analysis = analyse(&input).unwrap();
+        (unit, card, analysis)
+    }
+
+    #[test]
+    fn the_torque_plot_names_each_curve_and_rings_every_sample_outside_the_envelope() {
+        // Far too little counterbalance: the upstroke overloads the gearbox.
+        let (unit, card, analysis) = case(5_000.0);
+        assert!(!analysis.envelope.crossings().is_empty(), "the case must cross its envelope");
+        let svg = torque_plot_svg("Well W-1", &unit, &card, &analysis).unwrap();
+        for label in [
+            LEGEND_NET,
+            LEGEND_IDEAL,
+            LEGEND_ROD,
+            LEGEND_RATING,
+            LEGEND_CARD,
+            LEGEND_ENVELOPE,
+        ] {
+            assert!(svg.contains(label), "the legend names {label:?}");
+        }
+        let rings = svg.matches(r#"r="5""#).count();
+        // The legend's ring is one more.
+        assert_eq!(rings, analysis.envelope.crossings().len() + 1);
+        assert!(svg.contains("outside the envelope: the net torque exceeds the rating there"));
+    }
+
+    #[test]
+    fn a_card_inside_its_envelope_is_said_to_be_so_and_has_no_ring_but_the_legends() {
+        let (unit, card, analysis) = case(0.0);
+        let (unit, card, analysis) = {
+            let ideal = analysis.ideal.ideal.max_moment_n_m;
+            let _ = (unit, card);
+            case(ideal)
+        };
+        assert!(analysis.envelope.crossings().is_empty());
+        let svg = torque_plot_svg("Well W-1", &unit, &card, &analysis).unwrap();
+        assert_eq!(svg.matches(r#"r="5""#).count(), 1);
+        assert!(svg.contains("The whole card is inside the envelope"));
+    }
+}
