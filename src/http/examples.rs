@@ -224,3 +224,62 @@ pub fn error(code: &str, message: &str, field: Option<&str>) -> Value {
         None => json!({"error": {"code": code, "message": message}}),
     }
 }
+
+/// The C-320D-256-120 of the kinematics example on its 42 in hole, with
+/// the static card (36 samples every 10 deg from 12 o'clock) of 1,200 m of
+/// 7/8 and 3/4 in steel rods lifting from 1,000 m through a 1 1/4 in
+/// plunger, and a declared counterbalance.
+pub fn torque_request() -> Value {
+    use bpu_ssp_core::model::{LeverClass, PumpingUnit, Rotation};
+    use bpu_ssp_core::torque::{static_card, RodSection, RodString, TorqueUnit, Well};
+
+    let KinematicsRequest {
+        api_11e_in: Some(letters),
+        ..
+    } = serde_json::from_value(kinematics_request()).expect("the kinematics example")
+    else {
+        unreachable!("the kinematics example gives the letters")
+    };
+    let unit = PumpingUnit::try_from(&letters).expect("the example's letters make a unit");
+    let unit = TorqueUnit::new(unit, LeverClass::I, Rotation::Clockwise, 0.0).expect("a unit");
+    let inch = 0.0254;
+    let rods = RodString::new(vec![
+        RodSection::steel(400.0, 0.875 * inch),
+        RodSection::steel(800.0, 0.75 * inch),
+    ])
+    .expect("a rod string");
+    let well = Well {
+        plunger_diameter_m: 1.25 * inch,
+        fluid_level_m: 1_000.0,
+        fluid_density_kg_m3: 950.0,
+        tubing_head_pressure_pa: 3.0e5,
+        casing_head_pressure_pa: 1.0e5,
+        damping_per_s: 0.4,
+    };
+    let card = static_card(&unit, &rods, &well, 720).expect("the static card");
+    // Every 10 deg of API crank angle: the nearest of the card's samples.
+    let (mut angle, mut load) = (Vec::new(), Vec::new());
+    for k in 0..36 {
+        let target = 10.0 * k as f64;
+        let i = (0..card.crank_angle_deg.len())
+            .min_by(|&a, &b| {
+                let d = |i: usize| {
+                    (card.crank_angle_deg[i] - target)
+                        .rem_euclid(360.0)
+                        .min((target - card.crank_angle_deg[i]).rem_euclid(360.0))
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .expect("samples");
+        angle.push(target);
+        load.push((card.polished_rod_load_n[i] / 10.0).round() * 10.0);
+    }
+    json!({
+        "api_11e_in": letters,
+        "rotation": "clockwise",
+        "api_designation": "C-320D-256-120",
+        "counterbalance": {"max_moment_n_m": 45000.0, "offset_deg": 0.0},
+        "strokes_per_minute": 7.0,
+        "cycle": {"crank_angle_deg": angle, "polished_rod_load_n": load}
+    })
+}

@@ -62,6 +62,8 @@ docs are always open.",
         routes::plot::fit_plot,
         routes::tools::simulate,
         routes::tools::kinematics,
+        routes::tools::torque,
+        routes::tools::torque_plot,
         routes::ops::healthz,
         routes::ops::readyz,
         routes::ops::metrics,
@@ -70,7 +72,7 @@ docs are always open.",
     modifiers(&Rules, &Codes, &AlwaysSent, &CommonResponses, &ApiKeySecurity, &RequestId, &Servers, &Examples),
     tags(
         (name = "jobs", description = "Identification jobs: submit, poll, list, cancel, delete."),
-        (name = "tools", description = "Synchronous helpers: simulated cycles and the kinematic model."),
+        (name = "tools", description = "Synchronous helpers: simulated cycles, the kinematic model and the torque analysis of a known unit."),
         (name = "operations", description = "Liveness and readiness probes; Prometheus metrics."),
     )
 )]
@@ -94,6 +96,7 @@ impl Modify for Examples {
             ("Job", examples::job_succeeded()),
             ("SimulateRequest", examples::simulate_request()),
             ("KinematicsRequest", examples::kinematics_request()),
+            ("TorqueRequest", examples::torque_request()),
         ] {
             if let Some(RefOr::T(Schema::Object(o))) = components.schemas.get_mut(name) {
                 o.examples = vec![example];
@@ -454,6 +457,19 @@ pub fn answer_types() -> Vec<(&'static str, Through)> {
         ("Readiness", through::<Readiness>),
         ("SspIntervals", through::<SspIntervals>),
         ("TorqueFactorRow", through::<TorqueFactorRow>),
+        ("CounterbalanceUsed", through::<torque::CounterbalanceUsed>),
+        ("EnvelopeReport", through::<torque::EnvelopeReport>),
+        ("EnvelopeRow", through::<torque::EnvelopeRow>),
+        ("GearboxReport", through::<torque::GearboxReport>),
+        (
+            "IdealCounterbalanceReport",
+            through::<torque::IdealCounterbalanceReport>,
+        ),
+        ("TorqueExtreme", through::<torque::TorqueExtreme>),
+        ("TorqueReport", through::<torque::TorqueReport>),
+        ("TorqueRow", through::<torque::TorqueRow>),
+        ("TorqueTableRow", through::<torque::TorqueTableRow>),
+        ("WorkReport", through::<torque::WorkReport>),
     ]
 }
 

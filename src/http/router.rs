@@ -74,6 +74,8 @@ pub fn app(state: AppState) -> Router {
         .route("/v1/jobs/{id}/plot.svg", get(routes::plot::fit_plot))
         .route("/v1/simulate", post(routes::tools::simulate))
         .route("/v1/kinematics", post(routes::tools::kinematics))
+        .route("/v1/torque", post(routes::tools::torque))
+        .route("/v1/torque/plot.svg", post(routes::tools::torque_plot))
         .route_layer(middleware::from_fn_with_state(
             state.api_keys().clone(),
             auth::require_api_key,

@@ -88,7 +88,10 @@ fn panel_head(area: &Area, title: &str, note: &str, legend: &[(Mark, &str)]) -> 
             ))?,
             Mark::Dashed(c) => {
                 for k in [0, 9, 18] {
-                    area.draw(&PathElement::new(vec![(x + k, y), (x + k + 5, y)], c.stroke_width(1)))?;
+                    area.draw(&PathElement::new(
+                        vec![(x + k, y), (x + k + 5, y)],
+                        c.stroke_width(1),
+                    ))?;
                 }
             }
             Mark::Ring(c) => area.draw(&Circle::new((x + MARK_WIDTH / 2, y), 5, c.stroke_width(2)))?,
@@ -116,7 +119,7 @@ pub fn torque_plot_svg(
         let (header, rest) = root.split_vertically(HEADER_HEIGHT);
         let (torque, card_area) = rest.split_vertically(TORQUE_HEIGHT);
         draw_header(&header, caption, analysis)?;
-        draw_torque(&torque, analysis)?;
+        draw_torque(&torque, analysis, card.closed_by_first_sample())?;
         draw_card(&card_area, unit, card, analysis)?;
         root.present()?;
     }
@@ -160,7 +163,11 @@ fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis) -> Result<(), Plo
         (LEFT, 42),
     )?;
     area.draw_text(&extreme_line("Peak", &a.peak), &font(14, false, INK), (LEFT, 68))?;
-    area.draw_text(&extreme_line("Minimum", &a.minimum), &font(14, false, INK), (LEFT, 88))?;
+    area.draw_text(
+        &extreme_line("Minimum", &a.minimum),
+        &font(14, false, INK),
+        (LEFT, 88),
+    )?;
     let cb = &a.counterbalance;
     let source = match &cb.fit {
         Some(f) => format!(
@@ -233,14 +240,18 @@ fn turns_of(points: impl Iterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
 
 type TorqueChart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<CrankAxis, RangedCoordf64>>;
 
-fn lines(chart: &mut TorqueChart<'_, '_>, paths: Vec<Vec<(f64, f64)>>, style: ShapeStyle) -> Result<(), PlotError> {
+fn lines(
+    chart: &mut TorqueChart<'_, '_>,
+    paths: Vec<Vec<(f64, f64)>>,
+    style: ShapeStyle,
+) -> Result<(), PlotError> {
     for path in paths {
         chart.draw_series(LineSeries::new(path, style))?;
     }
     Ok(())
 }
 
-fn draw_torque(area: &Area, a: &TorqueAnalysis) -> Result<(), PlotError> {
+fn draw_torque(area: &Area, a: &TorqueAnalysis, closed: bool) -> Result<(), PlotError> {
     panel_head(
         area,
         "Gearbox torque over crank angle",
@@ -292,7 +303,10 @@ fn draw_torque(area: &Area, a: &TorqueAnalysis) -> Result<(), PlotError> {
         .bold_line_style(GRID)
         .max_light_lines(0)
         .draw()?;
-    chart.draw_series(LineSeries::new(vec![(0.0, 0.0), (360.0, 0.0)], GUIDE.stroke_width(1)))?;
+    chart.draw_series(LineSeries::new(
+        vec![(0.0, 0.0), (360.0, 0.0)],
+        GUIDE.stroke_width(1),
+    ))?;
     for r in [rating, -rating] {
         chart.draw_series(DashedLineSeries::new(
             vec![(0.0, r), (360.0, r)],
@@ -301,17 +315,46 @@ fn draw_torque(area: &Area, a: &TorqueAnalysis) -> Result<(), PlotError> {
             LIMIT_COLOR.stroke_width(1),
         ))?;
     }
+    // A card of one turn closed by its first sample runs on to 360 deg.
+    let closing = closed.then(|| a.samples.first()).flatten();
     let series = |f: &dyn Fn(&bpu_ssp_core::torque::TorqueSample) -> f64| {
-        turns_of(a.samples.iter().map(|s| (s.crank_angle_deg, kilo(f(s)))))
+        // After the last sample the first comes again, a turn on unless
+        // the record wrapped past 360 deg on the way.
+        let end = closing.map(|s| {
+            let last = a.samples.last().map_or(0.0, |l| l.crank_angle_deg);
+            let turn = if last > s.crank_angle_deg { 360.0 } else { 0.0 };
+            (s.crank_angle_deg + turn, kilo(f(s)))
+        });
+        turns_of(
+            a.samples
+                .iter()
+                .map(|s| (s.crank_angle_deg, kilo(f(s))))
+                .chain(end),
+        )
     };
-    lines(&mut chart, series(&|s| s.counterbalance_torque_n_m), COUNTERBALANCE_COLOR.stroke_width(1))?;
-    lines(&mut chart, series(&|s| s.rod_torque_n_m), ROD_COLOR.stroke_width(1))?;
+    lines(
+        &mut chart,
+        series(&|s| s.counterbalance_torque_n_m),
+        COUNTERBALANCE_COLOR.stroke_width(1),
+    )?;
+    lines(
+        &mut chart,
+        series(&|s| s.rod_torque_n_m),
+        ROD_COLOR.stroke_width(1),
+    )?;
     lines(&mut chart, series(&ideal_net), IDEAL_COLOR.stroke_width(2))?;
-    lines(&mut chart, series(&|s| s.net_torque_n_m), NET_COLOR.stroke_width(2))?;
+    lines(
+        &mut chart,
+        series(&|s| s.net_torque_n_m),
+        NET_COLOR.stroke_width(2),
+    )?;
     for e in [&a.peak, &a.minimum] {
         let (lo, hi) = e.interval_95_n_m;
         let x = e.crank_angle_deg;
-        chart.draw_series(LineSeries::new(vec![(x, kilo(lo)), (x, kilo(hi))], NET_COLOR.stroke_width(3)))?;
+        chart.draw_series(LineSeries::new(
+            vec![(x, kilo(lo)), (x, kilo(hi))],
+            NET_COLOR.stroke_width(3),
+        ))?;
         chart.draw_series(std::iter::once(
             EmptyElement::at((x, kilo(e.net_torque_n_m)))
                 + Circle::new((0, 0), 4, NET_COLOR.filled())
@@ -420,7 +463,6 @@ fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) ->
     Ok(())
 }
 
-
 #[cfg(test)]
 mod tests {
     use bpu_ssp_core::model::{LeverClass, Linkage, PumpingUnit, Rotation};
@@ -490,7 +532,10 @@ mod tests {
     fn the_torque_plot_names_each_curve_and_rings_every_sample_outside_the_envelope() {
         // Far too little counterbalance: the upstroke overloads the gearbox.
         let (unit, card, analysis) = case(5_000.0);
-        assert!(!analysis.envelope.crossings().is_empty(), "the case must cross its envelope");
+        assert!(
+            !analysis.envelope.crossings().is_empty(),
+            "the case must cross its envelope"
+        );
         let svg = torque_plot_svg("Well W-1", &unit, &card, &analysis).unwrap();
         for label in [
             LEGEND_NET,

@@ -23,3 +23,4 @@ mod openapi;
 mod plot;
 mod robustness;
 mod stores;
+mod torque;

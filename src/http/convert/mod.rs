@@ -9,6 +9,7 @@
 pub mod job_request;
 pub mod job_view;
 pub mod tools;
+pub mod torque;
 
 use bpu_ssp_core::identify::Source as CoreSource;
 use bpu_ssp_core::model::{LeverClass, Rotation, Stroke, TiltConvention, UnitType};

@@ -5,10 +5,15 @@ use axum::extract::State;
 use axum::Json;
 use bpu_ssp_core::synthetic::Synthetic;
 
+use axum::http::{header, HeaderValue};
+use axum::response::{IntoResponse, Response};
+
 use crate::http::convert::tools::{simulated_job, KinematicsJob};
+use crate::http::convert::torque::TorqueJob;
 use crate::http::error::ApiError;
 use crate::http::examples;
 use crate::http::extract::ApiJson;
+use crate::http::wire::torque::{TorqueReport, TorqueRequest};
 use crate::http::wire::{ErrorBody, JobRequest, KinematicsRequest, KinematicsResponse, SimulateRequest};
 use crate::http::AppState;
 
@@ -83,4 +88,81 @@ pub async fn kinematics(
         .await
         .map_err(ApiError::Internal)?;
     Ok(Json(response))
+}
+
+/// Net gearbox torque of a known unit from a card.
+///
+/// For an engineer with the nameplate: the unit in metres (`ssp`) or by
+/// its API 11E letters (`api_11e_in`), optionally its designation, and a
+/// card (crank angle and polished-rod load per sample, optionally times
+/// and motor power). The answer, in API Spec 11E's convention `T = TF (W -
+/// SU) - M sin(theta + tau)` with theta from 12 o'clock in the direction
+/// of rotation: the torque per sample and every 15 deg, the peak and the
+/// minimum with standard errors and 95 % intervals (from the load
+/// channel's noise; a nameplate carries no uncertainty of its own), the
+/// gearbox loading and the probability of exceeding the rating, the
+/// counterbalance (declared, or estimated from motor power by Rowlan,
+/// McCoy and Podio's method), the ideal counterbalance, the permissible
+/// load envelope, and the polished rod's work and power. The same analysis
+/// as a job's.
+#[utoipa::path(
+    post,
+    path = "/v1/torque",
+    tag = "tools",
+    request_body(content = TorqueRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The torque analysis.", body = TorqueReport),
+        (status = 422, description = "A field breaks a rule.", body = ErrorBody,
+         example = json!(examples::error("invalid_field",
+            "must have one load per crank angle: 10 given for 12 crank angles", Some("cycle.polished_rod_load_n")))),
+    )
+)]
+pub async fn torque(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<TorqueRequest>,
+) -> Result<Json<TorqueReport>, ApiError> {
+    let job = TorqueJob::try_from(request)?;
+    let report = state
+        .runner()
+        .compute(move || job.report())
+        .await
+        .map_err(ApiError::Internal)??;
+    Ok(Json(report))
+}
+
+/// The torque plot of a known unit's card, as SVG.
+///
+/// The body of `POST /v1/torque`; the answer is one page: the net, rod
+/// and counterbalance torque over API 11E's crank angle with the rating's
+/// lines and the net torque under the ideal counterbalance, and the card
+/// inside its permissible load envelope, the samples outside it ringed.
+/// Open it in a browser, or `curl -o torque.svg`.
+#[utoipa::path(
+    post,
+    path = "/v1/torque/plot.svg",
+    tag = "tools",
+    request_body(content = TorqueRequest, content_type = "application/json"),
+    responses(
+        (status = 200, description = "The torque plot (an SVG document).", content_type = "image/svg+xml", body = String),
+        (status = 422, description = "A field breaks a rule.", body = ErrorBody,
+         example = json!(examples::error("invalid_field",
+            "is required without cycle.motor_power_w: give the cranks' max_moment_n_m and offset_deg, or the motor's power with cycle.time_s to estimate them",
+            Some("counterbalance")))),
+    )
+)]
+pub async fn torque_plot(
+    State(state): State<AppState>,
+    ApiJson(request): ApiJson<TorqueRequest>,
+) -> Result<Response, ApiError> {
+    let job = TorqueJob::try_from(request)?;
+    let svg = state
+        .runner()
+        .compute(move || job.plot())
+        .await
+        .map_err(ApiError::Internal)??;
+    Ok((
+        [(header::CONTENT_TYPE, HeaderValue::from_static("image/svg+xml"))],
+        svg,
+    )
+        .into_response())
 }

@@ -17,6 +17,7 @@
 
 mod jobs;
 mod tools;
+pub mod torque;
 pub mod whole;
 
 pub use jobs::*;

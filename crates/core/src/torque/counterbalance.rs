@@ -125,7 +125,7 @@ impl MotorPower {
         }
         if !(efficiency > 0.0 && efficiency <= 1.0) {
             return Err(InputError::new(
-                "motor.efficiency",
+                "motor_efficiency",
                 format!("must be above 0 and at most 1, got {efficiency}"),
             ));
         }
@@ -817,7 +817,7 @@ mod tests {
         assert_eq!((e.field, e.index), (POWER_FIELD, Some(1)));
         assert_eq!(
             MotorPower::new(vec![1.0], 1.5).unwrap_err().field,
-            "motor.efficiency"
+            "motor_efficiency"
         );
         let u = unit(LeverClass::I);
         let c = card(&u, 100);

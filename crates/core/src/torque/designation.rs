@@ -22,7 +22,7 @@ use crate::model::{LeverClass, UnitType};
 use super::units::{newton_metres, newtons, METRES_PER_INCH};
 
 /// The field of the API that holds a designation.
-pub const DESIGNATION_FIELD: &str = "unit.api_designation";
+pub const DESIGNATION_FIELD: &str = "api_designation";
 
 /// Largest peak torque rating accepted (thousands of in-lb): well above the
 /// largest catalogued gear reducers, so that a rating beyond it is a typing

@@ -65,7 +65,7 @@ impl TorqueUnit {
             .map_err(|e| InputError::new(ssp_field(e.field), e.rule))?;
         if !(structural_unbalance_n.is_finite() && structural_unbalance_n.abs() <= MAX_LOAD_N) {
             return Err(InputError::new(
-                "unit.structural_unbalance_n",
+                "structural_unbalance_n",
                 format!("must be a finite number between -{MAX_LOAD_N} and {MAX_LOAD_N} N, got {structural_unbalance_n}"),
             ));
         }

@@ -1,0 +1,335 @@
+//! The torque analysis on the wire: `POST /v1/torque`'s body and answer,
+//! in API Spec 11E's conventions and SI units, with the inch-pound twins
+//! (in-lb, lb) that field software shows beside the headline figures.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::{Api11eIn, CrankAngleReferenceName, LeverClassName, RotationName, Ssp, UnitClassName};
+
+/// The cranks' counterbalance in API 11E's sign: `T_net = TF (W - SU) - M
+/// sin(theta + tau)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CounterbalanceSpec {
+    /// M, the maximum moment of cranks and counterweights (N m, 0 to
+    /// 2,000,000): their gravity torque when their centre of gravity is
+    /// level with the crankshaft.
+    #[schema(example = 47000.0)]
+    pub max_moment_n_m: f64,
+    /// tau, the offset of that centre of gravity from the crank pin (deg,
+    /// -360 to 360), positive when it leads the pin in the direction of
+    /// rotation: 0 on conventional cranks, near 180 on Class III units.
+    #[serde(default)]
+    #[schema(example = 0.0)]
+    pub offset_deg: f64,
+}
+
+/// The record of one or more turns: crank angle and polished-rod load per
+/// sample, optionally time and motor power.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TorqueCycle {
+    /// Crank angle per sample (deg), counted from `crank_angle_reference`
+    /// in the direction of rotation; it may run on over several turns.
+    pub crank_angle_deg: Vec<f64>,
+    /// The load cell's reading per sample (N); give this or
+    /// `polished_rod_load_lbf`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polished_rod_load_n: Option<Vec<f64>>,
+    /// The load per sample in pounds-force, as field dynamometers record
+    /// it; give this or `polished_rod_load_n`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polished_rod_load_lbf: Option<Vec<f64>>,
+    /// Time per sample (s), for the crank's speed, the polished-rod power,
+    /// the strokes per minute, the inertia term and motor power.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<Vec<f64>>,
+    /// The motor's input power per sample (W), negative while it
+    /// generates: with `time_s`, the counterbalance is estimated from it
+    /// (Rowlan, McCoy and Podio's second method) unless `counterbalance`
+    /// is given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor_power_w: Option<Vec<f64>>,
+}
+
+/// Body of `POST /v1/torque`: a known unit and a card.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TorqueRequest {
+    /// The unit in metres; give either this or `api_11e_in`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ssp: Option<Ssp>,
+    /// The unit by its API Spec 11E letters in inches; give either this or
+    /// `ssp`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub api_11e_in: Option<Api11eIn>,
+    /// The unit's type, so its lever class; default the designation's
+    /// class, else `conventional` (Class I).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unit_class: Option<UnitClassName>,
+    /// The direction the unit turns, seen with the well on the right;
+    /// default clockwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<RotationName>,
+    /// Where `cycle.crank_angle_deg` is counted from: `api` (default, 12
+    /// o'clock, as API 11E counts) or `bdc` (the horsehead's bottom).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crank_angle_reference: Option<CrankAngleReferenceName>,
+    /// The unit's API 11E designation, e.g. `C-320D-256-120`: class,
+    /// gearbox rating (thousands of in-lb), structure rating (hundreds of
+    /// lb) and stroke (in).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = "C-320D-256-120")]
+    pub api_designation: Option<String>,
+    /// The gear reducer's peak torque rating (N m); overrides the
+    /// designation's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gearbox_rating_n_m: Option<f64>,
+    /// The structure's rating (N); overrides the designation's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub structure_rating_n: Option<f64>,
+    /// SU, the force at the polished rod that holds the beam level with
+    /// the pitmans off (N), positive when the horsehead side is heavier;
+    /// default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub structural_unbalance_n: Option<f64>,
+    /// The counterbalance; without it, estimated from
+    /// `cycle.motor_power_w`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterbalance: Option<CounterbalanceSpec>,
+    /// The efficiency of motor and drive (above 0, at most 1) that turns
+    /// motor power into crank torque; default 0.85, said in the warnings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor_efficiency: Option<f64>,
+    /// The beam's articulating inertia (kg m^2): with `cycle.time_s`, the
+    /// articulating-inertia torque joins the net torque.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub articulating_inertia_kg_m2: Option<f64>,
+    /// Strokes per minute (0.1 to 30), when the card has no times.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strokes_per_minute: Option<f64>,
+    /// The load channel's noise (N, standard deviation); default estimated
+    /// from the card.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_noise_n: Option<f64>,
+    /// The record.
+    pub cycle: TorqueCycle,
+}
+
+/// The torque at one crank angle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct TorqueRow {
+    /// API 11E's crank angle (deg, from 12 o'clock in the direction of
+    /// rotation).
+    pub crank_angle_deg: f64,
+    /// The polished-rod load W (N).
+    pub polished_rod_load_n: f64,
+    /// API 11E's torque factor (m per rad), positive while the rod rises.
+    pub torque_factor_m: f64,
+    /// `TF (W - SU)` (N m).
+    pub rod_torque_n_m: f64,
+    /// `-M sin(theta + tau)` (N m).
+    pub counterbalance_torque_n_m: f64,
+    /// The articulating-inertia term (N m), when it is included.
+    pub articulating_inertia_torque_n_m: Option<f64>,
+    /// Their sum (N m): positive while the gear reducer drives the crank.
+    pub net_torque_n_m: f64,
+}
+
+/// A row of the torque table every 15 deg, with the inch-pound twins.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct TorqueTableRow {
+    /// API 11E's crank angle (deg): 0, 15, ..., 345.
+    pub crank_angle_deg: f64,
+    /// The polished-rod load W (N), from the card at that angle.
+    pub polished_rod_load_n: f64,
+    /// API 11E's torque factor (m per rad).
+    pub torque_factor_m: f64,
+    /// `TF (W - SU)` (N m).
+    pub rod_torque_n_m: f64,
+    /// `-M sin(theta + tau)` (N m).
+    pub counterbalance_torque_n_m: f64,
+    /// The articulating-inertia term (N m), when it is included.
+    pub articulating_inertia_torque_n_m: Option<f64>,
+    /// Net torque (N m).
+    pub net_torque_n_m: f64,
+    /// The load (lb).
+    pub polished_rod_load_lb: f64,
+    /// The torque factor (in).
+    pub torque_factor_in: f64,
+    /// The net torque (in-lb).
+    pub net_torque_in_lb: f64,
+}
+
+/// The peak or the minimum of the net torque.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct TorqueExtreme {
+    /// The estimate (N m): the smoothed curve's extreme.
+    pub net_torque_n_m: f64,
+    /// The same (in-lb).
+    pub net_torque_in_lb: f64,
+    /// Where (API crank angle, deg).
+    pub crank_angle_deg: f64,
+    /// Its standard error (N m), from the geometry's covariance and the
+    /// load's noise.
+    pub std_error_n_m: f64,
+    /// Its 95 % interval (N m): `[low, high]`.
+    #[schema(min_items = 2, max_items = 2)]
+    pub interval_95_n_m: [f64; 2],
+    /// The extreme sample's own net torque (N m).
+    pub sample_net_torque_n_m: f64,
+    /// That sample's index.
+    pub sample_index: usize,
+}
+
+/// How hard the gear reducer works.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct GearboxReport {
+    /// The rating (N m).
+    pub rating_n_m: f64,
+    /// The rating (in-lb).
+    pub rating_in_lb: f64,
+    /// The larger of the peak and minus the minimum, in % of the rating.
+    pub loading_percent: f64,
+    /// The probability that the peak exceeds the rating.
+    pub probability_peak_exceeds: f64,
+    /// The probability that the minimum lies below minus the rating.
+    pub probability_minimum_exceeds: f64,
+    /// The probability that either does.
+    pub probability_exceeds: f64,
+}
+
+/// Where the counterbalance came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum CounterbalanceSourceName {
+    /// Given in the request.
+    Declared,
+    /// Estimated from motor power.
+    Estimated,
+}
+
+/// The counterbalance the analysis used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct CounterbalanceUsed {
+    /// M (N m).
+    pub max_moment_n_m: f64,
+    /// M (in-lb).
+    pub max_moment_in_lb: f64,
+    /// tau (deg).
+    pub offset_deg: f64,
+    /// `declared` or `estimated`.
+    pub source: CounterbalanceSourceName,
+    /// M's standard error (N m), when estimated.
+    pub max_moment_std_error_n_m: Option<f64>,
+    /// tau's standard error (deg), when estimated.
+    pub offset_std_error_deg: Option<f64>,
+    /// M's 95 % interval (N m), `[low, high]`, when estimated.
+    #[schema(min_items = 2, max_items = 2)]
+    pub max_moment_interval_95_n_m: Option<[f64; 2]>,
+    /// SU used (N).
+    pub structural_unbalance_n: f64,
+    /// The counterbalance effect (N): the polished-rod load the
+    /// counterweights balance with the crank at 90 deg.
+    pub effect_n: Option<f64>,
+    /// The same (lb).
+    pub effect_lb: Option<f64>,
+}
+
+/// The counterbalance that minimises the peak net torque.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct IdealCounterbalanceReport {
+    /// M (N m), tau kept.
+    pub max_moment_n_m: f64,
+    /// M (in-lb).
+    pub max_moment_in_lb: f64,
+    /// Ideal less present M (N m).
+    pub change_n_m: f64,
+    /// The peak |net torque| it gives (N m).
+    pub peak_net_torque_n_m: f64,
+    /// The peak |net torque| now (N m).
+    pub present_peak_net_torque_n_m: f64,
+    /// Its counterbalance effect (N).
+    pub effect_n: Option<f64>,
+}
+
+/// The loads that keep the net torque within the rating at one angle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct EnvelopeRow {
+    /// API crank angle (deg).
+    pub crank_angle_deg: f64,
+    /// The largest permitted load (N); null where any is (a dead centre).
+    pub max_load_n: Option<f64>,
+    /// The smallest permitted load (N); null where any is.
+    pub min_load_n: Option<f64>,
+}
+
+/// The permissible load envelope.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct EnvelopeReport {
+    /// Every 15 deg.
+    pub table: Vec<EnvelopeRow>,
+    /// The samples whose load is above the largest permitted.
+    pub samples_above: Vec<usize>,
+    /// The samples whose load is below the smallest permitted.
+    pub samples_below: Vec<usize>,
+}
+
+/// Work and power of the polished rod.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct WorkReport {
+    /// Whole turns integrated over.
+    pub turns: usize,
+    /// The card's area per stroke (J).
+    pub polished_rod_work_per_stroke_j: f64,
+    /// The net torque's integral over crank angle per stroke (J): equal to
+    /// the card's area over whole turns, the counterbalance term
+    /// integrating to zero.
+    pub net_torque_work_per_stroke_j: f64,
+    /// The crank-angle mean of the net torque (N m).
+    pub mean_net_torque_n_m: f64,
+    /// Strokes per minute, from the times (or as given).
+    pub strokes_per_minute: Option<f64>,
+    /// Polished-rod power (W).
+    pub polished_rod_power_w: Option<f64>,
+}
+
+/// The torque analysis of one card.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct TorqueReport {
+    /// The unit's lever class.
+    pub lever_class: LeverClassName,
+    /// Its rotation, seen with the well on the right.
+    pub rotation: RotationName,
+    /// Per sample, in the record's order.
+    pub samples: Vec<TorqueRow>,
+    /// Every 15 deg, as API 11E lays out its tables.
+    pub table: Vec<TorqueTableRow>,
+    /// The peak net torque.
+    pub peak: TorqueExtreme,
+    /// The minimum net torque.
+    pub minimum: TorqueExtreme,
+    /// The gearbox's loading.
+    pub gearbox: GearboxReport,
+    /// The structure's rating (N), if known.
+    pub structure_rating_n: Option<f64>,
+    /// The largest load in % of it.
+    pub structure_loading_percent: Option<f64>,
+    /// The counterbalance used.
+    pub counterbalance: CounterbalanceUsed,
+    /// The ideal counterbalance.
+    pub ideal_counterbalance: IdealCounterbalanceReport,
+    /// The permissible load envelope.
+    pub envelope: EnvelopeReport,
+    /// Work and power.
+    pub work: WorkReport,
+    /// The load channel's noise used (N).
+    pub load_noise_n: f64,
+    /// Whether it was estimated from the card.
+    pub load_noise_estimated: bool,
+    /// Whether the articulating-inertia torque is in the net torque.
+    pub inertia_included: bool,
+    /// What the engineer should know.
+    pub warnings: Vec<String>,
+}
