@@ -217,6 +217,10 @@ pub struct ResultRecord {
     /// kept before it was computed, which read back without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizontal_offset_std_m: Option<f64>,
+    /// The covariance of [L, P, H, L_B] (m^2); absent from the results kept
+    /// before it was, which read back without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_covariance_m2: Option<[[f64; 4]; 4]>,
     /// Noise: beam angle, crank angle (deg).
     pub noise: Option<(f64, f64)>,
     /// The verdict and its reasons.
@@ -435,6 +439,7 @@ impl From<&JobResult> for ResultRecord {
             estimated: (i.offset_estimated, i.rotation_estimated),
             uncertainty: i.uncertainty.map(|u| (u.lengths, u.front_arm, u.bdc_reading_deg)),
             horizontal_offset_std_m: i.uncertainty.and_then(|u| u.horizontal_offset),
+            length_covariance_m2: i.uncertainty.and_then(|u| u.length_covariance),
             noise: i.noise.map(|n| (n.beam_angle_deg, n.crank_angle_deg)),
             quality: (i.quality.verdict.as_str().into(), i.quality.reasons.clone()),
             warnings: i.warnings.clone(),
@@ -489,6 +494,7 @@ impl ResultRecord {
                         horizontal_offset: self.horizontal_offset_std_m,
                         front_arm,
                         bdc_reading_deg,
+                        length_covariance: self.length_covariance_m2,
                     }),
                 noise: self.noise.map(|(t, p)| NoiseEstimate {
                     beam_angle_deg: t,

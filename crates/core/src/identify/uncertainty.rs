@@ -34,6 +34,12 @@ pub struct Uncertainty {
     pub front_arm: Option<f64>,
     /// Of the crank-angle reading at BDC (deg); 0 when it was declared.
     pub bdc_reading_deg: f64,
+    /// The covariance of `[L, P, H, L_B]` (m^2) that the standard errors
+    /// above come from ([`length_covariance`]): what a quantity computed
+    /// from several lengths needs (the torque factor, the net torque's
+    /// peak), as their strong correlation makes the standard errors alone
+    /// misstate it. `None` for a result kept by a build before it was.
+    pub length_covariance: Option<[[f64; 4]; 4]>,
 }
 
 impl Uncertainty {
@@ -167,6 +173,7 @@ pub fn uncertainty(
         horizontal_offset: Some(se(horizontal_offset_variance(&fit.linkage, &cov))),
         front_arm: front_arm_std,
         bdc_reading_deg: bdc_reading_std_deg(fit, class),
+        length_covariance: Some(cov),
     }
 }
 

@@ -94,6 +94,7 @@ pub mod card;
 pub mod counterbalance;
 pub mod designation;
 pub mod envelope;
+pub mod identified;
 pub mod net;
 pub mod peak;
 pub mod rod_string;
@@ -110,6 +111,7 @@ pub use counterbalance::{
 };
 pub use designation::{Designation, DesignationError, DesignationPart};
 pub use envelope::{load_limits, permissible_load, LoadLimits, PermissibleLoad};
+pub use identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 pub use net::{net_torque, torque_table, Counterbalance, TorqueSample, TorqueUnit};
 pub use peak::{extremes, gearbox_loading, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty};
 pub use rod_string::{simulate, static_card, RodSection, RodString, SimulatedCard, Simulation, Well};
