@@ -91,6 +91,7 @@
 
 pub mod analysis;
 pub mod card;
+pub mod channels;
 pub mod counterbalance;
 pub mod designation;
 pub mod envelope;
@@ -105,6 +106,7 @@ pub use analysis::{
     analyse, CounterbalanceReport, CounterbalanceSource, IdealReport, TorqueAnalysis, TorqueInput,
 };
 pub use card::Card;
+pub use channels::{load_channels, LoadChannels, LoadModel};
 pub use counterbalance::{
     counterbalance_effect_n, fit_from_motor_power, ideal_counterbalance, CounterbalanceFit, Counterweight,
     CounterweightLayout, Cranks, IdealCounterbalance, MotorPower,
