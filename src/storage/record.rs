@@ -342,6 +342,10 @@ pub struct ResultRecord {
     /// kept before it was computed, which read back without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub horizontal_offset_std_m: Option<f64>,
+    /// The covariance of [L, P, H, L_B] (m^2); absent from the results kept
+    /// before it was, which read back without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_covariance_m2: Option<[[f64; 4]; 4]>,
     /// The noise found in the record.
     pub noise: Option<NoiseRecord>,
     /// The verdict and its reasons.
@@ -651,6 +655,7 @@ impl From<&JobResult> for ResultRecord {
                 bdc_reading_deg: u.bdc_reading_deg,
             }),
             horizontal_offset_std_m: i.uncertainty.and_then(|u| u.horizontal_offset),
+            length_covariance_m2: i.uncertainty.and_then(|u| u.length_covariance),
             noise: i.noise.map(|n| NoiseRecord {
                 beam_angle_deg: n.beam_angle_deg,
                 crank_angle_deg: n.crank_angle_deg,
@@ -716,6 +721,7 @@ impl ResultRecord {
                     horizontal_offset: self.horizontal_offset_std_m,
                     front_arm: u.front_arm_m,
                     bdc_reading_deg: u.bdc_reading_deg,
+                    length_covariance: self.length_covariance_m2,
                 }),
                 noise: self.noise.map(|n| NoiseEstimate {
                     beam_angle_deg: n.beam_angle_deg,

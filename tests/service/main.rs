@@ -24,4 +24,5 @@ mod plot;
 mod robustness;
 mod stores;
 mod tenants;
+mod torque;
 mod upgrades;

@@ -91,9 +91,11 @@
 
 pub mod analysis;
 pub mod card;
+pub mod channels;
 pub mod counterbalance;
 pub mod designation;
 pub mod envelope;
+pub mod identified;
 pub mod net;
 pub mod peak;
 pub mod rod_string;
@@ -104,12 +106,14 @@ pub use analysis::{
     analyse, CounterbalanceReport, CounterbalanceSource, IdealReport, TorqueAnalysis, TorqueInput,
 };
 pub use card::Card;
+pub use channels::{load_channels, LoadChannels, LoadModel};
 pub use counterbalance::{
     counterbalance_effect_n, fit_from_motor_power, ideal_counterbalance, CounterbalanceFit, Counterweight,
     CounterweightLayout, Cranks, IdealCounterbalance, MotorPower,
 };
 pub use designation::{Designation, DesignationError, DesignationPart};
 pub use envelope::{load_limits, permissible_load, LoadLimits, PermissibleLoad};
+pub use identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 pub use net::{net_torque, torque_table, Counterbalance, TorqueSample, TorqueUnit};
 pub use peak::{extremes, gearbox_loading, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty};
 pub use rod_string::{simulate, static_card, RodSection, RodString, SimulatedCard, Simulation, Well};
