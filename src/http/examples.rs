@@ -228,7 +228,7 @@ pub fn error(code: &str, message: &str, field: Option<&str>) -> Value {
 /// plunger, and a declared counterbalance.
 pub fn torque_request() -> Value {
     use bpu_ssp_core::model::{LeverClass, PumpingUnit, Rotation};
-    use bpu_ssp_core::torque::{static_card, RodSection, RodString, TorqueUnit, Well};
+    use bpu_ssp_core::torque::{static_card, RodString, TorqueUnit, Well};
 
     let KinematicsRequest {
         api_11e_in: Some(letters),
@@ -239,20 +239,7 @@ pub fn torque_request() -> Value {
     };
     let unit = PumpingUnit::try_from(&letters).expect("the example's letters make a unit");
     let unit = TorqueUnit::new(unit, LeverClass::I, Rotation::Clockwise, 0.0).expect("a unit");
-    let inch = 0.0254;
-    let rods = RodString::new(vec![
-        RodSection::steel(400.0, 0.875 * inch),
-        RodSection::steel(800.0, 0.75 * inch),
-    ])
-    .expect("a rod string");
-    let well = Well {
-        plunger_diameter_m: 1.25 * inch,
-        fluid_level_m: 1_000.0,
-        fluid_density_kg_m3: 950.0,
-        tubing_head_pressure_pa: 3.0e5,
-        casing_head_pressure_pa: 1.0e5,
-        damping_per_s: 0.4,
-    };
+    let (rods, well) = (RodString::example(), Well::EXAMPLE);
     let card = static_card(&unit, &rods, &well, 720).expect("the static card");
     // Every 10 deg of API crank angle: the nearest of the card's samples.
     let (mut angle, mut load) = (Vec::new(), Vec::new());

@@ -468,8 +468,8 @@ mod tests {
     use bpu_ssp_core::model::{LeverClass, Linkage, PumpingUnit, Rotation};
     use bpu_ssp_core::torque::units::newtons;
     use bpu_ssp_core::torque::{
-        analyse, simulate, Card, Counterbalance, CounterbalanceSource, Designation, RodSection, RodString,
-        Simulation, TorqueInput, Well,
+        analyse, simulate, Card, Counterbalance, CounterbalanceSource, Designation, RodString, Simulation,
+        TorqueInput, Well,
     };
 
     use super::*;
@@ -492,19 +492,7 @@ mod tests {
             front_arm: 155.0 * INCH,
         };
         let unit = TorqueUnit::new(unit, LeverClass::I, Rotation::Clockwise, newtons(450.0)).unwrap();
-        let rods = RodString::new(vec![
-            RodSection::steel(400.0, 0.875 * INCH),
-            RodSection::steel(800.0, 0.75 * INCH),
-        ])
-        .unwrap();
-        let well = Well {
-            plunger_diameter_m: 1.25 * INCH,
-            fluid_level_m: 1_000.0,
-            fluid_density_kg_m3: 950.0,
-            tubing_head_pressure_pa: 3.0e5,
-            casing_head_pressure_pa: 1.0e5,
-            damping_per_s: 0.4,
-        };
+        let (rods, well) = (RodString::example(), Well::EXAMPLE);
         let sim = Simulation {
             strokes_per_minute: 7.0,
             ..Simulation::DEFAULT

@@ -9,8 +9,8 @@ use bpu_ssp_core::model::{LeverClass, Linkage, PumpingUnit, Rotation};
 use bpu_ssp_core::torque::rod_string::motor_power_from_torque;
 use bpu_ssp_core::torque::units::{newtons, pounds};
 use bpu_ssp_core::torque::{
-    crank_motion, net_torque, simulate, Counterbalance, RodSection, RodString, SimulatedCard, Simulation,
-    TorqueUnit, Well,
+    crank_motion, net_torque, simulate, Counterbalance, RodString, SimulatedCard, Simulation, TorqueUnit,
+    Well,
 };
 use serde_json::{json, Value};
 
@@ -49,19 +49,7 @@ fn unit_of(letters: &Value) -> PumpingUnit {
 /// The card of the rod-string model (Gibbs' damped wave equation) for a
 /// string of 1,200 m lifting from 1,000 m, at 7 strokes per minute.
 fn card(unit: &TorqueUnit) -> SimulatedCard {
-    let rods = RodString::new(vec![
-        RodSection::steel(400.0, 0.875 * INCH),
-        RodSection::steel(800.0, 0.75 * INCH),
-    ])
-    .unwrap();
-    let well = Well {
-        plunger_diameter_m: 1.25 * INCH,
-        fluid_level_m: 1_000.0,
-        fluid_density_kg_m3: 950.0,
-        tubing_head_pressure_pa: 3.0e5,
-        casing_head_pressure_pa: 1.0e5,
-        damping_per_s: 0.4,
-    };
+    let (rods, well) = (RodString::example(), Well::EXAMPLE);
     let sim = Simulation {
         strokes_per_minute: 7.0,
         samples_per_stroke: 256,

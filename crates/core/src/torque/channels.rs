@@ -163,26 +163,12 @@ mod tests {
     use crate::synthetic::Synthetic;
     use crate::torque::analysis::{analyse, CounterbalanceSource, TorqueInput};
     use crate::torque::counterbalance::MotorPower;
-    use crate::torque::rod_string::RodSection;
     use crate::torque::Card;
-
-    const INCH: f64 = 0.0254;
 
     fn model(moment_n_m: f64) -> LoadModel {
         LoadModel {
-            rods: RodString::new(vec![
-                RodSection::steel(400.0, 0.875 * INCH),
-                RodSection::steel(800.0, 0.75 * INCH),
-            ])
-            .unwrap(),
-            well: Well {
-                plunger_diameter_m: 1.25 * INCH,
-                fluid_level_m: 1_000.0,
-                fluid_density_kg_m3: 950.0,
-                tubing_head_pressure_pa: 3.0e5,
-                casing_head_pressure_pa: 1.0e5,
-                damping_per_s: 0.4,
-            },
+            rods: RodString::example(),
+            well: Well::EXAMPLE,
             strokes_per_minute: 7.0,
             structural_unbalance_n: 0.0,
             counterbalance: Counterbalance::new(moment_n_m, 0.0).unwrap(),

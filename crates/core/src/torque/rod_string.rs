@@ -102,6 +102,16 @@ const SECTION_FIELDS: [&str; 4] = [
 ];
 
 impl RodString {
+    /// The string of the service's examples and tests: 400 m of 7/8 in and
+    /// 800 m of 3/4 in steel rods, pumping [`Well::EXAMPLE`].
+    pub fn example() -> RodString {
+        RodString::new(vec![
+            RodSection::steel(400.0, 0.875 * 0.0254),
+            RodSection::steel(800.0, 0.75 * 0.0254),
+        ])
+        .expect("the example string is valid")
+    }
+
     /// Checks 1 to 10 sections, each of length 1 m to
     /// [`MAX_STRING_LENGTH_M`] (and the whole at most that), diameter 5 to
     /// 100 mm, Young's modulus 1 to 300 GPa (fibreglass to steel) and
@@ -195,6 +205,19 @@ pub struct Well {
 }
 
 impl Well {
+    /// The well of the service's examples and tests, for
+    /// [`RodString::example`]: a 1 1/4 in plunger, the fluid level at
+    /// 1,000 m, a liquid of 950 kg/m^3, 3 bar at the tubing head and 1 bar
+    /// at the casing head, damping 0.4 1/s.
+    pub const EXAMPLE: Well = Well {
+        plunger_diameter_m: 1.25 * 0.0254,
+        fluid_level_m: 1_000.0,
+        fluid_density_kg_m3: 950.0,
+        tubing_head_pressure_pa: 3.0e5,
+        casing_head_pressure_pa: 1.0e5,
+        damping_per_s: 0.4,
+    };
+
     /// Checks the well against the string: plunger 10 to 150 mm, fluid level
     /// from 0 to the pump's depth, liquid 500 to 2,000 kg/m^3, pressures
     /// within +-50 MPa, damping 0 to 10 1/s, and a fluid load of at least
