@@ -189,15 +189,17 @@ fn bounded(b: ObjectBuilder, kind: Kind) -> RefOr<Schema> {
     RefOr::T(Schema::Object(o))
 }
 
-/// The schema of one option in `options`: its kind, bounds, names,
-/// default and description.
+/// The schema of one option in `options`: its kind, bounds, names and
+/// description, which states the default. The schema keeps no `default`
+/// keyword: generators such as openapi-typescript take a property with a
+/// default to be always present, so a request would have to send every
+/// option; and where the presets' defaults differ, no one value is right.
 fn property(spec: &OptionSpec) -> RefOr<Schema> {
     let description = spec.description();
-    let default = spec.single_default().map(Value::to_json);
     if let Some(b) = typed(spec.kind, true) {
-        return bounded(b.description(Some(description)).default(default), spec.kind);
+        return bounded(b.description(Some(description)), spec.kind);
     }
-    let mut schema = match spec.kind {
+    let schema = match spec.kind {
         Kind::Pair { lo, hi } => rules::pair(lo, hi, Some(description), true),
         Kind::Choice {
             schema: Some(component),
@@ -214,9 +216,6 @@ fn property(spec: &OptionSpec) -> RefOr<Schema> {
         }
         _ => unreachable!("the other kinds have a typed schema"),
     };
-    if let RefOr::T(Schema::OneOf(one)) = &mut schema {
-        one.default = default;
-    }
     schema
 }
 

@@ -76,20 +76,26 @@ fn an_option_declared_once_is_read_checked_documented_shown_and_stored() {
         error("stagnation_window", "applies to preset \"field\" only")
     );
 
-    // In the document: bounds, default, description, and as a query parameter.
+    // In the document: bounds, the default in the description (no
+    // `default` keyword, which generators read as "always present"), and
+    // as a query parameter.
     let RefOr::T(Schema::Object(object)) = schema(specs) else {
         panic!("an object")
     };
     let property = serde_json::to_value(&object.properties["stagnation_window"]).unwrap();
     assert_eq!(property["minimum"], 1);
     assert_eq!(property["maximum"], 1000);
-    assert_eq!(property["default"], 10, "the field preset's window");
+    assert!(property.get("default").is_none(), "{property}");
     let description = property["description"].as_str().unwrap();
     assert!(
         description.starts_with("Iterations the stagnation stop"),
         "{description}"
     );
     assert!(description.contains("Only with preset `field`"), "{description}");
+    assert!(
+        description.contains("Default 10"),
+        "the field preset's window: {description}"
+    );
     let parameter = query_parameters(specs, None)
         .into_iter()
         .find(|p| p.name == "stagnation_window")
