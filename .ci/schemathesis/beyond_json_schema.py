@@ -59,7 +59,7 @@ RULES = [
         "a record that covers the turn: a bound on the largest gap between the sorted items",
     ),
     (
-        "POST /v1/(simulate|kinematics)",
+        "POST /v1/(simulate|kinematics|torque|torque/plot.svg)",
         422,
         "invalid_field",
         r"ssp|api_11e_in",
@@ -67,7 +67,7 @@ RULES = [
         "a linkage that turns (Grashof): inequalities between sums of four lengths",
     ),
     (
-        "POST /v1/(simulate|kinematics)",
+        "POST /v1/(simulate|kinematics|torque|torque/plot.svg)",
         422,
         "invalid_field",
         r"ssp(\.height_m)?|api_11e_in(\.H_minus_G)?",
@@ -75,7 +75,7 @@ RULES = [
         "a height below the base rod, H < P (H - G < K): one value bounded by another",
     ),
     (
-        "POST /v1/(simulate|kinematics)",
+        "POST /v1/(simulate|kinematics|torque|torque/plot.svg)",
         422,
         "invalid_field",
         r"api_11e_in\.I",
@@ -83,7 +83,7 @@ RULES = [
         "I with K and H - G, one unit's letters: I = sqrt(K^2 - (H - G)^2) within 0.5 %",
     ),
     (
-        "POST /v1/(simulate|kinematics)",
+        "POST /v1/(simulate|kinematics|torque|torque/plot.svg)",
         422,
         "invalid_field",
         r"api_11e_in\.I",
@@ -192,6 +192,53 @@ RULES.append(
         "--callback-secret, so that no callback it takes goes anywhere, and refuses every callback_url",
     )
 )
+
+# The torque analysis of a known unit: its card and the unit's data.
+TORQUE = "POST /v1/(torque|torque/plot.svg)"
+RULES += [
+    (
+        TORQUE,
+        422,
+        "invalid_field",
+        r"cycle\.(polished_rod_load_n|polished_rod_load_lbf|time_s|motor_power_w)",
+        r"cycle\.\w+: must have (as many samples as cycle\.crank_angle_deg|one power per sample)",
+        "arrays of one length: no keyword ties one array's length to another's",
+    ),
+    (
+        TORQUE,
+        422,
+        "invalid_field",
+        r"cycle\.(crank_angle_deg|time_s)(\[\d+\])?",
+        r"cycle\.(crank_angle_deg|time_s)(\[\d+\])?: must (advance by at most|increase|cover at least one whole turn)",
+        "a card that turns once or more, forward: a bound on each step between items and on their span",
+    ),
+    (
+        TORQUE,
+        422,
+        "invalid_field",
+        r"counterbalance|cycle\.time_s|gearbox_rating_n_m",
+        r"(counterbalance: is required without|cycle\.time_s: is needed with|gearbox_rating_n_m: is needed)",
+        "one field or another: the counterbalance or motor power with times, a rating or a designation",
+    ),
+    (
+        TORQUE,
+        422,
+        "invalid_field",
+        r"api_designation",
+        r"api_designation: ",
+        "API 11E's designation: a grammar of parts with numeric ranges a pattern cannot bound, and a class "
+        "that must agree with unit_class",
+    ),
+    (
+        "GET /v1/jobs",
+        400,
+        "invalid_query",
+        r"owner",
+        r"owner: only an admin API key may list",
+        "a setting of the service, not a rule on the value: the fuzzed instance's key is a tenant's, which "
+        "may list only its own jobs",
+    ),
+]
 
 CSV_RULES = [
     (400, "malformed_csv", None, "", "the CSV grammar"),

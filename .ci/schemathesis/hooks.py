@@ -34,6 +34,8 @@ from schemathesis import GenerationMode
 
 with open(os.environ["BPU_SSP_ST_RECORD"]) as f:
     RECORD = json.load(f)
+with open(os.path.join(os.path.dirname(__file__), "..", "..", "openapi", "openapi.json")) as f:
+    TORQUE_EXAMPLE = json.load(f)["components"]["schemas"]["TorqueRequest"]["examples"][0]
 
 TABLE1 = {
     "crank_radius_m": 1.12,
@@ -45,10 +47,22 @@ TABLE1 = {
 }
 INCH = 0.0254
 
-PAPER_ONLY = ("tolerance_deg", "bounds_m")
-FIELD_ONLY = ("refine", "subsample", "bounds_ratio", "global_objective")
-CEPSO_ONLY = ("inertia", "cognitive", "social", "opposition", "boundary_rebound")
-PAIRS = ("bounds_m", "bounds_ratio", "inertia", "cognitive", "social")
+# Which options apply to which preset and algorithm, and which are pairs,
+# as the document states them (from the service's one declaration of each
+# option): "Only with preset `paper`", "algorithm `pso`", a MinMax.
+with open(os.path.join(os.path.dirname(__file__), "..", "..", "openapi", "openapi.json")) as f:
+    _OPTIONS = json.load(f)["components"]["schemas"]["JobOptions"]["properties"]
+
+
+def _options_where(text):
+    return tuple(name for name, p in _OPTIONS.items() if text in json.dumps(p))
+
+
+PAPER_ONLY = _options_where("preset `paper`")
+FIELD_ONLY = _options_where("preset `field`")
+CEPSO_ONLY = _options_where("algorithm `cepso`")
+PSO_ONLY = _options_where("algorithm `pso`")
+PAIRS = _options_where("#/components/schemas/MinMax")
 # Where each query parameter of POST /v1/jobs goes in the body; the others
 # are options by their name.
 TOP = ("well_id", "crank_radius_m", "crank_radius_std_m", "unit_class")
@@ -76,9 +90,8 @@ def coherent_options(options):
     preset = options.get("preset") or "field"
     for key in PAPER_ONLY if preset != "paper" else FIELD_ONLY:
         options.pop(key, None)
-    if options.get("algorithm") == "pso":
-        for key in CEPSO_ONLY:
-            options.pop(key, None)
+    for key in CEPSO_ONLY if options.get("algorithm") == "pso" else PSO_ONLY:
+        options.pop(key, None)
     for key in PAIRS:
         pair = options.get(key)
         if isinstance(pair, dict) and number(pair.get("min")) and number(pair.get("max")):
@@ -236,6 +249,11 @@ def map_case(ctx, case):
             if isinstance(pair, dict) and "min" in pair and "max" in pair:
                 lo, hi = sorted((pair["min"], pair["max"]))
                 spikes["size_deg"] = {"min": lo, "max": hi}
+    elif label in ("POST /v1/torque", "POST /v1/torque/plot.svg") and isinstance(case.body, dict):
+        case.body = coherent_torque(case.body)
+    elif label == "GET /v1/jobs" and case.query:
+        # The instance's key is a tenant's, which may name only itself.
+        case.query.pop("owner", None)
     elif label == "POST /v1/kinematics" and isinstance(case.body, dict):
         case.body = coherent_unit(case.body)
         beam = case.body.get("beam_angle_deg")
@@ -248,6 +266,23 @@ def map_case(ctx, case):
         else:
             case.body.pop("stroke", None)
     return case
+
+
+def coherent_torque(body):
+    """A unit that turns and the document's example card (one turn of a
+    static card every 10 deg, from 12 o'clock) with its counterbalance, or
+    the generated one; the generated ratings, unbalance, speed, noise and
+    inertia as they are. A designation is dropped (its class would have to
+    agree with unit_class) and a rating given in its place."""
+    body = coherent_unit(body)
+    cycle = dict(TORQUE_EXAMPLE["cycle"])
+    body["cycle"] = cycle
+    body.pop("api_designation", None)
+    if not number(body.get("gearbox_rating_n_m")):
+        body["gearbox_rating_n_m"] = 36155.0
+    if not isinstance(body.get("counterbalance"), dict):
+        body["counterbalance"] = TORQUE_EXAMPLE["counterbalance"]
+    return body
 
 
 def csv_record():

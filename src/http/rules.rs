@@ -13,6 +13,13 @@ use bpu_ssp_core::identify::input::{
 use bpu_ssp_core::model::api11e::inches;
 use bpu_ssp_core::model::linkage::{MAX_CRANK_RADIUS_M, MAX_LENGTH_M, MIN_LENGTH_M};
 use bpu_ssp_core::synthetic::{MAX_NOISE, MAX_SPEED_VARIATION, MAX_SPIKE_DEG, MAX_TURNS, MIN_TURNS};
+use bpu_ssp_core::torque::analysis::{MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NOISE_N, MAX_RATING};
+use bpu_ssp_core::torque::card::{
+    MAX_CARD_SAMPLES, MAX_CRANK_READING_DEG as MAX_CARD_READING_DEG, MAX_LOAD_N, MAX_TIME_S, MIN_CARD_SAMPLES,
+};
+use bpu_ssp_core::torque::counterbalance::MAX_POWER_W;
+use bpu_ssp_core::torque::net::MAX_MOMENT_N_M;
+use bpu_ssp_core::torque::units::pounds;
 use utoipa::openapi::schema::{ArrayItems, Object, ObjectBuilder, Schema, SchemaType, Type};
 use utoipa::openapi::{OpenApi, RefOr};
 use utoipa::Modify;
@@ -80,6 +87,16 @@ fn range(lo: f64, hi: f64) -> Rule {
 
 fn positive_up_to(hi: f64) -> Rule {
     Rule::Range(Some(Exclusive(0.0)), Some(Inclusive(hi)))
+}
+
+/// A channel of a card: 32 to 65,536 samples, each within +-`max`.
+fn card(max: f64) -> Rule {
+    Rule::Items {
+        min: MIN_CARD_SAMPLES,
+        max: MAX_CARD_SAMPLES,
+        each: Some((-max, max)),
+        contains: &[],
+    }
 }
 
 fn samples(each: Option<(f64, f64)>) -> Rule {
@@ -179,6 +196,33 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("KinematicsRequest", "crank_angle_deg", angles(Some((0.0, 360.0)))),
         ("KinematicsRequest", "beam_angle_deg", angles(Some((-b, b)))),
         ("KinematicsRequest", "stroke", angles(None)),
+        // The torque analysis of a known unit (`bpu_ssp_core::torque`).
+        ("TorqueRequest", "gearbox_rating_n_m", range(1.0, MAX_RATING)),
+        ("TorqueRequest", "structure_rating_n", range(1.0, MAX_RATING)),
+        (
+            "TorqueRequest",
+            "structural_unbalance_n",
+            range(-MAX_LOAD_N, MAX_LOAD_N),
+        ),
+        ("TorqueRequest", "motor_efficiency", positive_up_to(1.0)),
+        (
+            "TorqueRequest",
+            "articulating_inertia_kg_m2",
+            range(0.0, MAX_ARTICULATING_INERTIA_KG_M2),
+        ),
+        (
+            "TorqueRequest",
+            "strokes_per_minute",
+            range(0.1, MAX_STROKES_PER_MINUTE),
+        ),
+        ("TorqueRequest", "load_noise_n", range(0.0, MAX_LOAD_NOISE_N)),
+        ("CounterbalanceSpec", "max_moment_n_m", range(0.0, MAX_MOMENT_N_M)),
+        ("CounterbalanceSpec", "offset_deg", range(-180.0, 180.0)),
+        ("TorqueCycle", "crank_angle_deg", card(MAX_CARD_READING_DEG)),
+        ("TorqueCycle", "polished_rod_load_n", card(MAX_LOAD_N)),
+        ("TorqueCycle", "polished_rod_load_lbf", card(pounds(MAX_LOAD_N))),
+        ("TorqueCycle", "time_s", card(MAX_TIME_S)),
+        ("TorqueCycle", "motor_power_w", card(MAX_POWER_W)),
     ];
     all.extend(options);
     all
@@ -471,6 +515,12 @@ fn combinations() -> Vec<(&'static str, serde_json::Value)> {
                     {"allOf": [given("beam_angle_deg"), given("stroke"), {"not": given("crank_angle_deg")}]}
                 ]}
             ]),
+        ),
+        ("TorqueRequest", serde_json::json!([unit])),
+        // The load in newtons or in pounds: exactly one.
+        (
+            "TorqueCycle",
+            serde_json::json!([{"oneOf": [given("polished_rod_load_n"), given("polished_rod_load_lbf")]}]),
         ),
         // K, I or both.
         (

@@ -3,6 +3,7 @@
 
 use bpu_ssp_core::identify::InputError;
 use bpu_ssp_core::model::{CrankAngleReference, LeverClass, Rotation, UnitType};
+use bpu_ssp_core::torque::card::MAX_LOAD_N;
 use bpu_ssp_core::torque::units::{inch_pounds, newtons, pounds, METRES_PER_INCH};
 use bpu_ssp_core::torque::{
     analyse, Card, Counterbalance, CounterbalanceSource, Designation, Extreme, MotorPower, TorqueAnalysis,
@@ -60,7 +61,25 @@ impl TryFrom<TorqueRequest> for TorqueJob {
         let cycle = r.cycle;
         let load = match (cycle.polished_rod_load_n, cycle.polished_rod_load_lbf) {
             (Some(n), None) => n,
-            (None, Some(lbf)) => lbf.into_iter().map(newtons).collect(),
+            (None, Some(lbf)) => {
+                // Checked in the caller's unit, so that an error names the
+                // field and the value sent.
+                let n = cycle.crank_angle_deg.len();
+                if lbf.len() != n {
+                    return Err(ApiError::invalid(
+                        "cycle.polished_rod_load_lbf",
+                        format!("must have as many samples as cycle.crank_angle_deg ({n}), got {}", lbf.len()),
+                    ));
+                }
+                let max = pounds(MAX_LOAD_N);
+                if let Some((i, v)) = lbf.iter().enumerate().find(|(_, v)| !(v.is_finite() && v.abs() <= max)) {
+                    return Err(ApiError::invalid(
+                        format!("cycle.polished_rod_load_lbf[{i}]"),
+                        format!("must be a finite number between -{max:.0} and {max:.0} lbf, got {v}"),
+                    ));
+                }
+                lbf.into_iter().map(newtons).collect()
+            }
             (Some(_), Some(_)) => {
                 return Err(ApiError::invalid(
                     "cycle.polished_rod_load_lbf",
@@ -92,18 +111,34 @@ impl TryFrom<TorqueRequest> for TorqueJob {
         let n = crank.len();
         let card = Card::new(load, crank, cycle.time_s)?;
         let mut warnings = Vec::new();
+        // Checked whether or not they are used (a declared counterbalance
+        // leaves the power unused), so that no value beyond a rule passes.
+        if let Some(e) = r.motor_efficiency {
+            if !(e > 0.0 && e <= 1.0) {
+                return Err(ApiError::invalid(
+                    "motor_efficiency",
+                    format!("must be above 0 and at most 1, got {e}"),
+                ));
+            }
+        }
+        if let Some(power) = &cycle.motor_power_w {
+            if power.len() != n {
+                return Err(ApiError::invalid(
+                    "cycle.motor_power_w",
+                    format!(
+                        "must have one power per sample: {} given for {n} crank angles",
+                        power.len()
+                    ),
+                ));
+            }
+            MotorPower::new(
+                power.clone(),
+                r.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY),
+            )?;
+        }
         let counterbalance = match (r.counterbalance, cycle.motor_power_w) {
             (Some(c), _) => CounterbalanceSource::Declared(Counterbalance::new(c.max_moment_n_m, c.offset_deg)?),
             (None, Some(power)) => {
-                if power.len() != n {
-                    return Err(ApiError::invalid(
-                        "cycle.motor_power_w",
-                        format!(
-                            "must have one power per sample: {} given for {n} crank angles",
-                            power.len()
-                        ),
-                    ));
-                }
                 if card.time_s().is_none() {
                     return Err(ApiError::invalid(
                         "cycle.time_s",

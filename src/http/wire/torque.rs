@@ -18,7 +18,7 @@ pub struct CounterbalanceSpec {
     #[schema(example = 47000.0)]
     pub max_moment_n_m: f64,
     /// tau, the offset of that centre of gravity from the crank pin (deg,
-    /// -360 to 360), positive when it leads the pin in the direction of
+    /// -180 to 180), positive when it leads the pin in the direction of
     /// rotation: 0 on conventional cranks, near 180 on Class III units.
     #[serde(default)]
     #[schema(example = 0.0)]

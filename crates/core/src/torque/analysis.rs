@@ -22,6 +22,10 @@ use super::work::{articulating_inertia_torque, crank_motion, work, Work};
 
 /// Largest declared load noise (N).
 pub const MAX_LOAD_NOISE_N: f64 = 1.0e5;
+
+/// Largest gearbox (N m) or structure (N) rating accepted: beyond the
+/// largest catalogued units, so that a larger one is a unit error.
+pub const MAX_RATING: f64 = 2.0e6;
 /// Largest declared articulating inertia (kg m^2).
 pub const MAX_ARTICULATING_INERTIA_KG_M2: f64 = 1.0e8;
 /// Largest gap between consecutive crank angles (deg) below which the
@@ -167,8 +171,20 @@ fn check_optional(
 pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
     let mut warnings = Vec::new();
     let card = &input.card;
-    check_optional("gearbox_rating_n_m", input.gearbox_rating_n_m, 1.0, 2.0e6, "N m")?;
-    check_optional("structure_rating_n", input.structure_rating_n, 1.0, 2.0e6, "N")?;
+    check_optional(
+        "gearbox_rating_n_m",
+        input.gearbox_rating_n_m,
+        1.0,
+        MAX_RATING,
+        "N m",
+    )?;
+    check_optional(
+        "structure_rating_n",
+        input.structure_rating_n,
+        1.0,
+        MAX_RATING,
+        "N",
+    )?;
     check_optional("load_noise_n", input.load_noise_n, 0.0, MAX_LOAD_NOISE_N, "N")?;
     check_optional(
         "articulating_inertia_kg_m2",
