@@ -117,13 +117,14 @@ impl JobStore for Flaky {
     }
 }
 
-#[tokio::test]
-async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() {
-    let down = Arc::new(AtomicBool::new(false));
+/// A one-worker service on a [`Flaky`] store that `down` takes offline and
+/// `buggy` makes panic, with one small job accepted and succeeded while
+/// the store still works: its body and its id.
+async fn flaky_app_with_one_job(down: &Arc<AtomicBool>, buggy: &Arc<AtomicBool>) -> (TestApp, Value, String) {
     let store = Arc::new(Flaky {
         inner: MemoryStore::new(100),
         down: down.clone(),
-        buggy: Arc::default(),
+        buggy: buggy.clone(),
     });
     let config = ServiceConfig {
         workers: 1,
@@ -134,6 +135,13 @@ async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() 
     let body = with_options(app.simulate(table1_simulation(64)).await, quick_options());
     let accepted = app.submit_ok(&body).await;
     assert_eq!(app.wait_finished(&accepted).await["status"], "succeeded");
+    (app, body, accepted)
+}
+
+#[tokio::test]
+async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() {
+    let (down, buggy) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+    let (app, body, accepted) = flaky_app_with_one_job(&down, &buggy).await;
 
     down.store(true, Ordering::SeqCst);
     let r = app.post("/v1/jobs", &body).await;
@@ -177,21 +185,8 @@ async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() 
 
 #[tokio::test]
 async fn a_store_call_that_panics_is_a_500_internal_of_the_one_shape_without_retry_after() {
-    let buggy = Arc::new(AtomicBool::new(false));
-    let store = Arc::new(Flaky {
-        inner: MemoryStore::new(100),
-        down: Arc::default(),
-        buggy: buggy.clone(),
-    });
-    let config = ServiceConfig {
-        workers: 1,
-        storage: Storage::Memory { retention: 100 },
-        ..ServiceConfig::default()
-    };
-    let app = spawn_app_on(config, store).await;
-    let body = with_options(app.simulate(table1_simulation(64)).await, quick_options());
-    let accepted = app.submit_ok(&body).await;
-    assert_eq!(app.wait_finished(&accepted).await["status"], "succeeded");
+    let (down, buggy) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+    let (app, _, accepted) = flaky_app_with_one_job(&down, &buggy).await;
 
     buggy.store(true, Ordering::SeqCst);
     for path in [format!("/v1/jobs/{accepted}"), "/v1/jobs".to_string()] {
