@@ -51,9 +51,11 @@ pub fn job_request() -> Value {
             crank_angle_at_bdc_deg: None,
             rotation: None,
             beam_angle_positive: None,
+            ..Cycle::default()
         },
         options: None,
         callback_url: None,
+        ..JobRequest::default()
     })
 }
 

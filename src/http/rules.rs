@@ -196,26 +196,6 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("KinematicsRequest", "crank_angle_deg", angles(Some((0.0, 360.0)))),
         ("KinematicsRequest", "beam_angle_deg", angles(Some((-b, b)))),
         ("KinematicsRequest", "stroke", angles(None)),
-        // The torque analysis of a known unit (`bpu_ssp_core::torque`).
-        ("TorqueRequest", "gearbox_rating_n_m", range(1.0, MAX_RATING)),
-        ("TorqueRequest", "structure_rating_n", range(1.0, MAX_RATING)),
-        (
-            "TorqueRequest",
-            "structural_unbalance_n",
-            range(-MAX_LOAD_N, MAX_LOAD_N),
-        ),
-        ("TorqueRequest", "motor_efficiency", positive_up_to(1.0)),
-        (
-            "TorqueRequest",
-            "articulating_inertia_kg_m2",
-            range(0.0, MAX_ARTICULATING_INERTIA_KG_M2),
-        ),
-        (
-            "TorqueRequest",
-            "strokes_per_minute",
-            range(0.1, MAX_STROKES_PER_MINUTE),
-        ),
-        ("TorqueRequest", "load_noise_n", range(0.0, MAX_LOAD_NOISE_N)),
         ("CounterbalanceSpec", "max_moment_n_m", range(0.0, MAX_MOMENT_N_M)),
         ("CounterbalanceSpec", "offset_deg", range(-180.0, 180.0)),
         ("TorqueCycle", "crank_angle_deg", card(MAX_CARD_READING_DEG)),
@@ -224,6 +204,49 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("TorqueCycle", "time_s", card(MAX_TIME_S)),
         ("TorqueCycle", "motor_power_w", card(MAX_POWER_W)),
     ];
+    // The unit's data for the torque analysis, on both requests that
+    // declare it (`wire::torque::with_unit_data`).
+    for schema in ["JobRequest", "TorqueRequest"] {
+        all.extend([
+            (schema, "gearbox_rating_n_m", range(1.0, MAX_RATING)),
+            (schema, "structure_rating_n", range(1.0, MAX_RATING)),
+            (
+                schema,
+                "structural_unbalance_n",
+                range(-MAX_LOAD_N, MAX_LOAD_N),
+            ),
+            (schema, "motor_efficiency", positive_up_to(1.0)),
+            (
+                schema,
+                "articulating_inertia_kg_m2",
+                range(0.0, MAX_ARTICULATING_INERTIA_KG_M2),
+            ),
+            (
+                schema,
+                "strokes_per_minute",
+                range(0.1, MAX_STROKES_PER_MINUTE),
+            ),
+            (schema, "load_noise_n", range(0.0, MAX_LOAD_NOISE_N)),
+        ]);
+    }
+    // A record's load channels: a card's bounds, a record's length.
+    for (property, max) in [
+        ("polished_rod_load_n", MAX_LOAD_N),
+        ("polished_rod_load_lbf", pounds(MAX_LOAD_N)),
+        ("time_s", MAX_TIME_S),
+        ("motor_power_w", MAX_POWER_W),
+    ] {
+        all.push((
+            "Cycle",
+            property,
+            Rule::Items {
+                min: MIN_SAMPLES.max(MIN_CARD_SAMPLES),
+                max: MAX_SAMPLES,
+                each: Some((-max, max)),
+                contains: &[],
+            },
+        ));
+    }
     all.extend(options);
     all
 }
@@ -521,6 +544,11 @@ fn combinations() -> Vec<(&'static str, serde_json::Value)> {
         (
             "TorqueCycle",
             serde_json::json!([{"oneOf": [given("polished_rod_load_n"), given("polished_rod_load_lbf")]}]),
+        ),
+        // The load in newtons or in pounds, not both.
+        (
+            "Cycle",
+            serde_json::json!([{"not": {"allOf": [given("polished_rod_load_n"), given("polished_rod_load_lbf")]}}]),
         ),
         // K, I or both.
         (

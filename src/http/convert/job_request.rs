@@ -198,6 +198,7 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
         crank_angle_at_bdc_deg,
         rotation,
         beam_angle_positive,
+        ..
     } = request.cycle.clone();
     let m = Measurements::new(
         beam_angle_deg,
@@ -279,9 +280,11 @@ mod tests {
                 crank_angle_at_bdc_deg: None,
                 rotation: None,
                 beam_angle_positive: None,
+                ..Cycle::default()
             },
             options: Some(options),
             callback_url: None,
+            ..JobRequest::default()
         }
     }
 

@@ -285,9 +285,11 @@ pub fn simulated_job(well_id: Option<String>, synthetic: &Synthetic) -> Result<J
             crank_angle_at_bdc_deg: None,
             rotation: None,
             beam_angle_positive: None,
+            ..Cycle::default()
         },
         options: None,
         callback_url: None,
+        ..JobRequest::default()
     })
 }
 

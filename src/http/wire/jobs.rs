@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 use uuid::Uuid;
 
+use super::torque::with_unit_data;
 use super::{
     Api11eStdError, Api11eView, BeamAnglePositiveName, LeverClassName, RotationName, StrokeFlag,
     UnitClassName,
@@ -13,7 +14,7 @@ use super::{
 /// One record of measurements (paper section 2.3): samples in time order,
 /// starting anywhere, covering from about one turn to many (every turn adds
 /// information). All arrays have one entry per sample and the same length.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Cycle {
     /// Beam tilt angle per sample (deg), positive above the horizontal on
@@ -66,6 +67,31 @@ pub struct Cycle {
     /// counterclockwise, -1 clockwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotation: Option<RotationName>,
+    /// The load cell's reading per sample (N), the dynamometer card's load
+    /// channel: with it the result carries the gearbox torque of the
+    /// identified unit (`result.torque`), which needs `displacement_m`
+    /// too (for the front arm), a gear reducer's rating (`api_designation`
+    /// or `gearbox_rating_n_m`) and a counterbalance (`counterbalance`, or
+    /// `motor_power_w` with `time_s`). Give this or
+    /// `polished_rod_load_lbf`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polished_rod_load_n: Option<Vec<f64>>,
+    /// The load per sample in pounds-force, as field dynamometers record
+    /// it; give this or `polished_rod_load_n`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polished_rod_load_lbf: Option<Vec<f64>>,
+    /// Time per sample (s), strictly increasing: for the crank's speed and
+    /// acceleration, the polished-rod power, the strokes per minute, the
+    /// articulating-inertia torque and motor power. The identification
+    /// does not use it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<Vec<f64>>,
+    /// The motor's input power per sample (W), negative while it
+    /// generates: with `time_s` and without `counterbalance`, the
+    /// counterbalance is estimated from it (Rowlan, McCoy and Podio's
+    /// second method: net torque = power x efficiency / crank speed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor_power_w: Option<Vec<f64>>,
 }
 
 /// The identification procedure.
@@ -121,8 +147,10 @@ pub enum GlobalObjectiveName {
 
 pub use crate::options::JobOptions;
 
-/// Body of `POST /v1/jobs`: one record to identify.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+with_unit_data! {
+/// Body of `POST /v1/jobs`: one record to identify and, with its load
+/// channel, the gearbox torque of the unit identified.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct JobRequest {
     /// The caller's name for the well, without control characters; used to
@@ -169,6 +197,7 @@ pub struct JobRequest {
         example = "https://scada.example.com/bpu-ssp/jobs"
     )]
     pub callback_url: Option<String>,
+}
 }
 
 /// Where a job is in its life. `queued` and `running` can be cancelled;

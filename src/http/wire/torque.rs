@@ -53,6 +53,123 @@ pub struct TorqueCycle {
     pub motor_power_w: Option<Vec<f64>>,
 }
 
+/// The unit's data for the torque analysis, as plain values: what
+/// [`with_unit_data`] adds to a request, read back by its `unit_data()`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UnitData {
+    /// `api_designation`.
+    pub api_designation: Option<String>,
+    /// `gearbox_rating_n_m`.
+    pub gearbox_rating_n_m: Option<f64>,
+    /// `structure_rating_n`.
+    pub structure_rating_n: Option<f64>,
+    /// `structural_unbalance_n`.
+    pub structural_unbalance_n: Option<f64>,
+    /// `counterbalance`.
+    pub counterbalance: Option<CounterbalanceSpec>,
+    /// `motor_efficiency`.
+    pub motor_efficiency: Option<f64>,
+    /// `articulating_inertia_kg_m2`.
+    pub articulating_inertia_kg_m2: Option<f64>,
+    /// `strokes_per_minute`.
+    pub strokes_per_minute: Option<f64>,
+    /// `load_noise_n`.
+    pub load_noise_n: Option<f64>,
+}
+
+/// Declares a request body with the unit's data for the torque analysis as
+/// top-level fields after its own, and its `unit_data()`: the one
+/// declaration of those fields (their names, docs and examples) for `POST
+/// /v1/jobs` and `POST /v1/torque`. Their bounds are in `http::rules`, the
+/// rules that relate them in `bpu_ssp_core::torque`.
+macro_rules! with_unit_data {
+    ($(#[$meta:meta])* pub struct $name:ident { $($body:tt)* }) => {
+        $(#[$meta])*
+        pub struct $name {
+            $($body)*
+            /// The unit's API 11E designation, e.g. `C-320D-256-120`: type
+            /// (C conventional, B beam balanced, M Mark II, A air balanced;
+            /// its class should agree with `unit_class`, else a warning),
+            /// gearbox rating (thousands of in-lb), structure rating
+            /// (hundreds of lb) and longest stroke (in; a longer stroke of
+            /// the unit is warned of).
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            #[schema(example = "C-320D-256-120")]
+            pub api_designation: Option<String>,
+            /// The gear reducer's peak torque rating (N m); overrides the
+            /// designation's.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub gearbox_rating_n_m: Option<f64>,
+            /// The structure's rating (N); overrides the designation's. A
+            /// polished-rod load above it is a finding (a warning, and the
+            /// verdict says so), not an error.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub structure_rating_n: Option<f64>,
+            /// SU, the force at the polished rod that holds the beam level
+            /// with the pitmans off (N), positive when the horsehead side is
+            /// heavier; default 0.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub structural_unbalance_n: Option<f64>,
+            /// The cranks' counterbalance (API 11E's sign, see
+            /// `CounterbalanceSpec`); without it, estimated from
+            /// `cycle.motor_power_w`.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub counterbalance: Option<$crate::http::wire::torque::CounterbalanceSpec>,
+            /// The efficiency of motor and drive (above 0, at most 1) that
+            /// turns motor power into crank torque; default 0.85, said in
+            /// the warnings.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub motor_efficiency: Option<f64>,
+            /// The beam's articulating inertia (kg m^2): with
+            /// `cycle.time_s`, the articulating-inertia torque joins the net
+            /// torque (Takacs); otherwise it is omitted, and said so.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub articulating_inertia_kg_m2: Option<f64>,
+            /// Strokes per minute (0.1 to 30), for a record without
+            /// `cycle.time_s`: the polished-rod power, and motor power into
+            /// torque.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub strokes_per_minute: Option<f64>,
+            /// The load channel's noise (N, standard deviation); default
+            /// estimated from the load.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub load_noise_n: Option<f64>,
+        }
+
+        impl $name {
+            /// The unit's data for the torque analysis.
+            pub fn unit_data(&self) -> $crate::http::wire::torque::UnitData {
+                $crate::http::wire::torque::UnitData {
+                    api_designation: self.api_designation.clone(),
+                    gearbox_rating_n_m: self.gearbox_rating_n_m,
+                    structure_rating_n: self.structure_rating_n,
+                    structural_unbalance_n: self.structural_unbalance_n,
+                    counterbalance: self.counterbalance,
+                    motor_efficiency: self.motor_efficiency,
+                    articulating_inertia_kg_m2: self.articulating_inertia_kg_m2,
+                    strokes_per_minute: self.strokes_per_minute,
+                    load_noise_n: self.load_noise_n,
+                }
+            }
+        }
+    };
+}
+pub(crate) use with_unit_data;
+
+/// The names of the fields [`with_unit_data`] adds, in its order.
+pub const UNIT_DATA_FIELDS: [&str; 9] = [
+    "api_designation",
+    "gearbox_rating_n_m",
+    "structure_rating_n",
+    "structural_unbalance_n",
+    "counterbalance",
+    "motor_efficiency",
+    "articulating_inertia_kg_m2",
+    "strokes_per_minute",
+    "load_noise_n",
+];
+
+with_unit_data! {
 /// Body of `POST /v1/torque`: a known unit and a card.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -76,45 +193,9 @@ pub struct TorqueRequest {
     /// o'clock, as API 11E counts) or `bdc` (the horsehead's bottom).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub crank_angle_reference: Option<CrankAngleReferenceName>,
-    /// The unit's API 11E designation, e.g. `C-320D-256-120`: class,
-    /// gearbox rating (thousands of in-lb), structure rating (hundreds of
-    /// lb) and stroke (in).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    #[schema(example = "C-320D-256-120")]
-    pub api_designation: Option<String>,
-    /// The gear reducer's peak torque rating (N m); overrides the
-    /// designation's.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gearbox_rating_n_m: Option<f64>,
-    /// The structure's rating (N); overrides the designation's.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub structure_rating_n: Option<f64>,
-    /// SU, the force at the polished rod that holds the beam level with
-    /// the pitmans off (N), positive when the horsehead side is heavier;
-    /// default 0.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub structural_unbalance_n: Option<f64>,
-    /// The counterbalance; without it, estimated from
-    /// `cycle.motor_power_w`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub counterbalance: Option<CounterbalanceSpec>,
-    /// The efficiency of motor and drive (above 0, at most 1) that turns
-    /// motor power into crank torque; default 0.85, said in the warnings.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub motor_efficiency: Option<f64>,
-    /// The beam's articulating inertia (kg m^2): with `cycle.time_s`, the
-    /// articulating-inertia torque joins the net torque.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub articulating_inertia_kg_m2: Option<f64>,
-    /// Strokes per minute (0.1 to 30), when the card has no times.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub strokes_per_minute: Option<f64>,
-    /// The load channel's noise (N, standard deviation); default estimated
-    /// from the card.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub load_noise_n: Option<f64>,
     /// The record.
     pub cycle: TorqueCycle,
+}
 }
 
 /// The torque at one crank angle.
