@@ -210,22 +210,14 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         all.extend([
             (schema, "gearbox_rating_n_m", range(1.0, MAX_RATING)),
             (schema, "structure_rating_n", range(1.0, MAX_RATING)),
-            (
-                schema,
-                "structural_unbalance_n",
-                range(-MAX_LOAD_N, MAX_LOAD_N),
-            ),
+            (schema, "structural_unbalance_n", range(-MAX_LOAD_N, MAX_LOAD_N)),
             (schema, "motor_efficiency", positive_up_to(1.0)),
             (
                 schema,
                 "articulating_inertia_kg_m2",
                 range(0.0, MAX_ARTICULATING_INERTIA_KG_M2),
             ),
-            (
-                schema,
-                "strokes_per_minute",
-                range(0.1, MAX_STROKES_PER_MINUTE),
-            ),
+            (schema, "strokes_per_minute", range(0.1, MAX_STROKES_PER_MINUTE)),
             (schema, "load_noise_n", range(0.0, MAX_LOAD_NOISE_N)),
         ]);
     }

@@ -6,8 +6,8 @@ use bpu_ssp_core::model::{CrankAngleReference, LeverClass, Rotation, UnitType};
 use bpu_ssp_core::torque::card::MAX_LOAD_N;
 use bpu_ssp_core::torque::units::{inch_pounds, newtons, pounds, METRES_PER_INCH};
 use bpu_ssp_core::torque::{
-    analyse, Card, Counterbalance, CounterbalanceSource, Designation, Extreme, MotorPower, TorqueAnalysis,
-    TorqueInput, TorqueSample, TorqueUnit,
+    Card, Counterbalance, Designation, Extreme, LoadChannelsRecord, RecordAnalysis, RecordTorque,
+    TorqueAnalysis, TorqueSample, TorqueUnit, UnitData,
 };
 
 use super::tools::unit_of;
@@ -15,87 +15,133 @@ use crate::http::error::ApiError;
 use crate::http::wire::torque::{
     CounterbalanceSourceName, CounterbalanceUsed, EnvelopeReport, EnvelopeRow, GearboxReport,
     IdealCounterbalanceReport, TorqueExtreme, TorqueReport, TorqueRequest, TorqueRow, TorqueTableRow,
-    WorkReport,
+    UnitData as UnitDataFields, WorkReport,
 };
 use crate::http::wire::CrankAngleReferenceName;
-
-/// The efficiency of motor and drive taken when motor power comes without
-/// one: a standard-efficiency motor at part load behind V-belts. It is
-/// said in the warnings, as the estimated counterbalance scales with it.
-pub const DEFAULT_MOTOR_EFFICIENCY: f64 = 0.85;
 
 /// A validated `POST /v1/torque`: the analysis to run.
 #[derive(Debug, Clone)]
 pub struct TorqueJob {
-    input: TorqueInput,
-    warnings: Vec<String>,
+    record: RecordTorque,
+    unit: TorqueUnit,
+    crank_api_deg: Vec<f64>,
+    designation: Option<Designation>,
+}
+
+/// The load channel in newtons from a cycle's `polished_rod_load_n` or
+/// `polished_rod_load_lbf` (not both), each checked in the caller's unit,
+/// so that an error names the field and the value sent; none if neither
+/// is given.
+pub fn load_newtons(
+    n: Option<Vec<f64>>,
+    lbf: Option<Vec<f64>>,
+    samples: usize,
+) -> Result<Option<Vec<f64>>, ApiError> {
+    match (n, lbf) {
+        (n, None) => Ok(n),
+        (None, Some(lbf)) => {
+            if lbf.len() != samples {
+                return Err(ApiError::invalid(
+                    "cycle.polished_rod_load_lbf",
+                    format!(
+                        "must have one value per sample of cycle.crank_angle_deg ({samples}), got {}",
+                        lbf.len()
+                    ),
+                ));
+            }
+            let max = pounds(MAX_LOAD_N);
+            if let Some((i, v)) = lbf
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && v.abs() <= max))
+            {
+                return Err(ApiError::invalid(
+                    format!("cycle.polished_rod_load_lbf[{i}]"),
+                    format!("must be a finite number between -{max:.0} and {max:.0} lbf, got {v}"),
+                ));
+            }
+            Ok(Some(lbf.into_iter().map(newtons).collect()))
+        }
+        (Some(_), Some(_)) => Err(ApiError::invalid(
+            "cycle.polished_rod_load_lbf",
+            "give the load in newtons (polished_rod_load_n) or in pounds (polished_rod_load_lbf), not both",
+        )),
+    }
+}
+
+/// The unit's data of a request, its designation read and its
+/// counterbalance checked.
+pub fn unit_data(w: &UnitDataFields) -> Result<UnitData, ApiError> {
+    let designation = w
+        .api_designation
+        .as_deref()
+        .map(Designation::parse)
+        .transpose()
+        .map_err(InputError::from)?;
+    let counterbalance = w
+        .counterbalance
+        .map(|c| Counterbalance::new(c.max_moment_n_m, c.offset_deg))
+        .transpose()?;
+    Ok(UnitData {
+        designation,
+        gearbox_rating_n_m: w.gearbox_rating_n_m,
+        structure_rating_n: w.structure_rating_n,
+        structural_unbalance_n: w.structural_unbalance_n,
+        counterbalance,
+        motor_efficiency: w.motor_efficiency,
+        articulating_inertia_kg_m2: w.articulating_inertia_kg_m2,
+        strokes_per_minute: w.strokes_per_minute,
+        load_noise_n: w.load_noise_n,
+    })
+}
+
+/// A record's channels and the unit's data, checked by
+/// [`RecordTorque::new`]'s rules.
+pub fn record_torque(
+    samples: usize,
+    load_n: Vec<f64>,
+    time_s: Option<Vec<f64>>,
+    motor_power_w: Option<Vec<f64>>,
+    data: &UnitDataFields,
+) -> Result<RecordTorque, ApiError> {
+    let channels = LoadChannelsRecord {
+        polished_rod_load_n: load_n,
+        time_s,
+        motor_power_w,
+    };
+    Ok(RecordTorque::new(samples, channels, unit_data(data)?)?)
 }
 
 impl TryFrom<TorqueRequest> for TorqueJob {
     type Error = ApiError;
 
-    /// The unit (its dimensions, class and rotation), the designation, the
-    /// card with its crank angles turned into API 11E's, and where the
-    /// counterbalance comes from; the analysis's own rules (ratings, noise,
-    /// inertia, speed) are checked when it runs.
+    /// The unit (its dimensions, class and rotation), the card with its
+    /// crank angles turned into API 11E's, and the record's channels and
+    /// unit data by the rules a job's are checked by; the analysis's own
+    /// rules are checked when it runs.
     fn try_from(r: TorqueRequest) -> Result<Self, ApiError> {
         let pumping_unit = unit_of(r.ssp.as_ref(), r.api_11e_in.as_ref())?;
-        let designation = r
-            .api_designation
-            .as_deref()
-            .map(Designation::parse)
-            .transpose()
-            .map_err(InputError::from)?;
+        let data = r.unit_data();
+        let designation = unit_data(&data)?.designation;
         let class = match (r.unit_class, designation) {
             (Some(u), _) => UnitType::from(u).class(),
             (None, Some(d)) => d.class(),
             (None, None) => LeverClass::I,
         };
         let rotation = r.rotation.map_or(Rotation::Clockwise, Into::into);
-        let unit = TorqueUnit::new(
-            pumping_unit,
-            class,
-            rotation,
-            r.structural_unbalance_n.unwrap_or(0.0),
-        )?;
+        let unit = TorqueUnit::new(pumping_unit, class, rotation, 0.0)?;
         let cycle = r.cycle;
-        let load = match (cycle.polished_rod_load_n, cycle.polished_rod_load_lbf) {
-            (Some(n), None) => n,
-            (None, Some(lbf)) => {
-                // Checked in the caller's unit, so that an error names the
-                // field and the value sent.
-                let n = cycle.crank_angle_deg.len();
-                if lbf.len() != n {
-                    return Err(ApiError::invalid(
-                        "cycle.polished_rod_load_lbf",
-                        format!("must have as many samples as cycle.crank_angle_deg ({n}), got {}", lbf.len()),
-                    ));
-                }
-                let max = pounds(MAX_LOAD_N);
-                if let Some((i, v)) = lbf.iter().enumerate().find(|(_, v)| !(v.is_finite() && v.abs() <= max)) {
-                    return Err(ApiError::invalid(
-                        format!("cycle.polished_rod_load_lbf[{i}]"),
-                        format!("must be a finite number between -{max:.0} and {max:.0} lbf, got {v}"),
-                    ));
-                }
-                lbf.into_iter().map(newtons).collect()
-            }
-            (Some(_), Some(_)) => {
-                return Err(ApiError::invalid(
-                    "cycle.polished_rod_load_lbf",
-                    "give the load in newtons (polished_rod_load_n) or in pounds (polished_rod_load_lbf), not both",
-                ))
-            }
-            (None, None) => {
-                return Err(ApiError::invalid(
+        let n = cycle.crank_angle_deg.len();
+        let load =
+            load_newtons(cycle.polished_rod_load_n, cycle.polished_rod_load_lbf, n)?.ok_or_else(|| {
+                ApiError::invalid(
                     "cycle.polished_rod_load_n",
                     "is required: the load cell's reading per sample (or polished_rod_load_lbf)",
-                ))
-            }
-        };
+                )
+            })?;
         // Both references count in the direction of rotation, so a reading
         // from the bottom is the API angle less a constant.
-        let crank = match r.crank_angle_reference.unwrap_or(CrankAngleReferenceName::Api) {
+        let crank_api_deg = match r.crank_angle_reference.unwrap_or(CrankAngleReferenceName::Api) {
             CrankAngleReferenceName::Api => cycle.crank_angle_deg,
             CrankAngleReferenceName::Bdc => {
                 let motion = unit.motion();
@@ -108,106 +154,39 @@ impl TryFrom<TorqueRequest> for TorqueJob {
                 cycle.crank_angle_deg.into_iter().map(|a| a + bdc_api).collect()
             }
         };
-        let n = crank.len();
-        let card = Card::new(load, crank, cycle.time_s)?;
-        let mut warnings = Vec::new();
-        // Checked whether or not they are used (a declared counterbalance
-        // leaves the power unused), so that no value beyond a rule passes.
-        if let Some(e) = r.motor_efficiency {
-            if !(e > 0.0 && e <= 1.0) {
-                return Err(ApiError::invalid(
-                    "motor_efficiency",
-                    format!("must be above 0 and at most 1, got {e}"),
-                ));
-            }
-        }
-        if let Some(power) = &cycle.motor_power_w {
-            if power.len() != n {
-                return Err(ApiError::invalid(
-                    "cycle.motor_power_w",
-                    format!(
-                        "must have one power per sample: {} given for {n} crank angles",
-                        power.len()
-                    ),
-                ));
-            }
-            MotorPower::new(
-                power.clone(),
-                r.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY),
-            )?;
-        }
-        let counterbalance = match (r.counterbalance, cycle.motor_power_w) {
-            (Some(c), _) => CounterbalanceSource::Declared(Counterbalance::new(c.max_moment_n_m, c.offset_deg)?),
-            (None, Some(power)) => {
-                if card.time_s().is_none() {
-                    return Err(ApiError::invalid(
-                        "cycle.time_s",
-                        "is needed with cycle.motor_power_w: the crank's speed turns power into torque",
-                    ));
-                }
-                let efficiency = match r.motor_efficiency {
-                    Some(e) => e,
-                    None => {
-                        warnings.push(format!(
-                            "No motor_efficiency was given: {DEFAULT_MOTOR_EFFICIENCY} is taken. The estimated \
-                             counterbalance moment scales with it; give the motor and drive's efficiency."
-                        ));
-                        DEFAULT_MOTOR_EFFICIENCY
-                    }
-                };
-                CounterbalanceSource::MotorPower {
-                    power: MotorPower::new(power, efficiency)?,
-                    fit_unbalance: false,
-                }
-            }
-            (None, None) => {
-                return Err(ApiError::invalid(
-                    "counterbalance",
-                    "is required without cycle.motor_power_w: give the cranks' max_moment_n_m and offset_deg, or \
-                     the motor's power with cycle.time_s to estimate them",
-                ))
-            }
-        };
+        // The card's own rules (the sample count, the crank's path) first,
+        // as they name the crank angles the caller sent.
+        Card::new(load.clone(), crank_api_deg.clone(), cycle.time_s.clone())?;
+        let record = record_torque(n, load, cycle.time_s, cycle.motor_power_w, &data)?;
         Ok(TorqueJob {
-            input: TorqueInput {
-                unit,
-                designation,
-                gearbox_rating_n_m: r.gearbox_rating_n_m,
-                structure_rating_n: r.structure_rating_n,
-                card,
-                counterbalance,
-                geometry_covariance: None,
-                load_noise_n: r.load_noise_n,
-                articulating_inertia_kg_m2: r.articulating_inertia_kg_m2,
-                strokes_per_minute: r.strokes_per_minute,
-                counterweights: None,
-            },
-            warnings,
+            record,
+            unit,
+            crank_api_deg,
+            designation,
         })
     }
 }
 
 impl TorqueJob {
     /// Runs the analysis (CPU work: call it on the runner's pool).
-    pub fn analyse(&self) -> Result<TorqueAnalysis, ApiError> {
-        let mut a = analyse(&self.input)?;
-        a.warnings.splice(0..0, self.warnings.iter().cloned());
-        Ok(a)
+    pub fn analyse(&self) -> Result<RecordAnalysis, ApiError> {
+        Ok(self.record.analyse(self.unit, self.crank_api_deg.clone(), None)?)
     }
 
     /// The analysis as `POST /v1/torque` answers it.
     pub fn report(&self) -> Result<TorqueReport, ApiError> {
-        Ok(torque_report(&self.input.unit, &self.analyse()?))
+        let r = self.analyse()?;
+        Ok(torque_report(&r.unit, &r.analysis))
     }
 
     /// The torque plot.
     pub fn plot(&self) -> Result<String, ApiError> {
-        let a = self.analyse()?;
-        let caption = match &self.input.designation {
+        let r = self.analyse()?;
+        let caption = match &self.designation {
             Some(d) => format!("Torque analysis of a {d}"),
             None => "Torque analysis".to_string(),
         };
-        crate::report::torque_plot_svg(&caption, &self.input.unit, &self.input.card, &a)
+        crate::report::torque_plot_svg(&caption, &r.unit, &r.card, &r.analysis)
             .map_err(|e| ApiError::Internal(e.to_string()))
     }
 }

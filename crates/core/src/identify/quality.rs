@@ -94,7 +94,8 @@ impl Quality {
         }
     }
 
-    fn flag(&mut self, verdict: Verdict, reason: String) {
+    /// Makes the verdict at least as bad as `verdict`, for `reason`.
+    pub fn flag(&mut self, verdict: Verdict, reason: String) {
         self.verdict = self.verdict.max(verdict);
         self.reasons.push(reason);
     }

@@ -151,7 +151,7 @@ pub struct TorqueAnalysis {
     pub warnings: Vec<String>,
 }
 
-fn check_optional(
+pub(crate) fn check_optional(
     field: &'static str,
     v: Option<f64>,
     lo: f64,
@@ -201,14 +201,15 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
         "strokes per minute",
     )?;
     if let Some(d) = &input.designation {
+        // A designation is typed by hand from a nameplate or a catalogue;
+        // the unit's class (declared, or identified from the record) is
+        // what the torque factors follow, and the designation still gives
+        // the ratings.
         if d.class() != input.unit.class() {
-            return Err(InputError::new(
-                DESIGNATION_FIELD,
-                format!(
-                    "{d} designates a Class {} unit, but the unit is Class {}",
-                    d.class().as_str(),
-                    input.unit.class().as_str()
-                ),
+            warnings.push(format!(
+                "{d} designates a Class {} unit, but the unit is Class {}: the torque follows the unit's class;                  check {DESIGNATION_FIELD} or unit_class.",
+                d.class().as_str(),
+                input.unit.class().as_str()
             ));
         }
         let stroke = input.unit.motion().stroke_length();

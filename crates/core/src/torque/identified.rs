@@ -30,6 +30,9 @@ pub enum NotAnalysable {
     /// The identified lengths make no working unit.
     #[error("the identified unit cannot be analysed: {0}")]
     Unit(String),
+    /// The card of the identified unit breaks a rule of the analysis.
+    #[error("{}{}: {}", .0.field, .0.index.map(|i| format!("[{i}]")).unwrap_or_default(), .0.rule)]
+    Input(InputError),
 }
 
 /// The identified unit with its structural unbalance (N), in the named

@@ -87,7 +87,9 @@
 //! - [`mod@work`]: work, power, the crank's speed and the articulating inertia;
 //! - [`rod_string`]: simulated cards from the damped wave equation;
 //! - [`analysis`]: all of it in one call, [`analyse`], on a
-//!   [`TorqueInput`], the shape of the service's torque endpoint.
+//!   [`TorqueInput`], the shape of the service's torque endpoint;
+//! - [`identified`] and [`record`]: the analysis of a record's own load
+//!   channel on the unit identified from it.
 
 pub mod analysis;
 pub mod card;
@@ -98,6 +100,7 @@ pub mod envelope;
 pub mod identified;
 pub mod net;
 pub mod peak;
+pub mod record;
 pub mod rod_string;
 pub mod units;
 pub mod work;
@@ -116,5 +119,6 @@ pub use envelope::{load_limits, permissible_load, LoadLimits, PermissibleLoad};
 pub use identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 pub use net::{net_torque, torque_table, Counterbalance, TorqueSample, TorqueUnit};
 pub use peak::{extremes, gearbox_loading, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty};
+pub use record::{analyse_record, grade, LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData};
 pub use rod_string::{simulate, static_card, RodSection, RodString, SimulatedCard, Simulation, Well};
 pub use work::{articulating_inertia_torque, crank_motion, work, CrankMotion, Work};

@@ -1,0 +1,351 @@
+//! The torque analysis of a record's own load channel: the load cell's,
+//! the clock's and the motor's samples recorded beside the beam and crank
+//! angles, with the unit's data (ratings, SU, counterbalance), analysed on
+//! the unit identified from the same record ([`super::identified`]), so
+//! that the gearbox torque carries the geometry's uncertainty.
+//!
+//! [`RecordTorque::new`] checks everything that can be checked before the
+//! identification (lengths, bounds, that a rating and a counterbalance
+//! source are given); [`analyse_record`] runs [`analyse`] once the
+//! identification has given the unit and the API crank angles.
+
+use crate::identify::quality::{Quality, Verdict};
+use crate::identify::{Identification, InputError};
+
+use super::analysis::{
+    analyse, check_optional, CounterbalanceSource, TorqueAnalysis, TorqueInput,
+    MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NOISE_N, MAX_RATING,
+};
+use super::card::{Card, LOAD_FIELD, MAX_LOAD_N, MAX_TIME_S, TIME_FIELD};
+use super::counterbalance::{MotorPower, POWER_FIELD};
+use super::designation::Designation;
+use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
+use super::net::{Counterbalance, TorqueUnit};
+use super::peak::LengthCovariance;
+
+/// The efficiency of motor and drive taken when motor power comes without
+/// one: a standard-efficiency motor at part load behind V-belts. It is
+/// said in the warnings, as a counterbalance estimated from the power
+/// scales with it.
+pub const DEFAULT_MOTOR_EFFICIENCY: f64 = 0.85;
+
+/// Largest declared crank speed (strokes per minute).
+pub const MAX_STROKES_PER_MINUTE: f64 = 30.0;
+
+/// The unit's data the torque analysis takes besides its dimensions.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UnitData {
+    /// Its API 11E designation, whose ratings are used unless declared.
+    pub designation: Option<Designation>,
+    /// The gear reducer's rating (N m), overriding the designation's.
+    pub gearbox_rating_n_m: Option<f64>,
+    /// The structure's rating (N), overriding the designation's.
+    pub structure_rating_n: Option<f64>,
+    /// SU (N); 0 when not declared.
+    pub structural_unbalance_n: Option<f64>,
+    /// The counterbalance, if declared; else estimated from motor power.
+    pub counterbalance: Option<Counterbalance>,
+    /// The efficiency of motor and drive, if declared.
+    pub motor_efficiency: Option<f64>,
+    /// The articulating inertia about the centre bearing (kg m^2).
+    pub articulating_inertia_kg_m2: Option<f64>,
+    /// The crank's speed for a record without time stamps (strokes per
+    /// minute).
+    pub strokes_per_minute: Option<f64>,
+    /// The load channel's noise (N), if known.
+    pub load_noise_n: Option<f64>,
+}
+
+/// A record's channels for the torque analysis, one value per sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadChannelsRecord {
+    /// The polished-rod load (N).
+    pub polished_rod_load_n: Vec<f64>,
+    /// Time (s), strictly increasing.
+    pub time_s: Option<Vec<f64>>,
+    /// The motor's input power (W), negative while it generates.
+    pub motor_power_w: Option<Vec<f64>>,
+}
+
+/// A record's load channels and the unit's data, checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordTorque {
+    channels: LoadChannelsRecord,
+    data: UnitData,
+}
+
+fn check_channel(
+    field: &'static str,
+    values: &[f64],
+    samples: usize,
+    max: f64,
+    unit: &str,
+) -> Result<(), InputError> {
+    if values.len() != samples {
+        return Err(InputError::new(
+            field,
+            format!(
+                "must have one value per sample of cycle.crank_angle_deg ({samples}), got {}",
+                values.len()
+            ),
+        ));
+    }
+    match values.iter().position(|v| !(v.is_finite() && v.abs() <= max)) {
+        Some(i) => Err(InputError::at(
+            field,
+            i,
+            format!(
+                "must be a finite number between -{max} and {max} {unit}, got {}",
+                values[i]
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+impl RecordTorque {
+    /// Checks the channels of a record of `samples` samples and the unit's
+    /// data: each channel one value per sample within its bounds (loads
+    /// within +-[`MAX_LOAD_N`], beyond any rod string), times strictly
+    /// increasing, the data within theirs; a gear reducer's rating
+    /// (declared or designated) and a counterbalance (declared, or motor
+    /// power with times or a declared speed) to analyse with.
+    pub fn new(samples: usize, channels: LoadChannelsRecord, data: UnitData) -> Result<Self, InputError> {
+        check_channel(
+            LOAD_FIELD,
+            &channels.polished_rod_load_n,
+            samples,
+            MAX_LOAD_N,
+            "N (2 MN, beyond any rod string)",
+        )?;
+        if let Some(t) = &channels.time_s {
+            check_channel(TIME_FIELD, t, samples, MAX_TIME_S, "s")?;
+            if let Some(i) = (1..t.len()).find(|&i| t[i] <= t[i - 1]) {
+                return Err(InputError::at(
+                    TIME_FIELD,
+                    i,
+                    format!("must increase strictly, got {} after {}", t[i], t[i - 1]),
+                ));
+            }
+        }
+        check_optional(
+            "gearbox_rating_n_m",
+            data.gearbox_rating_n_m,
+            1.0,
+            MAX_RATING,
+            "N m",
+        )?;
+        check_optional(
+            "structure_rating_n",
+            data.structure_rating_n,
+            1.0,
+            MAX_RATING,
+            "N",
+        )?;
+        check_optional(
+            "structural_unbalance_n",
+            data.structural_unbalance_n,
+            -MAX_LOAD_N,
+            MAX_LOAD_N,
+            "N",
+        )?;
+        check_optional("load_noise_n", data.load_noise_n, 0.0, MAX_LOAD_NOISE_N, "N")?;
+        check_optional(
+            "articulating_inertia_kg_m2",
+            data.articulating_inertia_kg_m2,
+            0.0,
+            MAX_ARTICULATING_INERTIA_KG_M2,
+            "kg m^2",
+        )?;
+        check_optional(
+            "strokes_per_minute",
+            data.strokes_per_minute,
+            0.1,
+            MAX_STROKES_PER_MINUTE,
+            "strokes per minute",
+        )?;
+        if let Some(e) = data.motor_efficiency {
+            if !(e > 0.0 && e <= 1.0) {
+                return Err(InputError::new(
+                    "motor_efficiency",
+                    format!("must be above 0 and at most 1, got {e}"),
+                ));
+            }
+        }
+        // Checked whether or not it is used (a declared counterbalance
+        // leaves it unused), so that no value beyond a rule is kept.
+        if let Some(p) = &channels.motor_power_w {
+            if p.len() != samples {
+                return Err(InputError::new(
+                    POWER_FIELD,
+                    format!(
+                        "must have one value per sample of cycle.crank_angle_deg ({samples}), got {}",
+                        p.len()
+                    ),
+                ));
+            }
+            MotorPower::new(
+                p.clone(),
+                data.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY),
+            )?;
+        }
+        if data.gearbox_rating_n_m.is_none() && data.designation.is_none() {
+            return Err(InputError::new(
+                "gearbox_rating_n_m",
+                "is needed with a load channel: give the gear reducer's rating (N m) or the unit's api_designation",
+            ));
+        }
+        if data.counterbalance.is_none() {
+            if channels.motor_power_w.is_none() {
+                return Err(InputError::new(
+                    "counterbalance",
+                    "is needed with a load channel and no cycle.motor_power_w: give the cranks' max_moment_n_m and \
+                     offset_deg, or the motor's power with cycle.time_s to estimate them",
+                ));
+            }
+            if channels.time_s.is_none() && data.strokes_per_minute.is_none() {
+                return Err(InputError::new(
+                    TIME_FIELD,
+                    "is needed with cycle.motor_power_w: the crank's speed turns power into torque (or declare \
+                     strokes_per_minute for a constant speed)",
+                ));
+            }
+        }
+        Ok(RecordTorque { channels, data })
+    }
+
+    /// The channels.
+    pub fn channels(&self) -> &LoadChannelsRecord {
+        &self.channels
+    }
+
+    /// The unit's data.
+    pub fn data(&self) -> &UnitData {
+        &self.data
+    }
+}
+
+/// The torque analysis of a record: the identified unit, the card in API
+/// 11E's crank angles and the analysis.
+#[derive(Debug, Clone)]
+pub struct RecordAnalysis {
+    /// The identified unit, with the SU used.
+    pub unit: TorqueUnit,
+    /// The card: the load against the API crank angle.
+    pub card: Card,
+    /// The analysis.
+    pub analysis: TorqueAnalysis,
+}
+
+impl RecordTorque {
+    /// Analyses the card of `unit` whose API 11E crank angles (deg, one
+    /// path over the record's turns) are `crank_api_deg`, with the
+    /// covariance of its lengths, if uncertain.
+    pub fn analyse(
+        &self,
+        unit: TorqueUnit,
+        crank_api_deg: Vec<f64>,
+        geometry_covariance: Option<LengthCovariance>,
+    ) -> Result<RecordAnalysis, InputError> {
+        let (data, channels) = (&self.data, &self.channels);
+        let unit = unit.with_structural_unbalance(data.structural_unbalance_n.unwrap_or(0.0))?;
+        let card = Card::new(
+            channels.polished_rod_load_n.clone(),
+            crank_api_deg,
+            channels.time_s.clone(),
+        )?;
+        let mut warnings = Vec::new();
+        let counterbalance = match (&data.counterbalance, &channels.motor_power_w) {
+            (Some(c), _) => CounterbalanceSource::Declared(*c),
+            (None, Some(power)) => {
+                let efficiency = data.motor_efficiency.unwrap_or_else(|| {
+                    warnings.push(format!(
+                        "No motor_efficiency was given: {DEFAULT_MOTOR_EFFICIENCY} is taken. The estimated \
+                         counterbalance moment scales with it; give the motor and drive's efficiency."
+                    ));
+                    DEFAULT_MOTOR_EFFICIENCY
+                });
+                CounterbalanceSource::MotorPower {
+                    power: MotorPower::new(power.clone(), efficiency)?,
+                    fit_unbalance: false,
+                }
+            }
+            // `RecordTorque::new` refuses a record with neither.
+            (None, None) => {
+                return Err(InputError::new(
+                    "counterbalance",
+                    "is needed without cycle.motor_power_w",
+                ))
+            }
+        };
+        let input = TorqueInput {
+            unit,
+            designation: data.designation,
+            gearbox_rating_n_m: data.gearbox_rating_n_m,
+            structure_rating_n: data.structure_rating_n,
+            card: card.clone(),
+            counterbalance,
+            geometry_covariance,
+            load_noise_n: data.load_noise_n,
+            articulating_inertia_kg_m2: data.articulating_inertia_kg_m2,
+            strokes_per_minute: data.strokes_per_minute,
+            counterweights: None,
+        };
+        let mut analysis = analyse(&input)?;
+        analysis.warnings.splice(0..0, warnings);
+        let unit = unit.with_structural_unbalance(analysis.counterbalance.structural_unbalance_n)?;
+        Ok(RecordAnalysis { unit, card, analysis })
+    }
+}
+
+/// Analyses the load channel of the record `readings_deg` (its crank
+/// readings) came from, on the unit `id` identified from it, with the
+/// geometry's covariance carried into the peak.
+pub fn analyse_record(
+    id: &Identification,
+    readings_deg: &[f64],
+    record: &RecordTorque,
+) -> Result<RecordAnalysis, NotAnalysable> {
+    let unit = identified_unit(id, 0.0)?;
+    let crank = api_crank_angles(id, &unit, readings_deg);
+    record
+        .analyse(unit, crank, length_covariance(id))
+        .map_err(NotAnalysable::Input)
+}
+
+/// What the torque analysis finds that the verdict must say: a card above
+/// the structure's rating, a gear reducer likely overloaded, or no torque
+/// where one was asked for. None of them is an error of the record, and
+/// none leaves the result a plain success.
+pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysable>) {
+    match outcome {
+        Ok(r) => {
+            let a = &r.analysis;
+            if let (Some(p), Some(s)) = (a.structure_loading_percent, a.structure_rating_n) {
+                if p > 100.0 {
+                    quality.flag(
+                        Verdict::Questionable,
+                        format!(
+                            "The polished-rod load reaches {p:.0} % of the structure's rating ({s:.0} N): the unit is \
+                             overloaded."
+                        ),
+                    );
+                }
+            }
+            if a.loading.probability_exceeds > 0.5 {
+                quality.flag(
+                    Verdict::Questionable,
+                    format!(
+                        "The gear reducer is loaded to {:.0} % of its rating: the net torque more likely than not \
+                         exceeds it (probability {:.2}).",
+                        a.loading.loading_percent, a.loading.probability_exceeds
+                    ),
+                );
+            }
+        }
+        Err(why) => quality.flag(
+            Verdict::Questionable,
+            format!("The record has a load channel, but no gearbox torque could be computed: {why}"),
+        ),
+    }
+}
