@@ -84,7 +84,7 @@ fn stored_input_bytes(record: &Value) -> usize {
         record["crank_radius_m"].as_f64().unwrap(),
     )
     .expect("a valid record");
-    encode_input(&JobInput { measurements }).len()
+    encode_input(&JobInput::new(measurements)).len()
 }
 
 fn main() {

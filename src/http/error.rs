@@ -70,6 +70,7 @@ error_codes! {
     MethodNotAllowed = "method_not_allowed", "405: the route does not take this method (see Allow)";
     JobFinished = "job_finished", "409: the job has finished and cannot be cancelled";
     JobNotSucceeded = "job_not_succeeded", "409: the job has not succeeded, so it has no fit to plot";
+    JobHasNoTorque = "job_has_no_torque", "409: the job's record has no load channel, or its torque could not be computed";
     PayloadTooLarge = "payload_too_large", "413: the body is larger than --max-body-bytes";
     UnsupportedMediaType = "unsupported_media_type", "415: the body is not declared as JSON (or CSV for POST /v1/jobs)";
     InvalidField = "invalid_field", "422: a field breaks a rule; `field` is its path";
@@ -159,6 +160,15 @@ pub enum ApiError {
         /// Its status.
         status: JobStatus,
     },
+    /// 409 `job_has_no_torque`: the succeeded job has no torque to plot:
+    /// its record had no load channel, or the torque could not be
+    /// computed (why).
+    JobHasNoTorque {
+        /// The job.
+        id: JobId,
+        /// Why, if the record had a load channel.
+        why: Option<String>,
+    },
     /// 400 `invalid_header`: a request header breaks its rule (e.g. an
     /// `Idempotency-Key` that is empty or too long).
     InvalidHeader {
@@ -246,7 +256,9 @@ impl ApiError {
             ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ApiError::JobNotFound(_) | ApiError::RouteNotFound => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
-            ApiError::JobFinished { .. } | ApiError::JobNotSucceeded { .. } => StatusCode::CONFLICT,
+            ApiError::JobFinished { .. }
+            | ApiError::JobNotSucceeded { .. }
+            | ApiError::JobHasNoTorque { .. } => StatusCode::CONFLICT,
             ApiError::InvalidHeader { .. } => StatusCode::BAD_REQUEST,
             ApiError::IdempotencyKeyReused(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::QueueFull { .. }
@@ -275,6 +287,7 @@ impl ApiError {
             ApiError::MethodNotAllowed => ErrorCode::MethodNotAllowed,
             ApiError::JobFinished { .. } => ErrorCode::JobFinished,
             ApiError::JobNotSucceeded { .. } => ErrorCode::JobNotSucceeded,
+            ApiError::JobHasNoTorque { .. } => ErrorCode::JobHasNoTorque,
             ApiError::InvalidHeader { .. } => ErrorCode::InvalidHeader,
             ApiError::IdempotencyKeyReused(_) => ErrorCode::IdempotencyKeyReused,
             ApiError::QueueFull { .. } => ErrorCode::QueueFull,
@@ -364,6 +377,15 @@ impl ApiError {
                 };
                 (message, None)
             }
+            ApiError::JobHasNoTorque { id, why } => (
+                match why {
+                    Some(why) => format!("job {id} has no torque to plot: {why}"),
+                    None => format!(
+                        "job {id} has no torque to plot: its record had no load channel (cycle.polished_rod_load_n)"
+                    ),
+                },
+                None,
+            ),
             ApiError::QueueFull { retry_after_secs } => (
                 format!("the job queue is full; retry in {retry_after_secs} s"),
                 None,

@@ -70,6 +70,33 @@ const RECORD_FIELDS: &[(&str, &[&str], Kind)] = &[
         &["cycle", "beam_angle_positive"],
         Kind::Text,
     ),
+    // The unit's data for the torque analysis (`wire::torque::with_unit_data`).
+    ("api_designation", &["api_designation"], Kind::Text),
+    ("gearbox_rating_n_m", &["gearbox_rating_n_m"], Kind::Number),
+    ("structure_rating_n", &["structure_rating_n"], Kind::Number),
+    (
+        "structural_unbalance_n",
+        &["structural_unbalance_n"],
+        Kind::Number,
+    ),
+    (
+        "counterbalance_max_moment_n_m",
+        &["counterbalance", "max_moment_n_m"],
+        Kind::Number,
+    ),
+    (
+        "counterbalance_offset_deg",
+        &["counterbalance", "offset_deg"],
+        Kind::Number,
+    ),
+    ("motor_efficiency", &["motor_efficiency"], Kind::Number),
+    (
+        "articulating_inertia_kg_m2",
+        &["articulating_inertia_kg_m2"],
+        Kind::Number,
+    ),
+    ("strokes_per_minute", &["strokes_per_minute"], Kind::Number),
+    ("load_noise_n", &["load_noise_n"], Kind::Number),
     ("callback_url", &["callback_url"], Kind::Text),
 ];
 

@@ -6,6 +6,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use bpu_ssp_core::identify::{Identification, IdentifyConfig, Measurements};
+use bpu_ssp_core::torque::{NotAnalysable, RecordAnalysis, RecordTorque, TorqueAnalysis};
 use chrono::{DateTime, Utc};
 use uuid::Uuid;
 
@@ -233,8 +234,39 @@ pub fn best_objective(cost: f64) -> Option<f64> {
 pub struct JobResult {
     /// What the identification found.
     pub identification: Identification,
-    /// Wall time of the identification (ms).
+    /// Wall time of the identification and the torque analysis (ms).
     pub elapsed_ms: u64,
+    /// The gearbox torque, for a record with a load channel.
+    pub torque: Option<JobTorque>,
+}
+
+/// The torque analysis of a job's record.
+#[derive(Debug, Clone, PartialEq)]
+pub enum JobTorque {
+    /// Analysed on the identified unit (whose SU is the analysis's). The
+    /// per-sample rows (`samples`, and the envelope's) are not kept: a
+    /// job shown whole computes them again from its record, so that the
+    /// job's record and its list pages stay small.
+    Analysed(Box<TorqueAnalysis>),
+    /// The record has a load channel, but the torque could not be
+    /// computed: why (also in the verdict's reasons).
+    Unavailable(String),
+}
+
+impl JobTorque {
+    /// The outcome of [`analyse_record`](bpu_ssp_core::torque::analyse_record)
+    /// as a job keeps it.
+    pub fn of(outcome: Result<RecordAnalysis, NotAnalysable>) -> Self {
+        match outcome {
+            Ok(r) => {
+                let mut a = r.analysis;
+                a.samples = Vec::new();
+                a.envelope.samples = Vec::new();
+                JobTorque::Analysed(Box::new(a))
+            }
+            Err(why) => JobTorque::Unavailable(why.to_string()),
+        }
+    }
 }
 
 /// A digest of the request as the client sent it (its canonical form), so
@@ -447,11 +479,24 @@ impl Job {
     }
 }
 
-/// What a worker needs besides the job: the measurements.
+/// What a worker needs besides the job: the measurements and, with a
+/// load channel, what the torque analysis takes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JobInput {
     /// The record to identify.
     pub measurements: Measurements,
+    /// Its load channels and the unit's data, if it has a load channel.
+    pub torque: Option<RecordTorque>,
+}
+
+impl JobInput {
+    /// The input of a record without a load channel.
+    pub fn new(measurements: Measurements) -> Self {
+        JobInput {
+            measurements,
+            torque: None,
+        }
+    }
 }
 
 /// A job to accept, with its input and the client's idempotency key.

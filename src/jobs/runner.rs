@@ -37,12 +37,13 @@ use chrono::Utc;
 use tokio::sync::{watch, Notify};
 
 use super::model::{
-    best_objective, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus, NewJob, Outcome,
-    Progress,
+    best_objective, Job, JobErrorCode, JobFailure, JobId, JobInput, JobResult, JobStatus, JobTorque, NewJob,
+    Outcome, Progress,
 };
 use crate::jobs::store::{Cancelled, Claimed, Inserted, JobStore, Lease, StatusCounts, StoreError};
 use crate::observability::metrics;
-use bpu_ssp_core::identify::Identification;
+use bpu_ssp_core::identify::{Identification, IdentifyConfig};
+use bpu_ssp_core::torque::{analyse_record, grade};
 
 /// How often a running job renews its lease and writes its progress.
 pub const HEARTBEAT_INTERVAL: Duration = Duration::from_millis(200);
@@ -508,7 +509,7 @@ impl Inner {
             self.pool.spawn(move || {
                 let clock = Instant::now();
                 let identified = catch_unwind(AssertUnwindSafe(|| {
-                    identify(&input.measurements, &config, &mut publisher(&cancel, &slot))
+                    compute(&input, &config, &mut publisher(&cancel, &slot))
                 }));
                 let _ = done.send((identified.ok(), clock.elapsed()));
             });
@@ -568,15 +569,16 @@ impl Inner {
         &self,
         id: JobId,
         owner: &str,
-        identified: Option<Result<Identification, IdentifyError>>,
+        identified: Option<Result<(Identification, Option<JobTorque>), IdentifyError>>,
         elapsed: Duration,
         latest: Option<Progress>,
     ) {
         let interrupted = self.shutting_down.load(Ordering::SeqCst);
         let outcome = match identified {
-            Some(Ok(identification)) => Some(Outcome::Succeeded(Box::new(JobResult {
+            Some(Ok((identification, torque))) => Some(Outcome::Succeeded(Box::new(JobResult {
                 identification,
                 elapsed_ms: elapsed.as_millis() as u64,
+                torque,
             }))),
             Some(Err(IdentifyError::Cancelled)) if interrupted && self.store.is_durable() => {
                 // Back to the queue; the next start runs it from the
@@ -647,6 +649,29 @@ fn publisher<'a>(
     }
 }
 
+/// What a job computes: the identification of its record and, with a load
+/// channel, the gearbox torque of the unit identified, whose findings (an
+/// overload, or no torque) join the verdict. `observer` sees the
+/// identification's iterations and can stop it.
+pub fn compute(
+    input: &JobInput,
+    config: &IdentifyConfig,
+    observer: &mut impl FnMut(&IdentifyProgress) -> ControlFlow<()>,
+) -> Result<(Identification, Option<JobTorque>), IdentifyError> {
+    let mut identification = identify(&input.measurements, config, observer)?;
+    let torque = input.torque.as_ref().map(|record| {
+        let outcome = analyse_record(&identification, input.measurements.crank_angle_deg(), record);
+        // The warnings start with the verdict's reasons; the torque's
+        // join them there.
+        let before = identification.quality.reasons.len();
+        grade(&mut identification.quality, &outcome);
+        let added: Vec<String> = identification.quality.reasons[before..].to_vec();
+        identification.warnings.splice(before..before, added);
+        JobTorque::of(outcome)
+    });
+    Ok((identification, torque))
+}
+
 /// The job failure of an identification error.
 pub fn failure(e: &IdentifyError) -> JobFailure {
     let code = match e {
@@ -682,7 +707,7 @@ mod tests {
         let measurements = s.generate().unwrap().measurements(false).unwrap();
         NewJob {
             job: Job::queued(None, config, Fingerprint([fingerprint; 32])),
-            input: JobInput { measurements },
+            input: JobInput::new(measurements),
             idempotency_key: key.map(str::to_string),
         }
     }

@@ -16,4 +16,4 @@ pub mod plot;
 pub mod torque;
 
 pub use plot::{fit_plot_svg, PlotError};
-pub use torque::torque_plot_svg;
+pub use torque::{job_torque_plot_svg, torque_plot_svg};

@@ -14,3 +14,4 @@ pub mod postgres;
 pub mod record;
 pub mod redb_store;
 pub mod samples;
+pub mod torque_record;

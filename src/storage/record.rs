@@ -31,6 +31,8 @@ use crate::jobs::model::{
 use crate::jobs::store::{RecordError, StoreError};
 
 use super::samples;
+use super::torque_record::TorqueRecord;
+use bpu_ssp_core::torque::{Counterbalance, Designation, LoadChannelsRecord, RecordTorque, UnitData};
 
 /// The version of the records written. Version 3 names every value of a
 /// result (version 2 had positional tuples) and keeps the samples of an
@@ -382,6 +384,10 @@ pub struct ResultRecord {
     /// with the tilt as sent, both declared.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lever: Option<LeverRecord>,
+    /// The torque analysis of a record with a load channel; absent from
+    /// the others and from the results of builds before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque: Option<TorqueRecord>,
 }
 
 /// The five lengths of a linkage (m), in the order of version 2's array
@@ -574,6 +580,86 @@ pub struct InputRecord {
     /// Declared tilt convention; absent from records of builds before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub beam_angle_positive: Option<String>,
+    /// The load channel (N); absent from records without one and from
+    /// those of builds before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polished_rod_load_n: Option<Vec<f64>>,
+    /// Times (s), kept with a load channel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<Vec<f64>>,
+    /// Motor power (W), kept with a load channel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor_power_w: Option<Vec<f64>>,
+    /// The unit's data for the torque analysis, with a load channel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unit_data: Option<UnitDataRecord>,
+}
+
+/// The unit's data for the torque analysis, as the request gave it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnitDataRecord {
+    /// The API 11E designation, as written by [`Designation`]'s display.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub api_designation: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gearbox_rating_n_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub structure_rating_n: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub structural_unbalance_n: Option<f64>,
+    /// M (N m) and tau (deg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterbalance: Option<(f64, f64)>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motor_efficiency: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub articulating_inertia_kg_m2: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strokes_per_minute: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_noise_n: Option<f64>,
+}
+
+impl From<&UnitData> for UnitDataRecord {
+    fn from(d: &UnitData) -> Self {
+        UnitDataRecord {
+            api_designation: d.designation.map(|x| x.to_string()),
+            gearbox_rating_n_m: d.gearbox_rating_n_m,
+            structure_rating_n: d.structure_rating_n,
+            structural_unbalance_n: d.structural_unbalance_n,
+            counterbalance: d.counterbalance.map(|c| (c.max_moment_n_m(), c.offset_deg())),
+            motor_efficiency: d.motor_efficiency,
+            articulating_inertia_kg_m2: d.articulating_inertia_kg_m2,
+            strokes_per_minute: d.strokes_per_minute,
+            load_noise_n: d.load_noise_n,
+        }
+    }
+}
+
+impl UnitDataRecord {
+    fn to_unit_data(&self) -> Result<UnitData, RecordError> {
+        let designation = match &self.api_designation {
+            Some(d) => Some(Designation::parse(d).map_err(|e| RecordError::malformed("api designation", e))?),
+            None => None,
+        };
+        let counterbalance = match self.counterbalance {
+            Some((m, tau)) => Some(
+                Counterbalance::new(m, tau).map_err(|e| RecordError::malformed("counterbalance", e.rule))?,
+            ),
+            None => None,
+        };
+        Ok(UnitData {
+            designation,
+            gearbox_rating_n_m: self.gearbox_rating_n_m,
+            structure_rating_n: self.structure_rating_n,
+            structural_unbalance_n: self.structural_unbalance_n,
+            counterbalance,
+            motor_efficiency: self.motor_efficiency,
+            articulating_inertia_kg_m2: self.articulating_inertia_kg_m2,
+            strokes_per_minute: self.strokes_per_minute,
+            load_noise_n: self.load_noise_n,
+        })
+    }
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -682,6 +768,7 @@ impl From<&JobResult> for ResultRecord {
             strokes_detected: i.strokes_detected,
             turns: i.turns,
             lever: Some(LeverRecord::from(&i.lever)),
+            torque: r.torque.as_ref().map(TorqueRecord::from),
         }
     }
 }
@@ -702,6 +789,7 @@ impl ResultRecord {
         };
         Ok(JobResult {
             elapsed_ms: self.elapsed_ms,
+            torque: self.torque.as_ref().map(TorqueRecord::to_torque).transpose()?,
             identification: Identification {
                 preset: parse("preset", &self.preset, Preset::parse)?,
                 linkage: Linkage::from_vector(self.linkage.to_vector()),
@@ -872,6 +960,13 @@ impl From<&JobInput> for InputRecord {
             rotation: m.frame().rotation.map(|r| r.as_str().to_string()),
             unit_class: m.lever().unit_type.map(|t| t.as_str().to_string()),
             beam_angle_positive: m.lever().tilt.map(|t| t.as_str().to_string()),
+            polished_rod_load_n: i
+                .torque
+                .as_ref()
+                .map(|t| t.channels().polished_rod_load_n.clone()),
+            time_s: i.torque.as_ref().and_then(|t| t.channels().time_s.clone()),
+            motor_power_w: i.torque.as_ref().and_then(|t| t.channels().motor_power_w.clone()),
+            unit_data: i.torque.as_ref().map(|t| UnitDataRecord::from(t.data())),
         }
     }
 }
@@ -927,7 +1022,28 @@ impl InputRecord {
                 None => None,
             };
         let measurements = measurements.with_lever(LeverSpec { unit_type, tilt });
-        Ok(JobInput { measurements })
+        let torque = match (&self.polished_rod_load_n, &self.unit_data) {
+            (Some(load), Some(data)) => Some(
+                RecordTorque::new(
+                    measurements.len(),
+                    LoadChannelsRecord {
+                        polished_rod_load_n: load.clone(),
+                        time_s: self.time_s.clone(),
+                        motor_power_w: self.motor_power_w.clone(),
+                    },
+                    data.to_unit_data()?,
+                )
+                .map_err(RecordError::Measurements)?,
+            ),
+            (None, None) => None,
+            _ => {
+                return Err(RecordError::malformed(
+                    "input record",
+                    "a load channel without the unit's data, or the other way round",
+                ))
+            }
+        };
+        Ok(JobInput { measurements, torque })
     }
 }
 
@@ -950,6 +1066,9 @@ struct InputHeader {
     beam_angle_positive: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     stroke_meaning: Option<String>,
+    /// With a load channel, whose samples follow the strokes'.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    unit_data: Option<UnitDataRecord>,
 }
 
 impl InputRecord {
@@ -966,6 +1085,7 @@ impl InputRecord {
             unit_class: self.unit_class.clone(),
             beam_angle_positive: self.beam_angle_positive.clone(),
             stroke_meaning: self.stroke_meaning.clone(),
+            unit_data: self.unit_data.clone(),
         })
         .expect("an input header serialises");
         let n = self.beam_angle_deg.len();
@@ -988,6 +1108,20 @@ impl InputRecord {
                 samples::encode_bools(&mut out, s);
             }
             None => out.push(0),
+        }
+        // The load channels, only with a load (so that a record without
+        // one is byte for byte what builds before them wrote).
+        if let Some(load) = &self.polished_rod_load_n {
+            samples::encode_f64s(&mut out, load);
+            for channel in [&self.time_s, &self.motor_power_w] {
+                match channel {
+                    Some(c) => {
+                        out.push(1);
+                        samples::encode_f64s(&mut out, c);
+                    }
+                    None => out.push(0),
+                }
+            }
         }
         out
     }
@@ -1024,6 +1158,19 @@ impl InputRecord {
                 0 => None,
                 _ => Some(samples::decode_bools(r)?),
             };
+            let (polished_rod_load_n, time_s, motor_power_w) = if header.unit_data.is_some() {
+                let load = samples::decode_f64s(r)?;
+                let mut optional = || -> Result<Option<Vec<f64>>, samples::DecodeError> {
+                    Ok(match r.byte()? {
+                        0 => None,
+                        _ => Some(samples::decode_f64s(r)?),
+                    })
+                };
+                let time = optional()?;
+                (Some(load), time, optional()?)
+            } else {
+                (None, None, None)
+            };
             Ok(InputRecord {
                 version: RECORD_VERSION,
                 beam_angle_deg,
@@ -1037,11 +1184,18 @@ impl InputRecord {
                 unit_class: header.unit_class,
                 beam_angle_positive: header.beam_angle_positive,
                 stroke_meaning: header.stroke_meaning,
+                polished_rod_load_n,
+                time_s,
+                motor_power_w,
+                unit_data: header.unit_data,
             })
         };
         let record = read(&mut r).map_err(|e| RecordError::malformed("input record", e))?;
         if !r.is_done() {
-            return Err(RecordError::malformed("input record", "bytes after the strokes"));
+            return Err(RecordError::malformed(
+                "input record",
+                "bytes after the last channel",
+            ));
         }
         Ok(record)
     }
@@ -1090,7 +1244,7 @@ mod tests {
                 rotation: Some(Rotation::Clockwise),
             })
             .unwrap();
-        let input = JobInput { measurements };
+        let input = JobInput::new(measurements);
         assert_eq!(decode_input(&encode_input(&input)).unwrap(), input);
 
         let data = c.measurements(false).unwrap();

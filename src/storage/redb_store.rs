@@ -888,7 +888,7 @@ mod tests {
                 .unwrap();
             let new = NewJob {
                 job: Job::queued(None, IdentifyConfig::paper(), Fingerprint([2; 32])),
-                input: JobInput { measurements },
+                input: JobInput::new(measurements),
                 idempotency_key: None,
             };
             let id = new.job.id;

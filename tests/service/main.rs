@@ -15,6 +15,7 @@ mod fleet;
 mod formats;
 mod healthcheck;
 mod instances;
+mod job_torque;
 mod kinematics;
 mod layout;
 mod load;

@@ -22,9 +22,7 @@ fn input(tag: f64) -> JobInput {
     let n = 40;
     let crank: Vec<f64> = (0..n).map(|i| 360.0 * i as f64 / n as f64).collect();
     let beam = crank.iter().map(|p| 20.0 * p.to_radians().cos() + tag).collect();
-    JobInput {
-        measurements: Measurements::new(beam, crank, None, None, 1.12).unwrap(),
-    }
+    JobInput::new(Measurements::new(beam, crank, None, None, 1.12).unwrap())
 }
 
 fn new_job(well: &str, key: Option<&str>, fingerprint: u8) -> NewJob {

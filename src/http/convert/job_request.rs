@@ -11,6 +11,9 @@ use bpu_ssp_core::model::Stroke;
 use sha2::{Digest, Sha256};
 use url::{Host, Url};
 
+use bpu_ssp_core::torque::RecordTorque;
+
+use super::torque::{load_newtons, record_torque as record_torque_of};
 use crate::http::error::ApiError;
 use crate::http::wire::{Cycle, FrontArmMethodName, GlobalObjectiveName, JobOptions, JobRequest, PresetName};
 use crate::jobs::callback::{check_target, CallbackPolicy, MAX_CALLBACK_URL_LEN};
@@ -219,6 +222,44 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
     Ok(m)
 }
 
+/// The torque analysis a request asks for: its load channels and the
+/// unit's data by [`RecordTorque::new`]'s rules, none without a load
+/// channel. The torque needs the front arm, so the displacement; the
+/// unit's data and motor power without a load are refused, as they would
+/// be silently unused; times alone are welcome (historians export them)
+/// and unused.
+pub fn record_torque(request: &JobRequest) -> Result<Option<RecordTorque>, ApiError> {
+    let cycle = &request.cycle;
+    let n = cycle.crank_angle_deg.len();
+    let data = request.unit_data();
+    let Some(load) = load_newtons(
+        cycle.polished_rod_load_n.clone(),
+        cycle.polished_rod_load_lbf.clone(),
+        n,
+    )?
+    else {
+        if let Some(field) = data
+            .given()
+            .first()
+            .copied()
+            .or(cycle.motor_power_w.as_ref().map(|_| "cycle.motor_power_w"))
+        {
+            return Err(ApiError::invalid(
+                field,
+                "is for the gearbox torque, which needs the load channel: give cycle.polished_rod_load_n (or                  polished_rod_load_lbf) as well, or leave it out",
+            ));
+        }
+        return Ok(None);
+    };
+    if cycle.displacement_m.is_none() {
+        return Err(ApiError::invalid(
+            "cycle.displacement_m",
+            "is needed with cycle.polished_rod_load_n: the torque factor's scale is the front arm L_A, which only              the displacement gives",
+        ));
+    }
+    record_torque_of(n, load, cycle.time_s.clone(), cycle.motor_power_w.clone(), &data).map(Some)
+}
+
 /// A validated submission and the options it will run with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Submission {
@@ -240,6 +281,7 @@ pub fn submission(
         check_callback_url(url, callbacks)?;
     }
     let measurements = measurements(request)?;
+    let torque = record_torque(request)?;
     let settings = settings(&request.options.clone().unwrap_or_default())?;
     let config = IdentifyConfig::try_from(&settings)?;
     config
@@ -252,7 +294,7 @@ pub fn submission(
     Ok(Submission {
         new: NewJob {
             job,
-            input: JobInput { measurements },
+            input: JobInput { measurements, torque },
             idempotency_key,
         },
         effective: effective_options(&settings),

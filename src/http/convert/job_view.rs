@@ -11,7 +11,11 @@ use crate::http::wire::{
     QualityName, Source, SspIntervals,
 };
 use crate::jobs::callback::{Callback, DeliveryState};
-use crate::jobs::model::{best_objective, Job, JobResult, JobStatus};
+use crate::jobs::model::{best_objective, Job, JobInput, JobResult, JobStatus, JobTorque};
+use bpu_ssp_core::torque::{analyse_record, identified_unit};
+
+use super::torque::torque_report;
+use crate::http::wire::torque::TorqueRow;
 
 impl From<JobStatus> for JobStatusName {
     fn from(s: JobStatus) -> Self {
@@ -183,7 +187,37 @@ pub fn result(r: &JobResult) -> WireResult {
         scale_factor: id.scale,
         turns: id.turns,
         front_arm_method: la.map(|f| f.method.into()),
+        torque: match &r.torque {
+            Some(JobTorque::Analysed(a)) => {
+                match identified_unit(id, a.counterbalance.structural_unbalance_n) {
+                    Ok(unit) => {
+                        let mut report = torque_report(&unit, a);
+                        report.samples = None;
+                        Some(report)
+                    }
+                    Err(_) => None,
+                }
+            }
+            _ => None,
+        },
+        torque_unavailable: match &r.torque {
+            Some(JobTorque::Unavailable(why)) => Some(why.clone()),
+            _ => None,
+        },
     }
+}
+
+/// The per-sample torque of a job shown whole, computed again from its
+/// record on the unit it identified (CPU work: call it on the runner's
+/// pool). None for a job without an analysed torque.
+pub fn torque_samples(job: &Job, input: &JobInput) -> Option<Vec<TorqueRow>> {
+    let r = job.result.as_deref()?;
+    let Some(JobTorque::Analysed(_)) = &r.torque else {
+        return None;
+    };
+    let record = input.torque.as_ref()?;
+    let analysed = analyse_record(&r.identification, input.measurements.crank_angle_deg(), record).ok()?;
+    torque_report(&analysed.unit, &analysed.analysis).samples
 }
 
 impl From<&Job> for WireJob {

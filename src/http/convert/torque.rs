@@ -224,7 +224,7 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
     TorqueReport {
         lever_class: unit.class().into(),
         rotation: unit.rotation().into(),
-        samples: a.samples.iter().map(row).collect(),
+        samples: Some(a.samples.iter().map(row).collect()),
         table: a
             .table
             .iter()

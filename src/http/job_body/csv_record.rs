@@ -10,7 +10,16 @@ use serde_json::{Map, Number, Value};
 use crate::http::error::ApiError;
 
 /// The columns a CSV record may have.
-pub const CSV_COLUMNS: [&str; 4] = ["beam_angle_deg", "crank_angle_deg", "displacement_m", "stroke"];
+pub const CSV_COLUMNS: [&str; 8] = [
+    "beam_angle_deg",
+    "crank_angle_deg",
+    "displacement_m",
+    "stroke",
+    "polished_rod_load_n",
+    "polished_rod_load_lbf",
+    "time_s",
+    "motor_power_w",
+];
 
 /// What separates the cells of a CSV record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,8 +106,10 @@ enum Problem {
     )]
     AmbiguousSeparator(Vec<(Separator, usize)>),
     #[error(
-        "unknown column; the columns are beam_angle_deg, crank_angle_deg, displacement_m (optional) \
-         and stroke (optional), in any order, and time stamps (a name starting with \"time\", ignored){}",
+        "unknown column; the columns are beam_angle_deg, crank_angle_deg, displacement_m (optional), \
+         stroke (optional), and for the gearbox torque polished_rod_load_n or polished_rod_load_lbf, time_s \
+         and motor_power_w (optional), in any order, and other time stamps (a name starting with \"time\", \
+         ignored){}",
         if *.lone { "; the header row has no ',', ';' or tab between its names" } else { "" }
     )]
     UnknownColumn { lone: bool },
@@ -429,8 +440,9 @@ const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
 /// The record of a CSV body: a header row naming the columns in any order,
 /// then one sample per line. Empty lines (also those of separators only,
 /// as spreadsheets export empty rows) and lines starting with `#` are
-/// skipped; columns whose name starts with `time` (time stamps, which the
-/// method does not need) are ignored.
+/// skipped; columns whose name starts with `time`, other than `time_s`
+/// (time stamps in other forms, which the method does not need), are
+/// ignored.
 pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
     let refused = |problem| CsvError {
         line: None,

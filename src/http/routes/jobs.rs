@@ -8,6 +8,7 @@ use axum::Json;
 
 use crate::http::auth::{scoped_idempotency_key, Caller, Tenant, TENANT_RULE};
 use crate::http::convert::job_request::submission;
+use crate::http::convert::job_view::torque_samples;
 use crate::http::error::ApiError;
 use crate::http::examples;
 use crate::http::extract::{JobId, ListParams};
@@ -293,7 +294,17 @@ pub async fn get_job(
     JobId(id): JobId,
 ) -> Result<Json<Job>, ApiError> {
     let job = visible_job(&state, &caller, id).await?;
-    Ok(Json(Job::from(&job)))
+    let mut view = Job::from(&job);
+    if let Some(torque) = view.result.as_mut().and_then(|r| r.torque.as_mut()) {
+        let runner = state.runner();
+        // A delete between the two reads takes the input with the job.
+        let input = runner.input(id).await?.ok_or(ApiError::JobNotFound(id))?;
+        torque.samples = runner
+            .compute(move || torque_samples(&job, &input))
+            .await
+            .map_err(ApiError::from)?;
+    }
+    Ok(Json(view))
 }
 
 /// Cancel a queued or running job.

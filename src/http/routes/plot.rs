@@ -13,8 +13,9 @@ use crate::http::extract::JobId;
 use crate::http::routes::jobs::visible_job;
 use crate::http::wire::ErrorBody;
 use crate::http::AppState;
+use crate::jobs::model::JobTorque;
 use crate::jobs::JobStatus;
-use crate::report::fit_plot_svg;
+use crate::report::{fit_plot_svg, job_torque_plot_svg};
 
 const SVG: HeaderValue = HeaderValue::from_static("image/svg+xml");
 
@@ -67,6 +68,75 @@ pub async fn fit_plot(
         .map_err(ApiError::from)?
         .map_err(|e| ApiError::Internal(e.to_string()))?;
     let disposition = HeaderValue::from_str(&format!("inline; filename=\"fit-{id}.svg\""))
+        .map_err(|e| ApiError::Internal(e.to_string()))?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, SVG),
+            (header::CONTENT_DISPOSITION, disposition),
+        ],
+        svg,
+    )
+        .into_response())
+}
+
+/// The torque plot of a succeeded job whose record has a load channel, as
+/// SVG.
+///
+/// Two panels for the engineer: the net, rod and counterbalance torque
+/// over the API 11E crank angle with the gear reducer's rating and the
+/// net torque under the ideal counterbalance; and the card (load over
+/// position) inside its permissible load envelope. The title gives the
+/// well, the job, the peak with its 95 % interval and the loading. Open
+/// it in a browser, or `curl -o torque.svg`.
+#[utoipa::path(
+    get,
+    path = "/v1/jobs/{id}/torque.svg",
+    tag = "jobs",
+    params(("id" = uuid::Uuid, Path, description = "The job's id")),
+    responses(
+        (status = 200, description = "The torque plot (an SVG document).", content_type = "image/svg+xml", body = String),
+        (status = 400, description = "The id is not a UUID.", body = ErrorBody,
+         example = json!(examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")))),
+        (status = 404, description = "No job has this id (or it was deleted, or it is another tenant's).", body = ErrorBody,
+         example = json!(examples::error("job_not_found", "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
+        (status = 409, description = "The job has not succeeded, or its record has no load channel, or its torque could not be computed.",
+         body = ErrorBody,
+         example = json!(examples::error("job_has_no_torque",
+            "job 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11 has no torque to plot: its record had no load channel (cycle.polished_rod_load_n)", None))),
+        (status = 503, description = "The store is unavailable.", body = ErrorBody,
+         headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
+    )
+)]
+pub async fn torque_plot(
+    State(state): State<AppState>,
+    caller: Caller,
+    JobId(id): JobId,
+) -> Result<Response, ApiError> {
+    let runner = state.runner();
+    let job = visible_job(&state, &caller, id).await?;
+    if job.status != JobStatus::Succeeded {
+        return Err(ApiError::JobNotSucceeded {
+            id,
+            status: job.status,
+        });
+    }
+    match job.result.as_deref().and_then(|r| r.torque.as_ref()) {
+        Some(JobTorque::Analysed(_)) => {}
+        Some(JobTorque::Unavailable(why)) => {
+            return Err(ApiError::JobHasNoTorque {
+                id,
+                why: Some(why.clone()),
+            })
+        }
+        None => return Err(ApiError::JobHasNoTorque { id, why: None }),
+    }
+    let input = runner.input(id).await?.ok_or(ApiError::JobNotFound(id))?;
+    let svg = runner
+        .compute(move || job_torque_plot_svg(&job, &input))
+        .await
+        .map_err(ApiError::from)?
+        .map_err(ApiError::Internal)?;
+    let disposition = HeaderValue::from_str(&format!("inline; filename=\"torque-{id}.svg\""))
         .map_err(|e| ApiError::Internal(e.to_string()))?;
     Ok((
         [

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 use uuid::Uuid;
 
-use super::torque::with_unit_data;
+use super::torque::{with_unit_data, TorqueReport};
 use super::{
     Api11eStdError, Api11eView, BeamAnglePositiveName, LeverClassName, RotationName, StrokeFlag,
     UnitClassName,
@@ -406,6 +406,15 @@ pub struct JobResult {
     pub turns: f64,
     /// How L_A was estimated; null without displacement.
     pub front_arm_method: Option<FrontArmMethodName>,
+    /// The gearbox torque of the identified unit from the record's load
+    /// channel (API Spec 11E's convention, SI with inch-pound twins), its
+    /// peak's uncertainty carried from the identified lengths' covariance
+    /// and the load's noise; null without a load channel, or when it could
+    /// not be computed (`torque_unavailable` says why).
+    pub torque: Option<TorqueReport>,
+    /// Why a record with a load channel has no `torque` (the lever class
+    /// undetermined, say); null otherwise.
+    pub torque_unavailable: Option<String>,
 }
 
 /// Why a job failed (or was cancelled by a shutdown).
@@ -528,6 +537,26 @@ pub struct JobRecordQuery {
     pub unit_class: Option<UnitClassName>,
     /// `cycle.beam_angle_positive`.
     pub beam_angle_positive: Option<BeamAnglePositiveName>,
+    /// `api_designation`, e.g. `C-320D-256-120`.
+    pub api_designation: Option<String>,
+    /// `gearbox_rating_n_m` (N m).
+    pub gearbox_rating_n_m: Option<f64>,
+    /// `structure_rating_n` (N).
+    pub structure_rating_n: Option<f64>,
+    /// `structural_unbalance_n` (N).
+    pub structural_unbalance_n: Option<f64>,
+    /// `counterbalance.max_moment_n_m` (N m).
+    pub counterbalance_max_moment_n_m: Option<f64>,
+    /// `counterbalance.offset_deg` (deg).
+    pub counterbalance_offset_deg: Option<f64>,
+    /// `motor_efficiency`.
+    pub motor_efficiency: Option<f64>,
+    /// `articulating_inertia_kg_m2` (kg m^2).
+    pub articulating_inertia_kg_m2: Option<f64>,
+    /// `strokes_per_minute`.
+    pub strokes_per_minute: Option<f64>,
+    /// `load_noise_n` (N).
+    pub load_noise_n: Option<f64>,
     /// `callback_url`.
     #[param(max_length = 2048, format = "uri", pattern = "^[Hh][Tt][Tt][Pp][Ss]?://")]
     pub callback_url: Option<String>,

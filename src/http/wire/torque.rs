@@ -77,6 +77,30 @@ pub struct UnitData {
     pub load_noise_n: Option<f64>,
 }
 
+impl UnitData {
+    /// The names of the fields given, in the order [`with_unit_data`]
+    /// declares them.
+    pub fn given(&self) -> Vec<&'static str> {
+        [
+            ("api_designation", self.api_designation.is_some()),
+            ("gearbox_rating_n_m", self.gearbox_rating_n_m.is_some()),
+            ("structure_rating_n", self.structure_rating_n.is_some()),
+            ("structural_unbalance_n", self.structural_unbalance_n.is_some()),
+            ("counterbalance", self.counterbalance.is_some()),
+            ("motor_efficiency", self.motor_efficiency.is_some()),
+            (
+                "articulating_inertia_kg_m2",
+                self.articulating_inertia_kg_m2.is_some(),
+            ),
+            ("strokes_per_minute", self.strokes_per_minute.is_some()),
+            ("load_noise_n", self.load_noise_n.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect()
+    }
+}
+
 /// Declares a request body with the unit's data for the torque analysis as
 /// top-level fields after its own, and its `unit_data()`: the one
 /// declaration of those fields (their names, docs and examples) for `POST
@@ -155,19 +179,6 @@ macro_rules! with_unit_data {
     };
 }
 pub(crate) use with_unit_data;
-
-/// The names of the fields [`with_unit_data`] adds, in its order.
-pub const UNIT_DATA_FIELDS: [&str; 9] = [
-    "api_designation",
-    "gearbox_rating_n_m",
-    "structure_rating_n",
-    "structural_unbalance_n",
-    "counterbalance",
-    "motor_efficiency",
-    "articulating_inertia_kg_m2",
-    "strokes_per_minute",
-    "load_noise_n",
-];
 
 with_unit_data! {
 /// Body of `POST /v1/torque`: a known unit and a card.
@@ -383,8 +394,10 @@ pub struct TorqueReport {
     pub lever_class: LeverClassName,
     /// Its rotation, seen with the well on the right.
     pub rotation: RotationName,
-    /// Per sample, in the record's order.
-    pub samples: Vec<TorqueRow>,
+    /// Per sample, in the record's order. A job's come with `GET
+    /// /v1/jobs/{id}` only: null in list pages and callbacks, which keep
+    /// to the figures.
+    pub samples: Option<Vec<TorqueRow>>,
     /// Every 15 deg, as API 11E lays out its tables.
     pub table: Vec<TorqueTableRow>,
     /// The peak net torque.

@@ -225,7 +225,7 @@ fn input(request: &Request) -> Result<JobInput, String> {
     // and the stroke flags as the paper's branches.
     .map_err(|e| e.to_string())?
     .with_stroke_meaning(StrokeMeaning::PaperBranch);
-    Ok(JobInput { measurements })
+    Ok(JobInput::new(measurements))
 }
 
 fn result(r: &ResultV1, method: FrontArmMethod) -> JobResult {
@@ -244,6 +244,7 @@ fn result(r: &ResultV1, method: FrontArmMethod) -> JobResult {
             .map(|v| if scale != 0.0 { v / scale } else { v }),
     );
     JobResult {
+        torque: None,
         elapsed_ms: r.elapsed_ms,
         identification: Identification {
             preset: Preset::Paper,

@@ -17,11 +17,12 @@ use super::analysis::{
     MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NOISE_N, MAX_RATING,
 };
 use super::card::{Card, LOAD_FIELD, MAX_LOAD_N, MAX_TIME_S, TIME_FIELD};
-use super::counterbalance::{MotorPower, POWER_FIELD};
+use super::counterbalance::{CounterbalanceFit, MotorPower, POWER_FIELD};
 use super::designation::Designation;
 use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 use super::net::{Counterbalance, TorqueUnit};
 use super::peak::LengthCovariance;
+use crate::identify::uncertainty::Z_95;
 
 /// The efficiency of motor and drive taken when motor power comes without
 /// one: a standard-efficiency motor at part load behind V-belts. It is
@@ -308,9 +309,80 @@ pub fn analyse_record(
 ) -> Result<RecordAnalysis, NotAnalysable> {
     let unit = identified_unit(id, 0.0)?;
     let crank = api_crank_angles(id, &unit, readings_deg);
-    record
-        .analyse(unit, crank, length_covariance(id))
-        .map_err(NotAnalysable::Input)
+    let covariance = length_covariance(id);
+    let mut analysed = record
+        .analyse(unit, crank, covariance)
+        .map_err(NotAnalysable::Input)?;
+    if let (Some(fit), Some(cov)) = (analysed.analysis.counterbalance.fit.as_mut(), covariance) {
+        widen_by_geometry(fit, id, readings_deg, record, cov.matrix())?;
+    }
+    Ok(analysed)
+}
+
+/// Adds the identified lengths' share to the errors of a counterbalance
+/// fitted from motor power (the delta method, with each length's
+/// derivative by a central difference): the torque factors the fit
+/// divides the motor's torque among are the identified unit's, so an error
+/// of the lengths moves M and tau as much as the power's noise does on a
+/// long record.
+fn widen_by_geometry(
+    fit: &mut CounterbalanceFit,
+    id: &Identification,
+    readings_deg: &[f64],
+    record: &RecordTorque,
+    cov: &[[f64; 5]; 5],
+) -> Result<(), NotAnalysable> {
+    let fitted_at = |k: usize, h: f64| -> Result<(f64, f64), NotAnalysable> {
+        let mut moved = id.clone();
+        let l = &mut moved.linkage;
+        match k {
+            0 => l.link_length += h,
+            1 => l.base_length += h,
+            2 => l.height += h,
+            3 => l.rear_arm += h,
+            _ => {
+                if let Some(f) = moved.front_arm.as_mut() {
+                    f.front_arm += h
+                }
+            }
+        }
+        let unit = identified_unit(&moved, 0.0)?;
+        let crank = api_crank_angles(&moved, &unit, readings_deg);
+        let a = record.analyse(unit, crank, None).map_err(NotAnalysable::Input)?;
+        let f = a.analysis.counterbalance.fit.ok_or_else(|| {
+            NotAnalysable::Unit("the counterbalance fit vanished under a small change of a length".into())
+        })?;
+        Ok((f.counterbalance.max_moment_n_m(), f.counterbalance.offset_deg()))
+    };
+    let mut jm = [0.0; 5];
+    let mut jt = [0.0; 5];
+    for k in 0..5 {
+        // A step of a tenth of the length's standard error (at least a
+        // tenth of a millimetre): small against the lengths, large against
+        // rounding.
+        let h = (0.1 * cov[k][k].max(0.0).sqrt()).max(1e-4);
+        let (mp, tp) = fitted_at(k, h)?;
+        let (mn, tn) = fitted_at(k, -h)?;
+        jm[k] = (mp - mn) / (2.0 * h);
+        jt[k] = (tp - tn) / (2.0 * h);
+    }
+    let quad = |a: &[f64; 5]| -> f64 {
+        (0..5)
+            .flat_map(|i| (0..5).map(move |j| (i, j)))
+            .map(|(i, j)| a[i] * cov[i][j] * a[j])
+            .sum::<f64>()
+            .max(0.0)
+    };
+    let (mm, tt) = (
+        fit.counterbalance.max_moment_n_m(),
+        fit.counterbalance.offset_deg(),
+    );
+    fit.std_error_moment_n_m = fit.std_error_moment_n_m.hypot(quad(&jm).sqrt());
+    fit.std_error_offset_deg = fit.std_error_offset_deg.hypot(quad(&jt).sqrt());
+    let (se_m, se_t) = (fit.std_error_moment_n_m, fit.std_error_offset_deg);
+    fit.interval_moment_n_m = (mm - Z_95 * se_m, mm + Z_95 * se_m);
+    fit.interval_offset_deg = (tt - Z_95 * se_t, tt + Z_95 * se_t);
+    Ok(())
 }
 
 /// What the torque analysis finds that the verdict must say: a card above

@@ -62,32 +62,75 @@ pub struct CrankMotion {
     pub acceleration_rad_s2: Vec<f64>,
 }
 
-/// The crank's speed and acceleration by three-point finite differences of
-/// the unwrapped crank angle against time (exact for a quadratic, on uneven
-/// steps too); one-sided at the ends. Noise in the crank angle is amplified
-/// by `1/dt^2` in the acceleration: the readings of an encoder or a
-/// crank-angle sensor resolve it, an angle interpolated from a
-/// once-per-stroke switch does not.
+/// Half the span of crank angle (deg) over which [`crank_motion`] fits
+/// each sample's parabola.
+pub const SMOOTHING_HALF_SPAN_DEG: f64 = 3.0;
+
+/// The crank's speed and acceleration: at each sample, the least-squares
+/// parabola of the unwrapped crank angle against time over the samples
+/// within about [`SMOOTHING_HALF_SPAN_DEG`] of crank on either side (at
+/// least one; shifted inside at the ends), exact for a quadratic, on
+/// uneven steps too. A crank-angle sensor's noise of 0.2 deg at 1 deg per
+/// sample would put 14 % of noise on a three-point speed, and motor power
+/// turned into torque divides by the speed, so its noise would bias the
+/// torque (by Jensen's inequality) as much as it scatters it; a span of 6
+/// deg of a turn is short against the speed's variation within the turn.
+/// An angle interpolated from a once-per-stroke switch resolves none of
+/// it.
 pub fn crank_motion(card: &Card) -> Option<CrankMotion> {
     let t = card.time_s()?;
     let f: Vec<f64> = card.unwrapped_deg().iter().map(|d| d.to_radians()).collect();
     let n = f.len();
+    let mut steps: Vec<f64> = card
+        .unwrapped_deg()
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .collect();
+    steps.sort_by(f64::total_cmp);
+    let step = steps[steps.len() / 2].max(1e-9);
+    let k = ((SMOOTHING_HALF_SPAN_DEG / step).floor() as usize).clamp(1, (n - 1) / 2);
     let derivatives = |i: usize| {
-        // The three points i - 1, i, i + 1, shifted inside at the ends.
-        let c = i.clamp(1, n - 2);
-        let (h1, h2) = (t[c] - t[c - 1], t[c + 1] - t[c]);
-        let (fa, fb, fc) = (f[c - 1], f[c], f[c + 1]);
-        let second = 2.0 * (fa / (h1 * (h1 + h2)) - fb / (h1 * h2) + fc / (h2 * (h1 + h2)));
-        // The slope of the parabola through the three points at t[i].
-        let mid = (-h2 / (h1 * (h1 + h2))) * fa + ((h2 - h1) / (h1 * h2)) * fb + (h1 / (h2 * (h1 + h2))) * fc;
-        let first = mid + second * (t[i] - t[c]);
-        (first, second)
+        let c = i.clamp(k, n - 1 - k);
+        // Centred on t[i] for conditioning: u = t - t[i].
+        let mut m = [[0.0f64; 3]; 3];
+        let mut r = [0.0f64; 3];
+        for j in c - k..=c + k {
+            let u = t[j] - t[i];
+            let p = [1.0, u, u * u];
+            for a in 0..3 {
+                for b in 0..3 {
+                    m[a][b] += p[a] * p[b];
+                }
+                r[a] += p[a] * f[j];
+            }
+        }
+        let x = solve3(m, r);
+        (x[1], 2.0 * x[2])
     };
     let (speed, acceleration) = (0..n).map(derivatives).unzip();
     Some(CrankMotion {
         speed_rad_s: speed,
         acceleration_rad_s2: acceleration,
     })
+}
+
+/// Solves the symmetric 3x3 system `m x = r` by Cramer's rule (the normal
+/// equations of a parabola through at least three distinct times).
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> [f64; 3] {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    let mut x = [0.0; 3];
+    for (c, xc) in x.iter_mut().enumerate() {
+        let mut a = m;
+        for row in 0..3 {
+            a[row][c] = r[row];
+        }
+        *xc = det(a) / d;
+    }
+    x
 }
 
 /// The articulating-inertia torque per sample (N m): the torque the gear

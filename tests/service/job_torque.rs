@@ -1,0 +1,258 @@
+//! The gearbox torque of a job's record: a Table 1 unit's angles and
+//! displacement with the load cell's and the motor's channels of the
+//! rod-string model (Gibbs' damped wave equation), identified and analysed
+//! in one job. The torque is checked by physics (the net torque's
+//! integral is the polished rod's work), against the truth the record was
+//! made from (the counterbalance estimated from motor power by Rowlan,
+//! McCoy and Podio's second method), and as an operator reads it: per
+//! sample in the job, not in list pages, and as a plot.
+
+use bpu_ssp_core::model::{CrankFrame, Rotation};
+use bpu_ssp_core::synthetic::{Noise, Synthetic, SyntheticCycle};
+use bpu_ssp_core::torque::{load_channels, Counterbalance, LoadChannels, LoadModel, RodString, Well};
+use serde_json::{json, Value};
+
+use crate::common::*;
+
+/// The simulated counterbalance: M (N m) and tau (deg).
+const MOMENT_N_M: f64 = 60_000.0;
+const OFFSET_DEG: f64 = 4.0;
+
+/// A noisy Table 1 record of two turns, readings from 40 deg clockwise,
+/// and its load, times and motor power (2 % power noise).
+fn record(seed: u64) -> (SyntheticCycle, LoadChannels) {
+    let mut s = Synthetic::table1();
+    s.samples = 720;
+    s.turns = 2.0;
+    s.noise = Noise::REALISTIC;
+    s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
+    s.seed = seed;
+    let cycle = s.generate().unwrap();
+    let model = LoadModel {
+        rods: RodString::example(),
+        well: Well::EXAMPLE,
+        strokes_per_minute: 6.0,
+        structural_unbalance_n: 0.0,
+        counterbalance: Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap(),
+        motor_efficiency: 0.9,
+        load_noise_n: 200.0,
+        power_noise_fraction: 0.02,
+    };
+    let channels = load_channels(&cycle, &model, seed).unwrap();
+    (cycle, channels)
+}
+
+/// The job body of [`record`], the counterbalance left to the motor's
+/// power.
+fn body(seed: u64) -> Value {
+    let (c, l) = record(seed);
+    json!({
+        "well_id": "W-torque",
+        "crank_radius_m": 1.12,
+        "gearbox_rating_n_m": 120_000.0,
+        "motor_efficiency": 0.9,
+        "cycle": {
+            "beam_angle_deg": c.beam_angle_deg,
+            "crank_angle_deg": c.crank_angle_deg,
+            "displacement_m": c.displacement_m,
+            "polished_rod_load_n": l.polished_rod_load_n,
+            "time_s": l.time_s,
+            "motor_power_w": l.motor_power_w,
+        },
+        "options": {"seed": seed},
+    })
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+#[tokio::test]
+async fn a_job_with_a_load_channel_gives_the_gearbox_torque_of_the_unit_it_identified() {
+    let app = spawn_app().await;
+    let id = app.submit_ok(&body(11)).await;
+    let job = app.wait_finished(&id).await;
+    assert_eq!(job["status"], "succeeded", "{job}");
+    let t = &job["result"]["torque"];
+    assert!(t.is_object(), "{job}");
+    assert_eq!(job["result"]["torque_unavailable"], Value::Null);
+    // Per sample in the job, in the record's order.
+    let samples = t["samples"].as_array().unwrap();
+    assert_eq!(samples.len(), 720);
+    assert_eq!(t["table"].as_array().unwrap().len(), 24);
+    // Energy: over whole turns the net torque does the polished rod's work.
+    let w = &t["work"];
+    let (rod, net) = (
+        f(&w["polished_rod_work_per_stroke_j"]),
+        f(&w["net_torque_work_per_stroke_j"]),
+    );
+    assert!((net / rod - 1.0).abs() < 0.005, "{net} J against {rod} J");
+    assert!((f(&w["strokes_per_minute"]) - 6.0).abs() < 0.05, "{w}");
+    // The counterbalance from the motor's power, on the identified unit.
+    let cb = &t["counterbalance"];
+    assert_eq!(cb["source"], "estimated");
+    let m = f(&cb["max_moment_n_m"]);
+    assert!((m / MOMENT_N_M - 1.0).abs() < 0.02, "{cb}");
+    assert!((f(&cb["offset_deg"]) - OFFSET_DEG).abs() < 1.0, "{cb}");
+    let iv = cb["max_moment_interval_95_n_m"].as_array().unwrap();
+    assert!(f(&iv[0]) < MOMENT_N_M && MOMENT_N_M < f(&iv[1]), "{cb}");
+    // The peak with its uncertainty, and the loading it gives.
+    let peak = &t["peak"];
+    assert!(f(&peak["std_error_n_m"]) > 0.0, "{peak}");
+    let loading = f(&t["gearbox"]["loading_percent"]);
+    assert!(
+        (loading - 100.0 * f(&peak["net_torque_n_m"]) / 120_000.0).abs() < 1e-6 * loading.max(1.0) + 1e-9
+            || loading >= 100.0 * f(&peak["net_torque_n_m"]) / 120_000.0,
+        "{t}"
+    );
+    // The ideal counterbalance gives a peak no higher than the present one.
+    let ideal = &t["ideal_counterbalance"];
+    assert!(f(&ideal["peak_net_torque_n_m"]) <= f(&ideal["present_peak_net_torque_n_m"]) + 1e-6);
+
+    // A list page keeps to the figures.
+    let page: Value = app.get("/v1/jobs").await.json().await.unwrap();
+    let listed = &page["jobs"][0]["result"]["torque"];
+    assert_eq!(listed["samples"], Value::Null, "{listed}");
+    assert_eq!(listed["peak"], t["peak"]);
+
+    // The plot.
+    let svg = app.get(&format!("/v1/jobs/{id}/torque.svg")).await;
+    assert_eq!(svg.status(), 200);
+    assert_eq!(svg.headers()["content-type"], "image/svg+xml");
+    let text = svg.text().await.unwrap();
+    assert!(
+        text.starts_with("<svg") || text.contains("<svg"),
+        "{}",
+        &text[..200]
+    );
+    assert!(text.contains("W-torque"));
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_job_without_a_load_channel_has_no_torque_and_no_torque_plot() {
+    let app = spawn_app().await;
+    let mut b = body(3);
+    for k in ["polished_rod_load_n", "time_s", "motor_power_w"] {
+        b["cycle"].as_object_mut().unwrap().remove(k);
+    }
+    for k in ["gearbox_rating_n_m", "motor_efficiency"] {
+        b.as_object_mut().unwrap().remove(k);
+    }
+    b["options"] = quick_options();
+    let id = app.submit_ok(&b).await;
+    let job = app.wait_finished(&id).await;
+    assert_eq!(job["result"]["torque"], Value::Null, "{job}");
+    let r = app.get(&format!("/v1/jobs/{id}/torque.svg")).await;
+    assert_eq!(r.status(), 409);
+    let e: Value = r.json().await.unwrap();
+    assert_eq!(e["error"]["code"], "job_has_no_torque", "{e}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn bad_torque_input_of_a_job_is_refused_naming_the_field_and_nothing_is_stored() {
+    let app = spawn_app().await;
+    let base = body(5);
+    let n = base["cycle"]["crank_angle_deg"].as_array().unwrap().len();
+    let mut cases: Vec<(Value, &str, &str)> = Vec::new();
+    let mut short = base.clone();
+    short["cycle"]["polished_rod_load_n"] = json!(vec![50_000.0; n - 1]);
+    cases.push((short, "cycle.polished_rod_load_n", "one value per sample"));
+    let mut heavy = base.clone();
+    heavy["cycle"]["polished_rod_load_n"][17] = json!(2.5e6);
+    cases.push((heavy, "cycle.polished_rod_load_n[17]", "2 MN"));
+    let mut designation = base.clone();
+    designation["api_designation"] = json!("C-320X-256");
+    cases.push((designation, "api_designation", ""));
+    let mut unrated = base.clone();
+    unrated.as_object_mut().unwrap().remove("gearbox_rating_n_m");
+    cases.push((unrated, "gearbox_rating_n_m", "api_designation"));
+    let mut no_displacement = base.clone();
+    no_displacement["cycle"]
+        .as_object_mut()
+        .unwrap()
+        .remove("displacement_m");
+    cases.push((no_displacement, "cycle.displacement_m", "front arm"));
+    let mut loadless = base.clone();
+    loadless["cycle"]
+        .as_object_mut()
+        .unwrap()
+        .remove("polished_rod_load_n");
+    cases.push((loadless, "gearbox_rating_n_m", "needs the load channel"));
+    let mut both = base.clone();
+    both["cycle"]["polished_rod_load_lbf"] = json!(vec![10_000.0; n]);
+    cases.push((both, "cycle.polished_rod_load_lbf", "not both"));
+    let mut efficiency = base.clone();
+    efficiency["motor_efficiency"] = json!(1.5);
+    cases.push((efficiency, "motor_efficiency", "at most 1"));
+    let mut backwards = base.clone();
+    backwards["cycle"]["time_s"][9] = json!(0.0);
+    cases.push((backwards, "cycle.time_s[9]", "increase strictly"));
+    for (b, field, words) in cases {
+        let (status, e) = app.submit(&b).await;
+        assert_eq!(status, 422, "{field}: {e}");
+        assert_eq!(e["error"]["field"], field, "{e}");
+        assert!(error_message(&e).contains(words), "{field}: {e}");
+    }
+    let page: Value = app.get("/v1/jobs").await.json().await.unwrap();
+    assert_eq!(page["jobs"].as_array().unwrap().len(), 0, "{page}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_load_above_the_structures_rating_is_a_finding_in_the_warnings_and_the_verdict() {
+    let app = spawn_app().await;
+    let mut b = body(7);
+    b["structure_rating_n"] = json!(20_000.0);
+    b["counterbalance"] = json!({"max_moment_n_m": MOMENT_N_M, "offset_deg": OFFSET_DEG});
+    let id = app.submit_ok(&b).await;
+    let job = app.wait_finished(&id).await;
+    let r = &job["result"];
+    assert!(
+        r["torque"]["structure_loading_percent"].as_f64().unwrap() > 100.0,
+        "{r}"
+    );
+    assert_eq!(r["torque"]["counterbalance"]["source"], "declared");
+    assert_ne!(r["quality"], "good", "{r}");
+    assert!(r["warnings"].to_string().contains("structure's rating"), "{r}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_csv_record_with_load_columns_and_the_units_data_in_the_query_gives_the_json_jobs_torque() {
+    let app = spawn_app().await;
+    let b = body(9);
+    let c = &b["cycle"];
+    let columns = [
+        "beam_angle_deg",
+        "crank_angle_deg",
+        "displacement_m",
+        "polished_rod_load_n",
+        "time_s",
+        "motor_power_w",
+    ];
+    let mut csv = columns.join(",") + "\n";
+    for i in 0..c["crank_angle_deg"].as_array().unwrap().len() {
+        let row: Vec<String> = columns.iter().map(|k| format!("{}", f(&c[k][i]))).collect();
+        csv += &(row.join(",") + "\n");
+    }
+    let id_csv = app
+        .submit_csv_ok(
+            "/v1/jobs?crank_radius_m=1.12&gearbox_rating_n_m=120000&motor_efficiency=0.9&seed=9&well_id=W-torque",
+            csv,
+        )
+        .await;
+    let id_json = app.submit_ok(&b).await;
+    let (a, j) = (
+        app.wait_finished(&id_csv).await,
+        app.wait_finished(&id_json).await,
+    );
+    assert_eq!(a["status"], "succeeded", "{a}");
+    assert_eq!(a["result"]["torque"]["peak"], j["result"]["torque"]["peak"]);
+    assert_eq!(
+        a["result"]["torque"]["counterbalance"],
+        j["result"]["torque"]["counterbalance"]
+    );
+    app.stop().await;
+}
