@@ -28,6 +28,10 @@ use super::counterbalance::motor_power_w;
 use super::net::{torque_at, Counterbalance, TorqueUnit};
 use super::rod_string::{simulate, RodString, Simulation, Well};
 
+/// The largest power-meter noise accepted, as a fraction of the largest
+/// |power| of the turn.
+pub const MAX_POWER_NOISE_FRACTION: f64 = 0.5;
+
 /// What produces the load and the motor's power of a simulated record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadModel {
@@ -78,10 +82,15 @@ pub fn load_channels(
             ),
         ));
     }
-    if !(model.power_noise_fraction.is_finite() && (0.0..=0.5).contains(&model.power_noise_fraction)) {
+    if !(model.power_noise_fraction.is_finite()
+        && (0.0..=MAX_POWER_NOISE_FRACTION).contains(&model.power_noise_fraction))
+    {
         return Err(InputError::new(
             "load.power_noise_fraction",
-            format!("must be between 0 and 0.5, got {}", model.power_noise_fraction),
+            format!(
+                "must be between 0 and {MAX_POWER_NOISE_FRACTION}, got {}",
+                model.power_noise_fraction
+            ),
         ));
     }
     if !(model.motor_efficiency > 0.0 && model.motor_efficiency <= 1.0) {

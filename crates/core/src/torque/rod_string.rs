@@ -57,6 +57,21 @@ pub const STEEL_DENSITY_KG_M3: f64 = 490.0 * 16.018_463_373_960_1;
 pub const TARGET_NODE_SPACING_M: f64 = 15.0;
 /// Longest rod string accepted (m).
 pub const MAX_STRING_LENGTH_M: f64 = 6_000.0;
+/// Most sections of a tapered string.
+pub const MAX_SECTIONS: usize = 10;
+/// Shortest section accepted (m).
+pub const MIN_SECTION_LENGTH_M: f64 = 1.0;
+/// Thinnest and thickest rod accepted (m): 5 to 100 mm, beyond the API
+/// sizes (1/2 to 1 1/8 in) on both sides.
+pub const ROD_DIAMETER_RANGE_M: (f64, f64) = (0.005, 0.1);
+/// Smallest and largest plunger accepted (m): 10 to 150 mm.
+pub const PLUNGER_DIAMETER_RANGE_M: (f64, f64) = (0.01, 0.15);
+/// Lightest and heaviest produced liquid accepted (kg/m^3).
+pub const FLUID_DENSITY_RANGE_KG_M3: (f64, f64) = (500.0, 2_000.0);
+/// Largest head pressure accepted, either sign (Pa, gauge).
+pub const MAX_HEAD_PRESSURE_PA: f64 = 5e7;
+/// Largest damping coefficient accepted (1/s).
+pub const MAX_DAMPING_PER_S: f64 = 10.0;
 
 /// One section of a rod string, top to bottom.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -117,16 +132,21 @@ impl RodString {
     /// 100 mm, Young's modulus 1 to 300 GPa (fibreglass to steel) and
     /// density 1,000 to 10,000 kg/m^3. The error's index is the section's.
     pub fn new(sections: Vec<RodSection>) -> Result<Self, InputError> {
-        if sections.is_empty() || sections.len() > 10 {
+        if sections.is_empty() || sections.len() > MAX_SECTIONS {
             return Err(InputError::new(
                 "rod_string",
-                format!("must have 1 to 10 sections, got {}", sections.len()),
+                format!("must have 1 to {MAX_SECTIONS} sections, got {}", sections.len()),
             ));
         }
         for (i, s) in sections.iter().enumerate() {
             let checks = [
-                (s.length_m, 1.0, MAX_STRING_LENGTH_M, "m"),
-                (s.diameter_m, 0.005, 0.1, "m (5 to 100 mm)"),
+                (s.length_m, MIN_SECTION_LENGTH_M, MAX_STRING_LENGTH_M, "m"),
+                (
+                    s.diameter_m,
+                    ROD_DIAMETER_RANGE_M.0,
+                    ROD_DIAMETER_RANGE_M.1,
+                    "m (5 to 100 mm)",
+                ),
                 (s.youngs_modulus_pa, 1e9, 3e11, "Pa"),
                 (s.density_kg_m3, 1_000.0, 10_000.0, "kg/m^3"),
             ];
@@ -225,27 +245,32 @@ impl Well {
     pub fn check(&self, rods: &RodString) -> Result<(), InputError> {
         let depth = rods.length_m();
         let checks = [
-            ("well.plunger_diameter_m", self.plunger_diameter_m, 0.01, 0.15),
+            (
+                "well.plunger_diameter_m",
+                self.plunger_diameter_m,
+                PLUNGER_DIAMETER_RANGE_M.0,
+                PLUNGER_DIAMETER_RANGE_M.1,
+            ),
             ("well.fluid_level_m", self.fluid_level_m, 0.0, depth),
             (
                 "well.fluid_density_kg_m3",
                 self.fluid_density_kg_m3,
-                500.0,
-                2_000.0,
+                FLUID_DENSITY_RANGE_KG_M3.0,
+                FLUID_DENSITY_RANGE_KG_M3.1,
             ),
             (
                 "well.tubing_head_pressure_pa",
                 self.tubing_head_pressure_pa,
-                -5e7,
-                5e7,
+                -MAX_HEAD_PRESSURE_PA,
+                MAX_HEAD_PRESSURE_PA,
             ),
             (
                 "well.casing_head_pressure_pa",
                 self.casing_head_pressure_pa,
-                -5e7,
-                5e7,
+                -MAX_HEAD_PRESSURE_PA,
+                MAX_HEAD_PRESSURE_PA,
             ),
-            ("well.damping_per_s", self.damping_per_s, 0.0, 10.0),
+            ("well.damping_per_s", self.damping_per_s, 0.0, MAX_DAMPING_PER_S),
         ];
         for (field, v, lo, hi) in checks {
             if !(v.is_finite() && v >= lo && v <= hi) {
