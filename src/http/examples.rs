@@ -10,7 +10,7 @@ use bpu_ssp_core::synthetic::Synthetic;
 
 use super::wire::{
     Api11eIn, CrankAngleReferenceName, Cycle, JobRequest, KinematicsRequest, RotationName, SimulateRequest,
-    Ssp,
+    SimulatedLoad, SimulatedRodSection, SimulatedWell, Ssp,
 };
 use crate::options::{self, OPTIONS};
 
@@ -99,6 +99,46 @@ pub fn simulate_request() -> Value {
         spikes: None,
         seed: Some(7),
         well_id: Some("W-17".into()),
+        load: None,
+    })
+}
+
+/// Example of [`SimulatedLoad`]: the example rod string (400 m of 7/8 in
+/// over 800 m of 3/4 in steel) on a 1 1/4 in plunger below a fluid level
+/// at 1,000 m, at 7 strokes per minute, with a load cell's and a power
+/// meter's noise, the counterbalance left for the job to estimate.
+pub fn simulated_load() -> Value {
+    json!(SimulatedLoad {
+        rods: Some(vec![
+            SimulatedRodSection {
+                length_m: 400.0,
+                diameter_in: 0.875,
+            },
+            SimulatedRodSection {
+                length_m: 800.0,
+                diameter_in: 0.75,
+            },
+        ]),
+        well: Some(SimulatedWell {
+            plunger_diameter_in: 1.25,
+            fluid_level_m: 1_000.0,
+            fluid_density_kg_m3: Some(950.0),
+            tubing_head_pressure_pa: Some(3.0e5),
+            casing_head_pressure_pa: Some(1.0e5),
+            damping_per_s: Some(0.4),
+        }),
+        strokes_per_minute: Some(7.0),
+        structural_unbalance_n: Some(0.0),
+        counterbalance: Some(super::wire::torque::CounterbalanceSpec {
+            max_moment_n_m: 30_000.0,
+            offset_deg: 0.0,
+        }),
+        motor_efficiency: Some(0.9),
+        noise_n: Some(200.0),
+        power_noise_fraction: Some(0.02),
+        declare_counterbalance: Some(false),
+        gearbox_rating_n_m: None,
+        api_designation: None,
     })
 }
 

@@ -9,13 +9,28 @@ use bpu_ssp_core::model::{
     CrankAngleReference, CrankFrame, Kinematics, LeverClass, Linkage, PumpingUnit, Rotation, Stroke,
     TiltConvention, UnitError, UnitMotion, UnitType,
 };
-use bpu_ssp_core::synthetic::{Imperfections, Noise, Spikes, Synthetic, PAPER_SAMPLES};
+use bpu_ssp_core::synthetic::{Imperfections, Noise, Spikes, Synthetic, SyntheticCycle, PAPER_SAMPLES};
+use bpu_ssp_core::torque::analysis::{MAX_LOAD_NOISE_N, MAX_RATING};
+use bpu_ssp_core::torque::card::{MAX_LOAD_N, MIN_CARD_SAMPLES};
+use bpu_ssp_core::torque::channels::MAX_POWER_NOISE_FRACTION;
+use bpu_ssp_core::torque::counterbalance::{counterbalance_from_effect, MAX_POWER_W};
+use bpu_ssp_core::torque::net::torque_at;
+use bpu_ssp_core::torque::rod_string::{
+    FLUID_DENSITY_RANGE_KG_M3, MAX_DAMPING_PER_S, MAX_HEAD_PRESSURE_PA, MAX_SECTIONS, MAX_STRING_LENGTH_M,
+    MIN_SECTION_LENGTH_M, PLUNGER_DIAMETER_RANGE_M, ROD_DIAMETER_RANGE_M,
+};
+use bpu_ssp_core::torque::units::newton_metres;
+use bpu_ssp_core::torque::{
+    load_channels, Counterbalance, Designation, LoadModel, RodSection, RodString, Simulation, TorqueUnit,
+    Well,
+};
 
 use super::job_request::{check_seed, check_well_id};
 use crate::http::error::ApiError;
+use crate::http::wire::torque::CounterbalanceSpec;
 use crate::http::wire::{
     Api11eIn, CrankAngleReferenceName, Cycle, JobRequest, KinematicsRequest, KinematicsResponse,
-    RotationName, SimulateRequest, Ssp, TorqueFactorRow,
+    RotationName, SimulateRequest, SimulatedLoad, Ssp, TorqueFactorRow,
 };
 
 /// Crank angles of `POST /v1/kinematics` without any: every 15 deg.
@@ -246,10 +261,313 @@ impl TryFrom<&SimulateRequest> for Synthetic {
     }
 }
 
+/// A validated `load` of `POST /v1/simulate`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadSpec {
+    /// The rod-string model and the channels' noise.
+    pub model: LoadModel,
+    /// Whether the answer declares the counterbalance.
+    pub declare_counterbalance: bool,
+    /// The rating to copy into the answer, if given.
+    pub gearbox_rating_n_m: Option<f64>,
+    /// The designation to copy into the answer, if given.
+    pub api_designation: Option<String>,
+}
+
+/// API Spec 11E's standard peak torque ratings of gear reducers (thousand
+/// in-lb), the sizes of its designations (the 320 of C-320D-256-120).
+pub const API_GEARBOX_RATINGS_KIN_LB: [f64; 18] = [
+    6.4, 10.0, 16.0, 25.0, 40.0, 57.0, 80.0, 114.0, 160.0, 228.0, 320.0, 456.0, 640.0, 912.0, 1_280.0,
+    1_824.0, 2_560.0, 3_648.0,
+];
+
+/// The default efficiency of motor and drive: the torque analysis' own.
+pub const DEFAULT_MOTOR_EFFICIENCY: f64 = 0.85;
+
+/// The seed of the load's and the power's noise: the request's, moved so
+/// that their draws are not the angle noise's (drawn from the seed itself
+/// by the same generator), which would make the channels' noise
+/// correlated.
+fn load_seed(seed: u64) -> u64 {
+    seed ^ 0x6c6f_6164_0000_0000
+}
+
+/// `v` must be finite and within `[lo, hi]` (`unit` after the numbers).
+fn within(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ApiError> {
+    if v.is_finite() && lo <= v && v <= hi {
+        Ok(v)
+    } else {
+        Err(ApiError::invalid(
+            field,
+            format!("must be between {lo} and {hi}{unit}, got {v}"),
+        ))
+    }
+}
+
+/// A diameter in inches within the core's `range` in metres; the message
+/// gives the bounds in both, the inches rounded.
+fn diameter_in(field: &str, v: f64, (lo, hi): (f64, f64)) -> Result<f64, ApiError> {
+    if v.is_finite() && inches(lo) <= v && v <= inches(hi) {
+        Ok(metres(v))
+    } else {
+        Err(ApiError::invalid(
+            field,
+            format!(
+                "must be between {:.3} and {:.3} in ({} to {} mm), got {v}",
+                inches(lo),
+                inches(hi),
+                lo * 1e3,
+                hi * 1e3
+            ),
+        ))
+    }
+}
+
+/// The wire's name of a field the rod-string model names, so that a rule
+/// only the core checks (the string's total length, a fluid load below
+/// 0, rods lighter than the liquid) still names what the caller sent.
+fn load_field(e: &bpu_ssp_core::identify::InputError) -> String {
+    let name = match e.field {
+        "rod_string" => "rods",
+        "rod_string.length_m" => "length_m",
+        "rod_string.diameter_m" => "diameter_in",
+        "well.plunger_diameter_m" => "well.plunger_diameter_in",
+        other => other,
+    };
+    match (e.field.starts_with("rod_string."), e.index) {
+        (true, Some(i)) => format!("load.rods[{i}].{name}"),
+        _ => format!("load.{name}"),
+    }
+}
+
+fn from_core(e: bpu_ssp_core::identify::InputError) -> ApiError {
+    ApiError::invalid(load_field(&e), e.rule)
+}
+
+/// Checks every field of `load` once, into the rod-string model's types,
+/// each error naming the field as sent (`load.rods[1].diameter_in`). The
+/// unit and its frame come from the simulated record's `synthetic`.
+pub fn load_spec(load: &SimulatedLoad, synthetic: &Synthetic) -> Result<LoadSpec, ApiError> {
+    let rods = match &load.rods {
+        None => RodString::example(),
+        Some(sections) => {
+            if sections.is_empty() || sections.len() > MAX_SECTIONS {
+                return Err(ApiError::invalid(
+                    "load.rods",
+                    format!("must have 1 to {MAX_SECTIONS} sections, got {}", sections.len()),
+                ));
+            }
+            let mut steel = Vec::with_capacity(sections.len());
+            for (i, r) in sections.iter().enumerate() {
+                let length = within(
+                    &format!("load.rods[{i}].length_m"),
+                    r.length_m,
+                    MIN_SECTION_LENGTH_M,
+                    MAX_STRING_LENGTH_M,
+                    " m",
+                )?;
+                let diameter = diameter_in(
+                    &format!("load.rods[{i}].diameter_in"),
+                    r.diameter_in,
+                    ROD_DIAMETER_RANGE_M,
+                )?;
+                steel.push(RodSection::steel(length, diameter));
+            }
+            RodString::new(steel).map_err(from_core)?
+        }
+    };
+    let depth = rods.length_m();
+    let example = Well::EXAMPLE;
+    let well = match &load.well {
+        None => example,
+        Some(w) => {
+            let (rho_lo, rho_hi) = FLUID_DENSITY_RANGE_KG_M3;
+            let p = MAX_HEAD_PRESSURE_PA;
+            Well {
+                plunger_diameter_m: diameter_in(
+                    "load.well.plunger_diameter_in",
+                    w.plunger_diameter_in,
+                    PLUNGER_DIAMETER_RANGE_M,
+                )?,
+                fluid_level_m: if w.fluid_level_m.is_finite() && (0.0..=depth).contains(&w.fluid_level_m) {
+                    w.fluid_level_m
+                } else {
+                    // A full pump is under its fluid level: the model has
+                    // no pumped-off well.
+                    return Err(ApiError::invalid(
+                        "load.well.fluid_level_m",
+                        format!(
+                            "must be between 0 and the pump's depth, {depth} m (the rod string's length), got {}",
+                            w.fluid_level_m
+                        ),
+                    ));
+                },
+                fluid_density_kg_m3: within(
+                    "load.well.fluid_density_kg_m3",
+                    w.fluid_density_kg_m3.unwrap_or(example.fluid_density_kg_m3),
+                    rho_lo,
+                    rho_hi,
+                    " kg/m^3",
+                )?,
+                tubing_head_pressure_pa: within(
+                    "load.well.tubing_head_pressure_pa",
+                    w.tubing_head_pressure_pa
+                        .unwrap_or(example.tubing_head_pressure_pa),
+                    -p,
+                    p,
+                    " Pa",
+                )?,
+                casing_head_pressure_pa: within(
+                    "load.well.casing_head_pressure_pa",
+                    w.casing_head_pressure_pa
+                        .unwrap_or(example.casing_head_pressure_pa),
+                    -p,
+                    p,
+                    " Pa",
+                )?,
+                damping_per_s: within(
+                    "load.well.damping_per_s",
+                    w.damping_per_s.unwrap_or(example.damping_per_s),
+                    0.0,
+                    MAX_DAMPING_PER_S,
+                    " 1/s",
+                )?,
+            }
+        }
+    };
+    // The default well is the default string's; under another string its
+    // fluid level may lie below the pump.
+    well.check(&rods).map_err(from_core)?;
+    let spm = load
+        .strokes_per_minute
+        .unwrap_or(Simulation::DEFAULT.strokes_per_minute);
+    if !(spm > 0.0 && spm <= MAX_STROKES_PER_MINUTE) {
+        return Err(ApiError::invalid(
+            "load.strokes_per_minute",
+            format!("must be greater than 0 and at most {MAX_STROKES_PER_MINUTE}, got {spm}"),
+        ));
+    }
+    let su = within(
+        "load.structural_unbalance_n",
+        load.structural_unbalance_n.unwrap_or(0.0),
+        -MAX_LOAD_N,
+        MAX_LOAD_N,
+        " N",
+    )?;
+    let efficiency = load.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY);
+    if !(efficiency > 0.0 && efficiency <= 1.0) {
+        return Err(ApiError::invalid(
+            "load.motor_efficiency",
+            format!("must be above 0 and at most 1, got {efficiency}"),
+        ));
+    }
+    let load_noise_n = within(
+        "load.noise_n",
+        load.noise_n.unwrap_or(0.0),
+        0.0,
+        MAX_LOAD_NOISE_N,
+        " N",
+    )?;
+    let power_noise_fraction = within(
+        "load.power_noise_fraction",
+        load.power_noise_fraction.unwrap_or(0.0),
+        0.0,
+        MAX_POWER_NOISE_FRACTION,
+        "",
+    )?;
+    let gearbox_rating_n_m = load
+        .gearbox_rating_n_m
+        .map(|r| within("load.gearbox_rating_n_m", r, 1.0, MAX_RATING, " N m"))
+        .transpose()?;
+    if let Some(d) = load.api_designation.as_deref() {
+        Designation::parse(d).map_err(|e| ApiError::invalid("load.api_designation", e.to_string()))?;
+    }
+    let rotation = synthetic.class.named_rotation(synthetic.frame.rotation);
+    let unit = TorqueUnit::new(synthetic.unit, synthetic.class, rotation, su).map_err(from_core)?;
+    let counterbalance = match load.counterbalance {
+        Some(CounterbalanceSpec {
+            max_moment_n_m,
+            offset_deg,
+        }) => Counterbalance::new(max_moment_n_m, offset_deg).map_err(from_core)?,
+        None => {
+            // The textbook balance (Takacs' handbook; Lone Star's CBE sheet):
+            // the weights hold the rods' weight in the liquid and half the
+            // fluid load with the crank at 90 deg, so the upstroke's and
+            // the downstroke's torques are about even. Class III cranks
+            // carry their weights opposite the pin.
+            let effect = rods.weight_in_fluid_n(well.fluid_density_kg_m3) + 0.5 * well.fluid_load_n();
+            let offset = match synthetic.class {
+                LeverClass::I => 0.0,
+                LeverClass::III => 180.0,
+            };
+            counterbalance_from_effect(&unit, effect, offset)
+                .and_then(|c| Counterbalance::new(c.max_moment_n_m(), c.offset_deg()))
+                .map_err(|e| {
+                    ApiError::invalid(
+                        "load.counterbalance",
+                        format!(
+                            "the default (a counterbalance effect of {effect:.0} N, the rods' weight in the \
+                             liquid plus half the fluid load) makes no counterbalance on this unit ({}): give one",
+                            e.rule
+                        ),
+                    )
+                })?
+        }
+    };
+    Ok(LoadSpec {
+        model: LoadModel {
+            rods,
+            well,
+            strokes_per_minute: spm,
+            structural_unbalance_n: su,
+            counterbalance,
+            motor_efficiency: efficiency,
+            load_noise_n,
+            power_noise_fraction,
+        },
+        declare_counterbalance: load.declare_counterbalance.unwrap_or(false),
+        gearbox_rating_n_m,
+        api_designation: load.api_designation.clone(),
+    })
+}
+
+/// The smallest of API 11E's standard ratings (N m) at or above the
+/// record's peak |net torque| under `spec`'s counterbalance (the largest
+/// when none is), so that a simulated unit is sized as a designer would.
+fn default_gearbox_rating_n_m(c: &SyntheticCycle, spec: &LoadSpec, load_n: &[f64]) -> Result<f64, ApiError> {
+    let m = &spec.model;
+    let rotation = c.class.named_rotation(c.frame.rotation);
+    let unit = TorqueUnit::new(c.unit, c.class, rotation, m.structural_unbalance_n).map_err(from_core)?;
+    let api = unit.motion().crank_frame(CrankAngleReference::TwelveOClock);
+    let peak = c
+        .true_crank_angle_deg
+        .iter()
+        .zip(load_n)
+        .map(|(phi, w)| {
+            let angle = api.to_reading(phi.to_radians());
+            torque_at(&unit, &m.counterbalance, angle, *w, None)
+                .net_torque_n_m
+                .abs()
+        })
+        .fold(0.0, f64::max);
+    let ratings = API_GEARBOX_RATINGS_KIN_LB.map(|k| newton_metres(k * 1_000.0));
+    Ok(ratings
+        .iter()
+        .copied()
+        .find(|r| *r >= peak)
+        .unwrap_or(ratings[ratings.len() - 1]))
+}
+
 /// The job body of a simulated record: the crank radius, the angles and the
 /// displacement, nothing of the frame declared (so the service estimates
-/// it, as it must for field data).
-pub fn simulated_job(well_id: Option<String>, synthetic: &Synthetic) -> Result<JobRequest, ApiError> {
+/// it, as it must for field data). With `load`, also the load, the times
+/// and the motor's power of the rod-string model, and the unit's data the
+/// torque analysis needs (the counterbalance only if it is to be declared).
+pub fn simulated_job(
+    well_id: Option<String>,
+    synthetic: &Synthetic,
+    load: Option<&LoadSpec>,
+) -> Result<JobRequest, ApiError> {
     let c = synthetic.generate()?;
     // The unit keeps within a record's ranges (checked with the request);
     // noise and spikes on top of it may still carry a sample beyond them.
@@ -272,15 +590,15 @@ pub fn simulated_job(well_id: Option<String>, synthetic: &Synthetic) -> Result<J
             ));
         }
     }
-    Ok(JobRequest {
+    let mut job = JobRequest {
         well_id,
         crank_radius_m: c.linkage().crank_radius,
         crank_radius_std_m: None,
         unit_class: None,
         cycle: Cycle {
-            beam_angle_deg: c.beam_angle_deg,
-            crank_angle_deg: c.crank_angle_deg,
-            displacement_m: Some(c.displacement_m),
+            beam_angle_deg: c.beam_angle_deg.clone(),
+            crank_angle_deg: c.crank_angle_deg.clone(),
+            displacement_m: Some(c.displacement_m.clone()),
             stroke: None,
             crank_angle_at_bdc_deg: None,
             rotation: None,
@@ -290,7 +608,49 @@ pub fn simulated_job(well_id: Option<String>, synthetic: &Synthetic) -> Result<J
         options: None,
         callback_url: None,
         ..JobRequest::default()
-    })
+    };
+    let Some(spec) = load else {
+        return Ok(job);
+    };
+    if c.crank_angle_deg.len() < MIN_CARD_SAMPLES {
+        return Err(ApiError::invalid(
+            "samples",
+            format!("must be at least {MIN_CARD_SAMPLES} with load, the fewest samples of a card"),
+        ));
+    }
+    let channels = load_channels(&c, &spec.model, load_seed(synthetic.seed))?;
+    // The job holds its channels to a card's ranges, so must the answer.
+    for (values, max) in [
+        (&channels.polished_rod_load_n, MAX_LOAD_N),
+        (&channels.motor_power_w, MAX_POWER_W),
+    ] {
+        if let Some(v) = values.iter().find(|v| !v.is_finite() || v.abs() > max) {
+            return Err(ApiError::invalid(
+                "load",
+                format!("makes a simulated sample of {v:.0}, beyond the +-{max} of a record's channel"),
+            ));
+        }
+    }
+    job.gearbox_rating_n_m = match (spec.gearbox_rating_n_m, &spec.api_designation) {
+        (Some(r), _) => Some(r),
+        (None, Some(_)) => None,
+        (None, None) => Some(default_gearbox_rating_n_m(
+            &c,
+            spec,
+            &channels.polished_rod_load_n,
+        )?),
+    };
+    job.api_designation = spec.api_designation.clone();
+    job.structural_unbalance_n = Some(spec.model.structural_unbalance_n);
+    job.motor_efficiency = Some(spec.model.motor_efficiency);
+    job.counterbalance = spec.declare_counterbalance.then(|| CounterbalanceSpec {
+        max_moment_n_m: spec.model.counterbalance.max_moment_n_m(),
+        offset_deg: spec.model.counterbalance.offset_deg(),
+    });
+    job.cycle.polished_rod_load_n = Some(channels.polished_rod_load_n);
+    job.cycle.time_s = Some(channels.time_s);
+    job.cycle.motor_power_w = Some(channels.motor_power_w);
+    Ok(job)
 }
 
 /// What `POST /v1/kinematics` computes.

@@ -8,7 +8,7 @@ use bpu_ssp_core::synthetic::Synthetic;
 use axum::http::{header, HeaderValue};
 use axum::response::{IntoResponse, Response};
 
-use crate::http::convert::tools::{simulated_job, KinematicsJob};
+use crate::http::convert::tools::{load_spec, simulated_job, KinematicsJob};
 use crate::http::convert::torque::TorqueJob;
 use crate::http::error::ApiError;
 use crate::http::examples;
@@ -24,7 +24,10 @@ use crate::http::AppState;
 /// Gaussian noise and beam-angle spikes, and answers with a body that
 /// `POST /v1/jobs` accepts as it is (crank radius, beam and crank angles and
 /// displacement; nothing of the frame declared, so the service estimates
-/// it): identifying it should give back the unit.
+/// it): identifying it should give back the unit. With `load`, the record
+/// also carries the polished-rod load from a rod-string model (Gibbs'
+/// damped wave equation), the times and the motor's power under a stated
+/// counterbalance, and the unit's data its torque analysis needs.
 #[utoipa::path(
     post,
     path = "/v1/simulate",
@@ -42,10 +45,15 @@ pub async fn simulate(
     ApiJson(request): ApiJson<SimulateRequest>,
 ) -> Result<Json<JobRequest>, ApiError> {
     let synthetic = Synthetic::try_from(&request)?;
+    let load = request
+        .load
+        .as_ref()
+        .map(|l| load_spec(l, &synthetic))
+        .transpose()?;
     let well_id = request.well_id;
     let job = state
         .runner()
-        .compute(move || simulated_job(well_id, &synthetic))
+        .compute(move || simulated_job(well_id, &synthetic, load.as_ref()))
         .await
         .map_err(ApiError::from)??;
     Ok(Json(job))

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use super::torque::CounterbalanceSpec;
 use super::{
     Api11eIn, BeamAnglePositiveName, CrankAngleReferenceName, LeverClassName, RotationName, Ssp, StrokeFlag,
     UnitClassName,
@@ -36,6 +37,133 @@ pub struct SpikeSpec {
     pub count: u32,
     /// Smallest and largest size (deg); each has a random sign.
     pub size_deg: super::MinMax,
+}
+
+/// One section of a steel rod string, top to bottom.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SimulatedRodSection {
+    /// Length (m, 1 to 6,000; the whole string at most 6,000).
+    #[schema(example = 400.0)]
+    pub length_m: f64,
+    /// Diameter (in, 0.197 to 3.937: 5 to 100 mm), as rods are sized: 3/4
+    /// in is 0.75.
+    #[schema(example = 0.875)]
+    pub diameter_in: f64,
+}
+
+/// The well the rod string pumps; the pump sits at the string's bottom.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SimulatedWell {
+    /// The plunger's diameter (in, 0.394 to 5.906: 10 to 150 mm).
+    #[schema(example = 1.25)]
+    pub plunger_diameter_in: f64,
+    /// The depth of the annulus' fluid level below the surface (m), from 0
+    /// to the pump's depth (the rod string's length).
+    #[schema(example = 1000.0)]
+    pub fluid_level_m: f64,
+    /// The produced liquid's density (kg/m^3, 500 to 2,000); default 950.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 950.0)]
+    pub fluid_density_kg_m3: Option<f64>,
+    /// The tubing head's pressure (Pa gauge, -5e7 to 5e7); default 3e5
+    /// (3 bar).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tubing_head_pressure_pa: Option<f64>,
+    /// The casing head's pressure (Pa gauge, -5e7 to 5e7); default 1e5
+    /// (1 bar). It must leave the plunger a fluid load of at least 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub casing_head_pressure_pa: Option<f64>,
+    /// Gibbs' viscous damping coefficient c (1/s, 0 to 10); default 0.4.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_per_s: Option<f64>,
+}
+
+/// The load channel and the motor's power of a simulated record, from the
+/// rod-string model: Gibbs' damped wave equation ("Predicting the Behavior
+/// of Sucker-Rod Pumping Systems", JPT 1963) driven by the unit, and the
+/// net torque in API Spec 11E's convention,
+/// `T = TF (W - SU) - M sin(theta + tau)`, turned into motor power at
+/// `motor_efficiency` (Rowlan, McCoy and Podio, CIPC 2004-132, method 2,
+/// run backwards). With it the answer
+/// carries `cycle.polished_rod_load_n`, `cycle.time_s` and
+/// `cycle.motor_power_w`, and the unit's data the job's torque analysis
+/// needs: `structural_unbalance_n`, `motor_efficiency`, a gearbox rating
+/// and, only with `declare_counterbalance`, the `counterbalance` (else the
+/// job estimates it from the motor power, the method-2 estimate).
+///
+/// The model's assumptions, which the channels inherit:
+///
+/// - the crank turns at a constant `strokes_per_minute` for the load: a
+///   record with `speed_variation` gets the constant-speed load at each
+///   sample's crank angle, and times from the crank's progress as if the
+///   speed were constant;
+/// - a full pump of incompressible liquid, no gas, the fluid level and the
+///   head pressures as stated, the tubing anchored, a vertical well;
+/// - steel rods (E = 30.5e6 psi, 490 lb/ft^3), viscous damping the same
+///   along the string, no Coulomb friction;
+/// - the motor's power carries no inertia: neither the beam's articulating
+///   inertia nor the cranks' rotary inertia.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SimulatedLoad {
+    /// The rod string's sections, top to bottom (1 to 10); the pump hangs
+    /// at its bottom. Default 400 m of 7/8 in over 800 m of 3/4 in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rods: Option<Vec<SimulatedRodSection>>,
+    /// The well; default a 1 1/4 in plunger, the fluid level at 1,000 m, a
+    /// liquid of 950 kg/m^3, 3 bar at the tubing head, 1 bar at the casing
+    /// head, damping 0.4 1/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub well: Option<SimulatedWell>,
+    /// Crank speed (strokes per minute, above 0 and at most 30); default
+    /// 8. Sets the dynamics of the load and the record's times.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 7.0)]
+    pub strokes_per_minute: Option<f64>,
+    /// SU, the structural unbalance (N, -2e6 to 2e6), positive when the
+    /// horsehead side is heavier; default 0. Copied into the answer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub structural_unbalance_n: Option<f64>,
+    /// The cranks' counterbalance that drives the motor power (API 11E's
+    /// sign, see `CounterbalanceSpec`). Default: the textbook balance, a
+    /// counterbalance effect of the rods' weight in the liquid plus half
+    /// the fluid load, `M = (CBE - SU) TF(90 deg) / cos(tau)`, with tau 0
+    /// on a Class I unit and 180 deg on a Class III one (weights opposite
+    /// the pin).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterbalance: Option<CounterbalanceSpec>,
+    /// The efficiency of motor and drive (above 0, at most 1); default
+    /// 0.85 (the torque analysis' default). Copied into the answer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 0.9)]
+    pub motor_efficiency: Option<f64>,
+    /// Standard deviation of the load cell's Gaussian noise (N, 0 to
+    /// 100,000); default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 200.0)]
+    pub noise_n: Option<f64>,
+    /// Standard deviation of the power meter's Gaussian noise, as a
+    /// fraction of the turn's largest |power| (0 to 0.5); default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(example = 0.02)]
+    pub power_noise_fraction: Option<f64>,
+    /// Whether the answer declares the counterbalance (`counterbalance`);
+    /// default false, so the job estimates it from the motor power.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub declare_counterbalance: Option<bool>,
+    /// The gear reducer's rating to copy into the answer (N m, 1 to
+    /// 2,000,000). Default: the designation's when `api_designation` is
+    /// given, else the smallest of API 11E's standard ratings (6.4 to
+    /// 3,648 thousand in-lb) at or above the simulated record's peak
+    /// |net torque| (the largest when none is).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gearbox_rating_n_m: Option<f64>,
+    /// An API 11E designation to copy into the answer, e.g.
+    /// `C-320D-256-120`; default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub api_designation: Option<String>,
 }
 
 /// Body of `POST /v1/simulate`: a unit, a sensor frame and how to sample a
@@ -100,6 +228,11 @@ pub struct SimulateRequest {
     /// Copied into the answer, so the job is filed under this well.
     #[serde(default)]
     pub well_id: Option<String>,
+    /// The load cell's and the motor's channels from a rod-string model
+    /// (see `SimulatedLoad`); default none, and the answer has the angles
+    /// and the displacement only. Their noise is drawn from `seed` too.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load: Option<SimulatedLoad>,
 }
 
 /// Body of `POST /v1/kinematics`. Give the unit as `ssp` (metres) or as
