@@ -95,6 +95,7 @@ impl Modify for Examples {
             ("JobRequest", examples::job_request()),
             ("Job", examples::job_succeeded()),
             ("SimulateRequest", examples::simulate_request()),
+            ("SimulatedLoad", examples::simulated_load()),
             ("KinematicsRequest", examples::kinematics_request()),
             ("TorqueRequest", examples::torque_request()),
         ] {

@@ -17,8 +17,13 @@ use bpu_ssp_core::torque::analysis::{MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NO
 use bpu_ssp_core::torque::card::{
     MAX_CARD_SAMPLES, MAX_CRANK_READING_DEG as MAX_CARD_READING_DEG, MAX_LOAD_N, MAX_TIME_S, MIN_CARD_SAMPLES,
 };
+use bpu_ssp_core::torque::channels::MAX_POWER_NOISE_FRACTION;
 use bpu_ssp_core::torque::counterbalance::MAX_POWER_W;
 use bpu_ssp_core::torque::net::MAX_MOMENT_N_M;
+use bpu_ssp_core::torque::rod_string::{
+    FLUID_DENSITY_RANGE_KG_M3, MAX_DAMPING_PER_S, MAX_HEAD_PRESSURE_PA, MAX_SECTIONS, MAX_STRING_LENGTH_M,
+    MIN_SECTION_LENGTH_M, PLUNGER_DIAMETER_RANGE_M, ROD_DIAMETER_RANGE_M,
+};
 use bpu_ssp_core::torque::units::pounds;
 use utoipa::openapi::schema::{ArrayItems, Object, ObjectBuilder, Schema, SchemaType, Type};
 use utoipa::openapi::{OpenApi, RefOr};
@@ -210,22 +215,14 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         all.extend([
             (schema, "gearbox_rating_n_m", range(1.0, MAX_RATING)),
             (schema, "structure_rating_n", range(1.0, MAX_RATING)),
-            (
-                schema,
-                "structural_unbalance_n",
-                range(-MAX_LOAD_N, MAX_LOAD_N),
-            ),
+            (schema, "structural_unbalance_n", range(-MAX_LOAD_N, MAX_LOAD_N)),
             (schema, "motor_efficiency", positive_up_to(1.0)),
             (
                 schema,
                 "articulating_inertia_kg_m2",
                 range(0.0, MAX_ARTICULATING_INERTIA_KG_M2),
             ),
-            (
-                schema,
-                "strokes_per_minute",
-                range(0.1, MAX_STROKES_PER_MINUTE),
-            ),
+            (schema, "strokes_per_minute", range(0.1, MAX_STROKES_PER_MINUTE)),
             (schema, "load_noise_n", range(0.0, MAX_LOAD_NOISE_N)),
         ]);
     }
@@ -247,6 +244,62 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
             },
         ));
     }
+    // The rod-string model of a simulated record's load.
+    let (rod_lo, rod_hi) = ROD_DIAMETER_RANGE_M;
+    let (plunger_lo, plunger_hi) = PLUNGER_DIAMETER_RANGE_M;
+    let (rho_lo, rho_hi) = FLUID_DENSITY_RANGE_KG_M3;
+    let p = MAX_HEAD_PRESSURE_PA;
+    all.extend([
+        (
+            "SimulatedLoad",
+            "rods",
+            Rule::Items {
+                min: 1,
+                max: MAX_SECTIONS,
+                each: None,
+                contains: &[],
+            },
+        ),
+        (
+            "SimulatedLoad",
+            "strokes_per_minute",
+            positive_up_to(MAX_STROKES_PER_MINUTE),
+        ),
+        (
+            "SimulatedLoad",
+            "structural_unbalance_n",
+            range(-MAX_LOAD_N, MAX_LOAD_N),
+        ),
+        ("SimulatedLoad", "motor_efficiency", positive_up_to(1.0)),
+        ("SimulatedLoad", "noise_n", range(0.0, MAX_LOAD_NOISE_N)),
+        (
+            "SimulatedLoad",
+            "power_noise_fraction",
+            range(0.0, MAX_POWER_NOISE_FRACTION),
+        ),
+        ("SimulatedLoad", "gearbox_rating_n_m", range(1.0, MAX_RATING)),
+        (
+            "SimulatedRodSection",
+            "length_m",
+            range(MIN_SECTION_LENGTH_M, MAX_STRING_LENGTH_M),
+        ),
+        (
+            "SimulatedRodSection",
+            "diameter_in",
+            range(inches(rod_lo), inches(rod_hi)),
+        ),
+        (
+            "SimulatedWell",
+            "plunger_diameter_in",
+            range(inches(plunger_lo), inches(plunger_hi)),
+        ),
+        // At most the pump's depth, which the string's length sets.
+        ("SimulatedWell", "fluid_level_m", range(0.0, MAX_STRING_LENGTH_M)),
+        ("SimulatedWell", "fluid_density_kg_m3", range(rho_lo, rho_hi)),
+        ("SimulatedWell", "tubing_head_pressure_pa", range(-p, p)),
+        ("SimulatedWell", "casing_head_pressure_pa", range(-p, p)),
+        ("SimulatedWell", "damping_per_s", range(0.0, MAX_DAMPING_PER_S)),
+    ]);
     all.extend(options);
     all
 }
