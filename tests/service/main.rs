@@ -22,6 +22,7 @@ mod metrics;
 mod openapi;
 mod plot;
 mod robustness;
+mod simulate_load;
 mod stores;
 mod tenants;
 mod torque;
