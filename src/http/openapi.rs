@@ -459,6 +459,7 @@ pub fn answer_types() -> Vec<(&'static str, Through)> {
         ("Readiness", through::<Readiness>),
         ("SspIntervals", through::<SspIntervals>),
         ("TorqueFactorRow", through::<TorqueFactorRow>),
+        ("CounterbalanceSpec", through::<torque::CounterbalanceSpec>),
         ("CounterbalanceUsed", through::<torque::CounterbalanceUsed>),
         ("EnvelopeReport", through::<torque::EnvelopeReport>),
         ("EnvelopeRow", through::<torque::EnvelopeRow>),

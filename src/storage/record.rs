@@ -1226,6 +1226,7 @@ pub fn decode_input(bytes: &[u8]) -> Result<JobInput, RecordError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::jobs::model::JobTorque;
     use bpu_ssp_core::identify::identify_quietly;
     use bpu_ssp_core::synthetic::{Noise, Synthetic};
 
@@ -1255,6 +1256,7 @@ mod tests {
         job.result = Some(Box::new(JobResult {
             identification,
             elapsed_ms: 12,
+            torque: None,
         }));
         job.progress = Some(Progress {
             run: 1,
@@ -1264,6 +1266,83 @@ mod tests {
         let (back, invalid) = decode_job(&encode_job(&job)).unwrap();
         assert_eq!(invalid, None);
         assert_eq!(back, job);
+    }
+
+    #[test]
+    fn a_record_with_load_channels_and_its_jobs_torque_round_trip_and_one_without_is_written_as_before() {
+        use bpu_ssp_core::model::CrankFrame;
+        use bpu_ssp_core::torque::{analyse_record, load_channels, LoadModel, RodString, Well};
+        let mut s = Synthetic::table1();
+        s.noise = Noise::REALISTIC;
+        s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
+        let c = s.generate().unwrap();
+        let model = LoadModel {
+            rods: RodString::example(),
+            well: Well::EXAMPLE,
+            strokes_per_minute: 6.0,
+            structural_unbalance_n: 900.0,
+            counterbalance: Counterbalance::new(60_000.0, 3.0).unwrap(),
+            motor_efficiency: 0.9,
+            load_noise_n: 200.0,
+            power_noise_fraction: 0.02,
+        };
+        let l = load_channels(&c, &model, 4).unwrap();
+        let measurements = c.measurements(false).unwrap();
+        let plain = JobInput::new(measurements.clone());
+        let torque = RecordTorque::new(
+            measurements.len(),
+            LoadChannelsRecord {
+                polished_rod_load_n: l.polished_rod_load_n,
+                time_s: Some(l.time_s),
+                motor_power_w: Some(l.motor_power_w),
+            },
+            UnitData {
+                designation: Some(Designation::parse("C-320D-256-120").unwrap()),
+                structural_unbalance_n: Some(900.0),
+                motor_efficiency: Some(0.9),
+                articulating_inertia_kg_m2: Some(1.0e5),
+                ..UnitData::default()
+            },
+        )
+        .unwrap();
+        let input = JobInput {
+            measurements,
+            torque: Some(torque),
+        };
+        let bytes = encode_input(&input);
+        assert_eq!(decode_input(&bytes).unwrap(), input);
+        // Without a load, the bytes end after the strokes, as every build
+        // before the load channels wrote them.
+        let plain_bytes = encode_input(&plain);
+        assert_eq!(decode_input(&plain_bytes).unwrap(), plain);
+        assert!(!String::from_utf8_lossy(&plain_bytes).contains("unit_data"));
+        assert!(bytes.len() > plain_bytes.len());
+
+        let config = IdentifyConfig::default().with_seed(9);
+        let identification = identify_quietly(&input.measurements, &config).unwrap();
+        let analysed = analyse_record(
+            &identification,
+            input.measurements.crank_angle_deg(),
+            input.torque.as_ref().unwrap(),
+        );
+        let mut job = Job::queued(Some("W-1".into()), config, Fingerprint([8; 32]));
+        job.status = JobStatus::Succeeded;
+        job.result = Some(Box::new(JobResult {
+            identification,
+            elapsed_ms: 30,
+            torque: Some(JobTorque::of(analysed)),
+        }));
+        let (back, _) = decode_job(&encode_job(&job)).unwrap();
+        assert_eq!(back, job);
+        match &back.result.as_ref().unwrap().torque {
+            Some(JobTorque::Analysed(a)) => {
+                assert!(a.samples.is_empty() && a.envelope.samples.is_empty());
+                assert_eq!(a.table.len(), 24);
+            }
+            other => panic!("{other:?}"),
+        }
+        job.result.as_mut().unwrap().torque = Some(JobTorque::Unavailable("the lever class".into()));
+        assert_eq!(decode_job(&encode_job(&job)).unwrap().0, job);
     }
 
     /// A succeeded job of the Table 1 unit's clean record (seed 9).
@@ -1276,6 +1355,7 @@ mod tests {
         job.result = Some(Box::new(JobResult {
             identification,
             elapsed_ms: 1,
+            torque: None,
         }));
         job
     }
@@ -1408,9 +1488,7 @@ mod tests {
     fn stroke_flags_of_earlier_builds_read_back_as_the_papers_branches_and_new_ones_as_physical() {
         let mut s = Synthetic::table1();
         s.noise = Noise::REALISTIC;
-        let input = JobInput {
-            measurements: s.generate().unwrap().measurements(true).unwrap(),
-        };
+        let input = JobInput::new(s.generate().unwrap().measurements(true).unwrap());
         assert_eq!(input.measurements.stroke_meaning(), StrokeMeaning::Physical);
         assert_eq!(decode_input(&encode_input(&input)).unwrap(), input);
         let mut old = InputRecord::from(&input);
@@ -1447,9 +1525,7 @@ mod tests {
 
         let mut s = Synthetic::table1();
         s.noise = Noise::REALISTIC;
-        let input = JobInput {
-            measurements: s.generate().unwrap().measurements(true).unwrap(),
-        };
+        let input = JobInput::new(s.generate().unwrap().measurements(true).unwrap());
         let n = input.measurements.beam_angle_deg().len();
         let (json, binary) = (
             serde_json::to_vec(&InputRecord::from(&input)).unwrap(),

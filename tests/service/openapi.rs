@@ -123,8 +123,9 @@ fn bounds_of(schema: &Value) -> Vec<(f64, bool, f64)> {
 async fn every_numeric_bound_the_document_states_is_the_one_the_server_enforces() {
     let doc: Value = serde_json::from_str(&openapi_json()).unwrap();
     let app = spawn_app().await;
+    // With a load channel, so that the unit's data for the torque is taken.
     let record = app
-        .simulate(serde_json::json!({"ssp": table1(), "samples": 64, "seed": 2}))
+        .simulate(serde_json::json!({"ssp": table1(), "samples": 64, "seed": 2, "load": {}}))
         .await;
     let schemas = &doc["components"]["schemas"];
     let mut checked = 0;

@@ -246,7 +246,7 @@ pub fn record_torque(request: &JobRequest) -> Result<Option<RecordTorque>, ApiEr
         {
             return Err(ApiError::invalid(
                 field,
-                "is for the gearbox torque, which needs the load channel: give cycle.polished_rod_load_n (or                  polished_rod_load_lbf) as well, or leave it out",
+                "is for the gearbox torque, which needs the load channel: give cycle.polished_rod_load_n (or polished_rod_load_lbf) as well, or leave it out",
             ));
         }
         return Ok(None);
@@ -254,7 +254,7 @@ pub fn record_torque(request: &JobRequest) -> Result<Option<RecordTorque>, ApiEr
     if cycle.displacement_m.is_none() {
         return Err(ApiError::invalid(
             "cycle.displacement_m",
-            "is needed with cycle.polished_rod_load_n: the torque factor's scale is the front arm L_A, which only              the displacement gives",
+            "is needed with cycle.polished_rod_load_n: the torque factor's scale is the front arm L_A, which only the displacement gives",
         ));
     }
     record_torque_of(n, load, cycle.time_s.clone(), cycle.motor_power_w.clone(), &data).map(Some)

@@ -282,7 +282,7 @@ pub const API_GEARBOX_RATINGS_KIN_LB: [f64; 18] = [
 ];
 
 /// The default efficiency of motor and drive: the torque analysis' own.
-pub const DEFAULT_MOTOR_EFFICIENCY: f64 = 0.85;
+pub use bpu_ssp_core::torque::record::DEFAULT_MOTOR_EFFICIENCY;
 
 /// The seed of the load's and the power's noise: the request's, moved so
 /// that their draws are not the angle noise's (drawn from the seed itself

@@ -20,7 +20,7 @@ pub struct CounterbalanceSpec {
     /// tau, the offset of that centre of gravity from the crank pin (deg,
     /// -180 to 180), positive when it leads the pin in the direction of
     /// rotation: 0 on conventional cranks, near 180 on Class III units.
-    #[serde(default)]
+    /// Required, as the two classes' usual values are half a turn apart.
     #[schema(example = 0.0)]
     pub offset_deg: f64,
 }

@@ -17,11 +17,12 @@ use super::analysis::{
     MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NOISE_N, MAX_RATING,
 };
 use super::card::{Card, LOAD_FIELD, MAX_LOAD_N, MAX_TIME_S, TIME_FIELD};
-use super::counterbalance::{CounterbalanceFit, MotorPower, POWER_FIELD};
+use super::counterbalance::{fit_from_motor_power, CounterbalanceFit, MotorPower, POWER_FIELD};
 use super::designation::Designation;
 use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 use super::net::{Counterbalance, TorqueUnit};
 use super::peak::LengthCovariance;
+use super::work::{articulating_inertia_torque, crank_motion};
 use crate::identify::uncertainty::Z_95;
 
 /// The efficiency of motor and drive taken when motor power comes without
@@ -299,6 +300,46 @@ impl RecordTorque {
     }
 }
 
+impl RecordTorque {
+    /// The counterbalance fitted from motor power alone, on `unit` with the
+    /// API crank angles `crank_api_deg`: the part of [`RecordTorque::analyse`]
+    /// that the geometry's share of its errors is taken from.
+    fn fit_counterbalance(
+        &self,
+        unit: TorqueUnit,
+        crank_api_deg: Vec<f64>,
+    ) -> Result<CounterbalanceFit, InputError> {
+        let (data, channels) = (&self.data, &self.channels);
+        let unit = unit.with_structural_unbalance(data.structural_unbalance_n.unwrap_or(0.0))?;
+        let card = Card::new(
+            channels.polished_rod_load_n.clone(),
+            crank_api_deg,
+            channels.time_s.clone(),
+        )?;
+        let power = channels
+            .motor_power_w
+            .clone()
+            .ok_or_else(|| InputError::new(POWER_FIELD, "is needed to fit the counterbalance"))?;
+        let power = MotorPower::new(power, data.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY))?;
+        let motion = crank_motion(&card);
+        let speed = match (&motion, data.strokes_per_minute) {
+            (Some(m), _) => m.speed_rad_s.clone(),
+            (None, Some(spm)) => vec![spm * std::f64::consts::TAU / 60.0; card.len()],
+            (None, None) => {
+                return Err(InputError::new(
+                    TIME_FIELD,
+                    "is needed to turn motor power into torque",
+                ))
+            }
+        };
+        let inertia = match (data.articulating_inertia_kg_m2, &motion) {
+            (Some(i), Some(m)) => Some(articulating_inertia_torque(&unit, &card, m, i)),
+            _ => None,
+        };
+        fit_from_motor_power(&unit, &card, &power, &speed, inertia.as_deref(), false)
+    }
+}
+
 /// Analyses the load channel of the record `readings_deg` (its crank
 /// readings) came from, on the unit `id` identified from it, with the
 /// geometry's covariance carried into the peak.
@@ -348,10 +389,9 @@ fn widen_by_geometry(
         }
         let unit = identified_unit(&moved, 0.0)?;
         let crank = api_crank_angles(&moved, &unit, readings_deg);
-        let a = record.analyse(unit, crank, None).map_err(NotAnalysable::Input)?;
-        let f = a.analysis.counterbalance.fit.ok_or_else(|| {
-            NotAnalysable::Unit("the counterbalance fit vanished under a small change of a length".into())
-        })?;
+        let f = record
+            .fit_counterbalance(unit, crank)
+            .map_err(NotAnalysable::Input)?;
         Ok((f.counterbalance.max_moment_n_m(), f.counterbalance.offset_deg()))
     };
     let mut jm = [0.0; 5];

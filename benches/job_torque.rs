@@ -1,0 +1,107 @@
+//! Criterion benchmark of what a job computes with and without its load
+//! channel: the same noisy Table 1 record of two turns (720 samples,
+//! readings 40 deg off, rotation unknown), identified with the same seed,
+//! once alone and once with the polished-rod load, time stamps and motor
+//! power of the rod-string model, whose torque analysis (the counterbalance
+//! estimated from the power, with the identified lengths' share of its
+//! error) follows the identification. The claim it backs: a job with load
+//! and motor power takes at most 1.5 times one without.
+//!
+//! Run with `cargo bench --features bench --bench job_torque`; it ends by
+//! printing the ratio of the two medians of its own timing loop.
+
+use std::ops::ControlFlow;
+use std::time::Instant;
+
+use bpu_ssp::jobs::model::JobInput;
+use bpu_ssp::jobs::runner::compute;
+use bpu_ssp_core::identify::{IdentifyConfig, IdentifyProgress};
+use bpu_ssp_core::model::{CrankFrame, Rotation};
+use bpu_ssp_core::synthetic::{Noise, Synthetic};
+use bpu_ssp_core::torque::{
+    load_channels, Counterbalance, LoadChannelsRecord, LoadModel, RecordTorque, RodString, UnitData, Well,
+};
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+
+fn inputs() -> (JobInput, JobInput) {
+    let mut s = Synthetic::table1();
+    s.samples = 720;
+    s.turns = 2.0;
+    s.noise = Noise::REALISTIC;
+    s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
+    s.seed = 3;
+    let cycle = s.generate().unwrap();
+    let model = LoadModel {
+        rods: RodString::example(),
+        well: Well::EXAMPLE,
+        strokes_per_minute: 6.0,
+        structural_unbalance_n: 0.0,
+        counterbalance: Counterbalance::new(60_000.0, 4.0).unwrap(),
+        motor_efficiency: 0.9,
+        load_noise_n: 200.0,
+        power_noise_fraction: 0.02,
+    };
+    let l = load_channels(&cycle, &model, 3).unwrap();
+    let measurements = cycle.measurements(false).unwrap();
+    let torque = RecordTorque::new(
+        measurements.len(),
+        LoadChannelsRecord {
+            polished_rod_load_n: l.polished_rod_load_n,
+            time_s: Some(l.time_s),
+            motor_power_w: Some(l.motor_power_w),
+        },
+        UnitData {
+            gearbox_rating_n_m: Some(120_000.0),
+            motor_efficiency: Some(0.9),
+            ..UnitData::default()
+        },
+    )
+    .unwrap();
+    let without = JobInput::new(measurements.clone());
+    let with = JobInput {
+        measurements,
+        torque: Some(torque),
+    };
+    (without, with)
+}
+
+fn run(input: &JobInput, config: &IdentifyConfig) {
+    let mut go = |_: &IdentifyProgress| ControlFlow::Continue(());
+    let (_, torque) = compute(input, config, &mut go).unwrap();
+    black_box(torque);
+}
+
+fn job(c: &mut Criterion) {
+    let (without, with) = inputs();
+    let config = IdentifyConfig::default().with_seed(7);
+    let mut group = c.benchmark_group("job, n = 720 over two turns");
+    group.sample_size(20);
+    group.bench_function("identification only", |b| b.iter(|| run(&without, &config)));
+    group.bench_function("with load and motor power", |b| b.iter(|| run(&with, &config)));
+    group.finish();
+
+    // The ratio the claim is about, from medians of alternating runs.
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for _ in 0..15 {
+        let t = Instant::now();
+        run(&without, &config);
+        a.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        run(&with, &config);
+        b.push(t.elapsed().as_secs_f64());
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (ma, mb) = (median(&mut a), median(&mut b));
+    println!(
+        "job with load and motor power / without: {:.3} ({:.1} ms against {:.1} ms, medians of 15 alternating runs)",
+        mb / ma,
+        1e3 * mb,
+        1e3 * ma
+    );
+}
+
+criterion_group!(benches, job);
+criterion_main!(benches);

@@ -1,0 +1,139 @@
+//! The torque of a record's own load channel on the unit identified from
+//! it, over many seeded records of a Table 1 unit (realistic sensor noise,
+//! two turns, readings 40 deg off and rotation unknown), with the load and
+//! motor power of the rod-string model (Gibbs' damped wave equation):
+//! the counterbalance estimated from the power (Rowlan, McCoy and Podio's
+//! second method) and the peak net torque are judged against the truth the
+//! records were made from, and their 95 % intervals by how often they hold
+//! it. The identified lengths' errors are in both: the peak's through its
+//! geometry term, the counterbalance's through the delta method.
+
+use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig};
+use bpu_ssp_core::model::{CrankAngleReference, CrankFrame, LeverClass, Rotation};
+use bpu_ssp_core::synthetic::{Noise, Synthetic};
+use bpu_ssp_core::torque::{
+    analyse, analyse_record, load_channels, Card, Counterbalance, CounterbalanceSource, LoadChannelsRecord,
+    LoadModel, RecordTorque, RodString, TorqueInput, TorqueUnit, UnitData, Well,
+};
+
+const MOMENT_N_M: f64 = 60_000.0;
+const OFFSET_DEG: f64 = 4.0;
+
+fn model(load_noise_n: f64) -> LoadModel {
+    LoadModel {
+        rods: RodString::example(),
+        well: Well::EXAMPLE,
+        strokes_per_minute: 6.0,
+        structural_unbalance_n: 0.0,
+        counterbalance: Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap(),
+        motor_efficiency: 0.9,
+        load_noise_n,
+        power_noise_fraction: 0.02,
+    }
+}
+
+struct Outcome {
+    moment: (f64, (f64, f64)),
+    offset: (f64, (f64, f64)),
+    peak: (f64, (f64, f64)),
+    true_peak: f64,
+}
+
+fn one(seed: u64) -> Outcome {
+    let mut s = Synthetic::table1();
+    s.samples = 720;
+    s.turns = 2.0;
+    s.noise = Noise::REALISTIC;
+    s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
+    s.seed = seed;
+    let cycle = s.generate().unwrap();
+    let l = load_channels(&cycle, &model(300.0), seed).unwrap();
+    let measurements = cycle.measurements(false).unwrap();
+    let record = RecordTorque::new(
+        measurements.len(),
+        LoadChannelsRecord {
+            polished_rod_load_n: l.polished_rod_load_n,
+            time_s: Some(l.time_s.clone()),
+            motor_power_w: Some(l.motor_power_w),
+        },
+        UnitData {
+            gearbox_rating_n_m: Some(120_000.0),
+            motor_efficiency: Some(0.9),
+            ..UnitData::default()
+        },
+    )
+    .unwrap();
+    let id = identify_quietly(&measurements, &IdentifyConfig::default().with_seed(seed)).unwrap();
+    let a = analyse_record(&id, measurements.crank_angle_deg(), &record)
+        .unwrap()
+        .analysis;
+    let fit = a.counterbalance.fit.clone().unwrap();
+
+    // The truth: the true unit, the noiseless load at the true crank
+    // angles, the counterbalance as simulated.
+    let clean = load_channels(&cycle, &model(0.0), seed).unwrap();
+    let rotation = LeverClass::I.named_rotation(cycle.frame.rotation);
+    let unit = TorqueUnit::new(cycle.unit, LeverClass::I, rotation, 0.0).unwrap();
+    let api = unit.motion().crank_frame(CrankAngleReference::TwelveOClock);
+    let mut angles: Vec<f64> = Vec::new();
+    for phi in &cycle.true_crank_angle_deg {
+        let a = api.to_reading(phi.to_radians());
+        let next = match angles.last() {
+            None => a,
+            Some(&p) => p + (a - p + 180.0).rem_euclid(360.0) - 180.0,
+        };
+        angles.push(next);
+    }
+    let truth = analyse(&TorqueInput {
+        unit,
+        designation: None,
+        gearbox_rating_n_m: Some(120_000.0),
+        structure_rating_n: None,
+        card: Card::new(clean.polished_rod_load_n, angles, Some(l.time_s)).unwrap(),
+        counterbalance: CounterbalanceSource::Declared(Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap()),
+        geometry_covariance: None,
+        load_noise_n: Some(0.0),
+        articulating_inertia_kg_m2: None,
+        strokes_per_minute: None,
+        counterweights: None,
+    })
+    .unwrap();
+    Outcome {
+        moment: (fit.counterbalance.max_moment_n_m(), fit.interval_moment_n_m),
+        offset: (fit.counterbalance.offset_deg(), fit.interval_offset_deg),
+        peak: (a.peak.net_torque_n_m, a.peak.interval_95_n_m),
+        true_peak: truth.peak.net_torque_n_m,
+    }
+}
+
+#[test]
+fn the_counterbalance_from_motor_power_and_the_peak_of_identified_units_have_intervals_that_hold_the_truth() {
+    let n = 40;
+    let (mut m_in, mut t_in, mut p_in) = (0, 0, 0);
+    let (mut m_worst, mut t_worst): (f64, f64) = (0.0, 0.0);
+    for seed in 0..n {
+        let o = one(1000 + seed);
+        let holds = |(_, (lo, hi)): (f64, (f64, f64)), truth: f64| lo <= truth && truth <= hi;
+        m_in += holds(o.moment, MOMENT_N_M) as usize;
+        t_in += holds(o.offset, OFFSET_DEG) as usize;
+        p_in += holds(o.peak, o.true_peak) as usize;
+        m_worst = m_worst.max((o.moment.0 / MOMENT_N_M - 1.0).abs());
+        t_worst = t_worst.max((o.offset.0 - OFFSET_DEG).abs());
+    }
+    let cover = |k: usize| k as f64 / n as f64;
+    println!(
+        "{n} identified records: M coverage {:.3}, tau {:.3}, peak {:.3}; worst M error {:.2} %, tau {:.2} deg",
+        cover(m_in),
+        cover(t_in),
+        cover(p_in),
+        100.0 * m_worst,
+        t_worst
+    );
+    // The bar: within 2 % and 1 deg; 95 % intervals, judged at
+    // 40 records by the 1 % lower tail of the binomial (34 of 40).
+    assert!(m_worst < 0.02, "{m_worst}");
+    assert!(t_worst < 1.0, "{t_worst}");
+    for (what, k) in [("M", m_in), ("tau", t_in), ("peak", p_in)] {
+        assert!(k >= 34, "{what}: {k} of {n}");
+    }
+}
