@@ -465,6 +465,30 @@ fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) ->
     Ok(())
 }
 
+/// The torque plot of a succeeded job with an analysed torque: the
+/// analysis computed again from its record on the unit it identified (the
+/// per-sample rows the job does not keep), captioned with the well and the
+/// job.
+pub fn job_torque_plot_svg(job: &Job, input: &JobInput) -> Result<String, String> {
+    let r = job
+        .result
+        .as_deref()
+        .ok_or_else(|| format!("job {} has no result", job.id))?;
+    let record = input
+        .torque
+        .as_ref()
+        .ok_or_else(|| format!("job {}'s record has no load channel", job.id))?;
+    let analysed = analyse_record(&r.identification, input.measurements.crank_angle_deg(), record)
+        .map_err(|e| e.to_string())?;
+    let well = job.well_id.as_deref().unwrap_or("unnamed well");
+    let unit = match &record.data().designation {
+        Some(d) => format!(" ({d})"),
+        None => String::new(),
+    };
+    let caption = format!("Torque of well {well}{unit}, job {}", job.id);
+    torque_plot_svg(&caption, &analysed.unit, &analysed.card, &analysed.analysis).map_err(|e| e.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use bpu_ssp_core::model::{LeverClass, Linkage, PumpingUnit, Rotation};
@@ -556,28 +580,4 @@ mod tests {
         assert_eq!(svg.matches(r#"r="5""#).count(), 1);
         assert!(svg.contains("The whole card is inside the envelope"));
     }
-}
-
-/// The torque plot of a succeeded job with an analysed torque: the
-/// analysis computed again from its record on the unit it identified (the
-/// per-sample rows the job does not keep), captioned with the well and the
-/// job.
-pub fn job_torque_plot_svg(job: &Job, input: &JobInput) -> Result<String, String> {
-    let r = job
-        .result
-        .as_deref()
-        .ok_or_else(|| format!("job {} has no result", job.id))?;
-    let record = input
-        .torque
-        .as_ref()
-        .ok_or_else(|| format!("job {}'s record has no load channel", job.id))?;
-    let analysed = analyse_record(&r.identification, input.measurements.crank_angle_deg(), record)
-        .map_err(|e| e.to_string())?;
-    let well = job.well_id.as_deref().unwrap_or("unnamed well");
-    let unit = match &record.data().designation {
-        Some(d) => format!(" ({d})"),
-        None => String::new(),
-    };
-    let caption = format!("Torque of well {well}{unit}, job {}", job.id);
-    torque_plot_svg(&caption, &analysed.unit, &analysed.card, &analysed.analysis).map_err(|e| e.to_string())
 }
