@@ -240,6 +240,51 @@ RULES += [
     ),
 ]
 
+# A job's load channel and the unit's data for its torque.
+RULES += [
+    (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
+        r"cycle\.(polished_rod_load_n|polished_rod_load_lbf|time_s|motor_power_w)",
+        r"cycle\.\w+: must have one value per sample of cycle\.crank_angle_deg",
+        "arrays of one length: no keyword ties one array's length to another's",
+    ),
+    (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
+        r"cycle\.time_s(\[\d+\])?",
+        r"cycle\.time_s(\[\d+\])?: must increase strictly",
+        "times that increase: a bound on each step between items",
+    ),
+    (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
+        r"cycle\.displacement_m|counterbalance|cycle\.time_s|gearbox_rating_n_m",
+        r"(cycle\.displacement_m|counterbalance|cycle\.time_s|gearbox_rating_n_m): is needed with",
+        "one field needs another: the load needs the displacement, a rating and a counterbalance (or motor "
+        "power with times)",
+    ),
+    (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
+        r"[a-z_0-9]+|cycle\.motor_power_w",
+        r"([a-z_0-9]+|cycle\.motor_power_w): is for the gearbox torque, which needs the load channel",
+        "one field needs another: the unit's data and motor power are for the load channel's torque",
+    ),
+    (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
+        r"api_designation",
+        r"api_designation: ",
+        "API 11E's designation: a grammar of parts with numeric ranges a pattern cannot bound",
+    ),
+]
+
 CSV_RULES = [
     (400, "malformed_csv", None, "", "the CSV grammar"),
     (422, "invalid_field", r"crank_radius_m", r"crank_radius_m: is required", "crank_radius_m with a CSV body"),

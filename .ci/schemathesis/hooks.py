@@ -65,7 +65,17 @@ PSO_ONLY = _options_where("algorithm `pso`")
 PAIRS = _options_where("#/components/schemas/MinMax")
 # Where each query parameter of POST /v1/jobs goes in the body; the others
 # are options by their name.
-TOP = ("well_id", "crank_radius_m", "crank_radius_std_m", "unit_class")
+# The unit's data for the torque analysis, as the document lists them
+# beside crank_radius_m, and their query parameters (the counterbalance's
+# two as counterbalance_<name>).
+with open(os.path.join(os.path.dirname(__file__), "..", "..", "openapi", "openapi.json")) as f:
+    _JOB = json.load(f)["components"]["schemas"]["JobRequest"]["properties"]
+UNIT_DATA = tuple(name for name in _JOB if name in (
+    "api_designation", "gearbox_rating_n_m", "structure_rating_n", "structural_unbalance_n", "counterbalance",
+    "motor_efficiency", "articulating_inertia_kg_m2", "strokes_per_minute", "load_noise_n"))
+UNIT_QUERY = tuple(n for n in UNIT_DATA if n != "counterbalance") + (
+    "counterbalance_max_moment_n_m", "counterbalance_offset_deg")
+TOP = ("well_id", "crank_radius_m", "crank_radius_std_m", "unit_class") + UNIT_QUERY
 CYCLE = ("crank_angle_at_bdc_deg", "rotation", "beam_angle_positive")
 HEADERS = ("Idempotency-Key", "x-request-id")
 # The service refuses a job of more model evaluations than this (the
@@ -177,7 +187,30 @@ def coherent_job(body, query):
     # from here anyway: a positive case carries none.
     body.pop("callback_url", None)
     query.pop("callback_url", None)
+    coherent_torque_data(body, query)
     return body, query
+
+
+def coherent_torque_data(body, query):
+    """With any of the unit's data (in the body or the query), the load
+    channel it is for (a load curve over RECORD's crank angles), a rating
+    and a counterbalance, the counterbalance's two values together; a
+    designation is dropped (a grammar the generator does not know)."""
+    given = [n for n in UNIT_DATA if body.get(n) is not None] + [n for n in UNIT_QUERY if n in query]
+    if not given:
+        return
+    for place in (body, query):
+        place.pop("api_designation", None)
+    crank = body["cycle"]["crank_angle_deg"]
+    body["cycle"]["polished_rod_load_n"] = [60000.0 + 15000.0 * math.cos(math.radians(a)) for a in crank]
+    if not number(body.get("gearbox_rating_n_m")) and "gearbox_rating_n_m" not in query:
+        body["gearbox_rating_n_m"] = 36155.0
+    moment, offset = query.get("counterbalance_max_moment_n_m"), query.get("counterbalance_offset_deg")
+    if moment is not None or offset is not None:
+        query["counterbalance_max_moment_n_m"] = moment if moment is not None else 45000.0
+        query["counterbalance_offset_deg"] = offset if offset is not None else 0.0
+    elif not isinstance(body.get("counterbalance"), dict):
+        body["counterbalance"] = {"max_moment_n_m": 45000.0, "offset_deg": 0.0}
 
 
 def scaled_unit(generated, letters):

@@ -13,7 +13,7 @@ use url::{Host, Url};
 
 use bpu_ssp_core::torque::RecordTorque;
 
-use super::torque::{load_newtons, record_torque as record_torque_of};
+use super::record_torque::{load_newtons, record_torque as record_torque_of};
 use crate::http::error::ApiError;
 use crate::http::wire::{Cycle, FrontArmMethodName, GlobalObjectiveName, JobOptions, JobRequest, PresetName};
 use crate::jobs::callback::{check_target, CallbackPolicy, MAX_CALLBACK_URL_LEN};

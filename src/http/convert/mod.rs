@@ -4,10 +4,13 @@
 //!
 //! - [`job_request`]: `POST /v1/jobs` bodies to [`crate::jobs::NewJob`];
 //! - [`job_view`]: [`crate::jobs::Job`] to the wire `Job`;
-//! - [`tools`]: the simulate and kinematics bodies.
+//! - [`tools`]: the simulate and kinematics bodies;
+//! - [`record_torque`]: a record's load channels and the unit's data;
+//! - [`torque`]: `POST /v1/torque`, and the torque analysis on the wire.
 
 pub mod job_request;
 pub mod job_view;
+pub mod record_torque;
 pub mod tools;
 pub mod torque;
 

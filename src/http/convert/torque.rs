@@ -1,21 +1,19 @@
 //! `POST /v1/torque` to the numeric core's torque analysis, and its
 //! answer back to the wire, in API Spec 11E's conventions.
 
-use bpu_ssp_core::identify::InputError;
 use bpu_ssp_core::model::{CrankAngleReference, LeverClass, Rotation, UnitType};
-use bpu_ssp_core::torque::card::MAX_LOAD_N;
-use bpu_ssp_core::torque::units::{inch_pounds, newtons, pounds, METRES_PER_INCH};
+use bpu_ssp_core::torque::units::{inch_pounds, pounds, METRES_PER_INCH};
 use bpu_ssp_core::torque::{
-    Card, Counterbalance, Designation, Extreme, LoadChannelsRecord, RecordAnalysis, RecordTorque,
-    TorqueAnalysis, TorqueSample, TorqueUnit, UnitData,
+    Card, Designation, Extreme, RecordAnalysis, RecordTorque, TorqueAnalysis, TorqueSample, TorqueUnit,
 };
 
+use super::record_torque::{load_newtons, record_torque, unit_data};
 use super::tools::unit_of;
 use crate::http::error::ApiError;
 use crate::http::wire::torque::{
     CounterbalanceSourceName, CounterbalanceUsed, EnvelopeReport, EnvelopeRow, GearboxReport,
     IdealCounterbalanceReport, TorqueExtreme, TorqueReport, TorqueRequest, TorqueRow, TorqueTableRow,
-    UnitData as UnitDataFields, WorkReport,
+    WorkReport,
 };
 use crate::http::wire::CrankAngleReferenceName;
 
@@ -26,90 +24,6 @@ pub struct TorqueJob {
     unit: TorqueUnit,
     crank_api_deg: Vec<f64>,
     designation: Option<Designation>,
-}
-
-/// The load channel in newtons from a cycle's `polished_rod_load_n` or
-/// `polished_rod_load_lbf` (not both), each checked in the caller's unit,
-/// so that an error names the field and the value sent; none if neither
-/// is given.
-pub fn load_newtons(
-    n: Option<Vec<f64>>,
-    lbf: Option<Vec<f64>>,
-    samples: usize,
-) -> Result<Option<Vec<f64>>, ApiError> {
-    match (n, lbf) {
-        (n, None) => Ok(n),
-        (None, Some(lbf)) => {
-            if lbf.len() != samples {
-                return Err(ApiError::invalid(
-                    "cycle.polished_rod_load_lbf",
-                    format!(
-                        "must have one value per sample of cycle.crank_angle_deg ({samples}), got {}",
-                        lbf.len()
-                    ),
-                ));
-            }
-            let max = pounds(MAX_LOAD_N);
-            if let Some((i, v)) = lbf
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && v.abs() <= max))
-            {
-                return Err(ApiError::invalid(
-                    format!("cycle.polished_rod_load_lbf[{i}]"),
-                    format!("must be a finite number between -{max:.0} and {max:.0} lbf, got {v}"),
-                ));
-            }
-            Ok(Some(lbf.into_iter().map(newtons).collect()))
-        }
-        (Some(_), Some(_)) => Err(ApiError::invalid(
-            "cycle.polished_rod_load_lbf",
-            "give the load in newtons (polished_rod_load_n) or in pounds (polished_rod_load_lbf), not both",
-        )),
-    }
-}
-
-/// The unit's data of a request, its designation read and its
-/// counterbalance checked.
-pub fn unit_data(w: &UnitDataFields) -> Result<UnitData, ApiError> {
-    let designation = w
-        .api_designation
-        .as_deref()
-        .map(Designation::parse)
-        .transpose()
-        .map_err(InputError::from)?;
-    let counterbalance = w
-        .counterbalance
-        .map(|c| Counterbalance::new(c.max_moment_n_m, c.offset_deg))
-        .transpose()?;
-    Ok(UnitData {
-        designation,
-        gearbox_rating_n_m: w.gearbox_rating_n_m,
-        structure_rating_n: w.structure_rating_n,
-        structural_unbalance_n: w.structural_unbalance_n,
-        counterbalance,
-        motor_efficiency: w.motor_efficiency,
-        articulating_inertia_kg_m2: w.articulating_inertia_kg_m2,
-        strokes_per_minute: w.strokes_per_minute,
-        load_noise_n: w.load_noise_n,
-    })
-}
-
-/// A record's channels and the unit's data, checked by
-/// [`RecordTorque::new`]'s rules.
-pub fn record_torque(
-    samples: usize,
-    load_n: Vec<f64>,
-    time_s: Option<Vec<f64>>,
-    motor_power_w: Option<Vec<f64>>,
-    data: &UnitDataFields,
-) -> Result<RecordTorque, ApiError> {
-    let channels = LoadChannelsRecord {
-        polished_rod_load_n: load_n,
-        time_s,
-        motor_power_w,
-    };
-    Ok(RecordTorque::new(samples, channels, unit_data(data)?)?)
 }
 
 impl TryFrom<TorqueRequest> for TorqueJob {

@@ -431,6 +431,15 @@ impl Header {
                 return Err((None, Problem::MissingColumn(required)));
             }
         }
+        // Times serve the load's torque only; without a load column a
+        // `time_s` column is a time stamp like any other, ignored (as every
+        // build before the load columns read it, whatever it holds).
+        if !fields.contains(&Some("polished_rod_load_n")) && !fields.contains(&Some("polished_rod_load_lbf"))
+        {
+            for f in fields.iter_mut().filter(|f| **f == Some("time_s")) {
+                *f = None;
+            }
+        }
         Ok(Header { names, fields })
     }
 }
