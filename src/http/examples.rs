@@ -206,7 +206,9 @@ pub fn job_succeeded() -> Value {
             "tolerance_met": true, "restarts": 1, "iterations": 82, "evaluations": 4008,
             "elapsed_ms": 38, "convergence": [2.7, 0.9, 0.4, 0.21],
             "refined": true, "strokes_detected": true, "scale_factor": 1.0, "turns": 1.0,
-            "front_arm_method": "least_squares"
+            "front_arm_method": "least_squares",
+            "torque": null,
+            "torque_unavailable": null
         },
         "error": null,
         "callback": {"state": "delivered", "attempts": 1, "last_error": null, "next_attempt_at": null}

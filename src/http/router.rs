@@ -72,7 +72,7 @@ pub fn app(state: AppState) -> Router {
         )
         .route("/v1/jobs/{id}/cancel", post(routes::jobs::cancel_job))
         .route("/v1/jobs/{id}/plot.svg", get(routes::plot::fit_plot))
-        .route("/v1/jobs/{id}/torque.svg", get(routes::plot::torque_plot))
+        .route("/v1/jobs/{id}/torque.svg", get(routes::plot::job_torque_plot))
         .route("/v1/simulate", post(routes::tools::simulate))
         .route("/v1/kinematics", post(routes::tools::kinematics))
         .route("/v1/torque", post(routes::tools::torque))

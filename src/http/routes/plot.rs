@@ -107,7 +107,7 @@ pub async fn fit_plot(
          headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn torque_plot(
+pub async fn job_torque_plot(
     State(state): State<AppState>,
     caller: Caller,
     JobId(id): JobId,
