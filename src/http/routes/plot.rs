@@ -13,7 +13,7 @@ use crate::http::extract::JobId;
 use crate::http::routes::jobs::visible_job;
 use crate::http::wire::ErrorBody;
 use crate::http::AppState;
-use crate::jobs::model::JobTorque;
+use crate::jobs::model::{Job, JobTorque};
 use crate::jobs::JobStatus;
 use crate::report::{fit_plot_svg, job_torque_plot_svg};
 
@@ -53,13 +53,7 @@ pub async fn fit_plot(
     JobId(id): JobId,
 ) -> Result<Response, ApiError> {
     let runner = state.runner();
-    let job = visible_job(&state, &caller, id).await?;
-    if job.status != JobStatus::Succeeded {
-        return Err(ApiError::JobNotSucceeded {
-            id,
-            status: job.status,
-        });
-    }
+    let job = succeeded_job(&state, &caller, id).await?;
     // A delete between the two reads takes the input with the job.
     let input = runner.input(id).await?.ok_or(ApiError::JobNotFound(id))?;
     let svg = runner
@@ -67,7 +61,25 @@ pub async fn fit_plot(
         .await
         .map_err(ApiError::from)?
         .map_err(|e| ApiError::Internal(e.to_string()))?;
-    let disposition = HeaderValue::from_str(&format!("inline; filename=\"fit-{id}.svg\""))
+    svg_answer(&format!("fit-{id}.svg"), svg)
+}
+
+/// The caller's job `id`, if it has succeeded (a plot has nothing to show
+/// before).
+async fn succeeded_job(state: &AppState, caller: &Caller, id: crate::jobs::JobId) -> Result<Job, ApiError> {
+    let job = visible_job(state, caller, id).await?;
+    if job.status != JobStatus::Succeeded {
+        return Err(ApiError::JobNotSucceeded {
+            id,
+            status: job.status,
+        });
+    }
+    Ok(job)
+}
+
+/// An SVG page, shown inline under `filename` when saved.
+fn svg_answer(filename: &str, svg: String) -> Result<Response, ApiError> {
+    let disposition = HeaderValue::from_str(&format!("inline; filename=\"{filename}\""))
         .map_err(|e| ApiError::Internal(e.to_string()))?;
     Ok((
         [
@@ -113,13 +125,7 @@ pub async fn job_torque_plot(
     JobId(id): JobId,
 ) -> Result<Response, ApiError> {
     let runner = state.runner();
-    let job = visible_job(&state, &caller, id).await?;
-    if job.status != JobStatus::Succeeded {
-        return Err(ApiError::JobNotSucceeded {
-            id,
-            status: job.status,
-        });
-    }
+    let job = succeeded_job(&state, &caller, id).await?;
     match job.result.as_deref().and_then(|r| r.torque.as_ref()) {
         Some(JobTorque::Analysed(_)) => {}
         Some(JobTorque::Unavailable(why)) => {
@@ -136,14 +142,5 @@ pub async fn job_torque_plot(
         .await
         .map_err(ApiError::from)?
         .map_err(ApiError::Internal)?;
-    let disposition = HeaderValue::from_str(&format!("inline; filename=\"torque-{id}.svg\""))
-        .map_err(|e| ApiError::Internal(e.to_string()))?;
-    Ok((
-        [
-            (header::CONTENT_TYPE, SVG),
-            (header::CONTENT_DISPOSITION, disposition),
-        ],
-        svg,
-    )
-        .into_response())
+    svg_answer(&format!("torque-{id}.svg"), svg)
 }

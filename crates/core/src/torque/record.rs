@@ -250,12 +250,7 @@ impl RecordTorque {
         geometry_covariance: Option<LengthCovariance>,
     ) -> Result<RecordAnalysis, InputError> {
         let (data, channels) = (&self.data, &self.channels);
-        let unit = unit.with_structural_unbalance(data.structural_unbalance_n.unwrap_or(0.0))?;
-        let card = Card::new(
-            channels.polished_rod_load_n.clone(),
-            crank_api_deg,
-            channels.time_s.clone(),
-        )?;
+        let (unit, card) = self.card(unit, crank_api_deg)?;
         let mut warnings = Vec::new();
         let counterbalance = match (&data.counterbalance, &channels.motor_power_w) {
             (Some(c), _) => CounterbalanceSource::Declared(*c),
@@ -301,6 +296,17 @@ impl RecordTorque {
 }
 
 impl RecordTorque {
+    /// `unit` with the declared SU, and the card of its API crank angles.
+    fn card(&self, unit: TorqueUnit, crank_api_deg: Vec<f64>) -> Result<(TorqueUnit, Card), InputError> {
+        let unit = unit.with_structural_unbalance(self.data.structural_unbalance_n.unwrap_or(0.0))?;
+        let card = Card::new(
+            self.channels.polished_rod_load_n.clone(),
+            crank_api_deg,
+            self.channels.time_s.clone(),
+        )?;
+        Ok((unit, card))
+    }
+
     /// The counterbalance fitted from motor power alone, on `unit` with the
     /// API crank angles `crank_api_deg`: the part of [`RecordTorque::analyse`]
     /// that the geometry's share of its errors is taken from.
@@ -310,12 +316,7 @@ impl RecordTorque {
         crank_api_deg: Vec<f64>,
     ) -> Result<CounterbalanceFit, InputError> {
         let (data, channels) = (&self.data, &self.channels);
-        let unit = unit.with_structural_unbalance(data.structural_unbalance_n.unwrap_or(0.0))?;
-        let card = Card::new(
-            channels.polished_rod_load_n.clone(),
-            crank_api_deg,
-            channels.time_s.clone(),
-        )?;
+        let (unit, card) = self.card(unit, crank_api_deg)?;
         let power = channels
             .motor_power_w
             .clone()
