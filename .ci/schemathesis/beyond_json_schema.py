@@ -201,7 +201,8 @@ RULES += [
         422,
         "invalid_field",
         r"cycle\.(polished_rod_load_n|polished_rod_load_lbf|time_s|motor_power_w)",
-        r"cycle\.\w+: must have (as many samples as cycle\.crank_angle_deg|one power per sample)",
+        r"cycle\.\w+: must have (as many samples as cycle\.crank_angle_deg|one power per sample|one value per "
+        r"sample of cycle\.crank_angle_deg)",
         "arrays of one length: no keyword ties one array's length to another's",
     ),
     (
@@ -221,11 +222,11 @@ RULES += [
         "one field or another: the counterbalance or motor power with times, a rating or a designation",
     ),
     (
-        TORQUE,
+        "POST /v1/(torque|torque/plot.svg|simulate)",
         422,
         "invalid_field",
-        r"api_designation",
-        r"api_designation: ",
+        r"(load\.)?api_designation",
+        r"(load\.)?api_designation: ",
         "API 11E's designation: a grammar of parts with numeric ranges a pattern cannot bound, and a class "
         "that must agree with unit_class",
     ),
@@ -282,6 +283,59 @@ RULES += [
         r"api_designation",
         r"api_designation: ",
         "API 11E's designation: a grammar of parts with numeric ranges a pattern cannot bound",
+    ),
+    (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
+        r"counterbalance\.(max_moment_n_m|offset_deg)",
+        r"counterbalance\.\w+: is required",
+        "two query parameters that go together (counterbalance_max_moment_n_m and counterbalance_offset_deg "
+        "make one counterbalance): a parameter's `required` cannot depend on another's presence",
+    ),
+    (
+        "POST /v1/(jobs|torque|torque/plot.svg)",
+        422,
+        "invalid_field",
+        r"counterweights\.weights(\[\d+\])?",
+        r"counterweights\.weights(\[\d+\])?: must sit between 0 and",
+        "a counterweight's position bounded by the crank's scale, max_position_m: one value bounded by another",
+    ),
+]
+
+# The rod-string model of a simulated load.
+RULES += [
+    (
+        "POST /v1/simulate",
+        422,
+        "invalid_field",
+        r"load\.rods",
+        r"load\.rods: must be at most [0-9.]+ m long in all",
+        "a string's length: a bound on the sum of the sections' lengths",
+    ),
+    (
+        "POST /v1/simulate",
+        422,
+        "invalid_field",
+        r"load\.well\.fluid_level_m",
+        r"load\.well\.fluid_level_m: must be between 0 and the pump's depth",
+        "a fluid level above the pump: one value bounded by the sum of the rod sections' lengths",
+    ),
+    (
+        "POST /v1/simulate",
+        422,
+        "invalid_field",
+        r"load\.well\.casing_head_pressure_pa",
+        r"load\.well\.casing_head_pressure_pa: leaves a negative fluid load",
+        "a column the pressures do not lift: the casing's pressure against the tubing's and the column's",
+    ),
+    (
+        "POST /v1/simulate",
+        422,
+        "invalid_field",
+        r"load\.well\.fluid_density_kg_m3",
+        r"load\.well\.fluid_density_kg_m3: must be below every rod section's density",
+        "rods that sink: the liquid's density against the rods'",
     ),
 ]
 

@@ -264,16 +264,25 @@ def map_case(ctx, case):
             case.headers["Idempotency-Key"] = ("k" + uuid.uuid4().hex + case.headers["Idempotency-Key"])[:255]
         if case.media_type == "text/csv":
             body, query = coherent_job({}, case.query)
-            case.body = csv_record()
-            # A CSV's crank radius and options have no place but the query.
+            case.body = csv_record(body["cycle"].get("polished_rod_load_n"))
+            # A CSV's crank radius, options and unit data have no place but
+            # the query.
             query.setdefault("crank_radius_m", body.get("crank_radius_m", 1.12))
             for name, value in body["options"].items():
                 query[name] = text_of(name, value)
+            for name in UNIT_DATA:
+                value = body.get(name)
+                if name == "counterbalance" and isinstance(value, dict):
+                    query.setdefault("counterbalance_max_moment_n_m", value["max_moment_n_m"])
+                    query.setdefault("counterbalance_offset_deg", value["offset_deg"])
+                elif value is not None and name in UNIT_QUERY:
+                    query.setdefault(name, value)
             case.query = query
         else:
             case.body, case.query = coherent_job(case.body, case.query)
     elif label == "POST /v1/simulate" and isinstance(case.body, dict):
         case.body = coherent_unit(case.body)
+        coherent_load(case.body.get("load"))
         samples = case.body.get("samples") or 511
         spikes = case.body.get("spikes")
         if isinstance(spikes, dict):
@@ -301,6 +310,31 @@ def map_case(ctx, case):
     return case
 
 
+def coherent_load(load):
+    """A simulated load's well that the rod string reaches, a column the
+    pressures do not lift, and a liquid rods sink in."""
+    if not isinstance(load, dict):
+        return
+    # A grammar the generator does not know.
+    load.pop("api_designation", None)
+    rods = load.get("rods")
+    lengths = [r.get("length_m") for r in rods] if isinstance(rods, list) else []
+    if lengths and all(number(v) for v in lengths) and sum(lengths) > 6000.0:
+        for r in rods:
+            r["length_m"] = r["length_m"] * 6000.0 / sum(lengths)
+        lengths = [r["length_m"] for r in rods]
+    depth = sum(lengths) if lengths and all(number(v) for v in lengths) else 1200.0
+    well = load.get("well")
+    if isinstance(well, dict):
+        if number(well.get("fluid_level_m")):
+            well["fluid_level_m"] = min(well["fluid_level_m"], depth)
+        well.pop("casing_head_pressure_pa", None)
+        if number(well.get("tubing_head_pressure_pa")):
+            well["tubing_head_pressure_pa"] = max(well["tubing_head_pressure_pa"], 0.0)
+        if number(well.get("fluid_density_kg_m3")):
+            well["fluid_density_kg_m3"] = min(well["fluid_density_kg_m3"], 2000.0)
+
+
 def coherent_torque(body):
     """A unit that turns and the document's example card (one turn of a
     static card every 10 deg, from 12 o'clock) with its counterbalance, or
@@ -318,11 +352,14 @@ def coherent_torque(body):
     return body
 
 
-def csv_record():
+def csv_record(load=None):
+    """RECORD as CSV, with a load column if `load` is given."""
     cycle = RECORD["cycle"]
-    lines = ["beam_angle_deg,crank_angle_deg,displacement_m"]
-    for b, c, s in zip(cycle["beam_angle_deg"], cycle["crank_angle_deg"], cycle["displacement_m"]):
-        lines.append(f"{b},{c},{s}")
+    header = "beam_angle_deg,crank_angle_deg,displacement_m" + (",polished_rod_load_n" if load else "")
+    lines = [header]
+    rows = zip(cycle["beam_angle_deg"], cycle["crank_angle_deg"], cycle["displacement_m"])
+    for i, (b, c, s) in enumerate(rows):
+        lines.append(f"{b},{c},{s}" + (f",{load[i]}" if load else ""))
     return "\n".join(lines) + "\n"
 
 

@@ -18,7 +18,7 @@ use bpu_ssp_core::torque::card::{
     MAX_CARD_SAMPLES, MAX_CRANK_READING_DEG as MAX_CARD_READING_DEG, MAX_LOAD_N, MAX_TIME_S, MIN_CARD_SAMPLES,
 };
 use bpu_ssp_core::torque::channels::MAX_POWER_NOISE_FRACTION;
-use bpu_ssp_core::torque::counterbalance::MAX_POWER_W;
+use bpu_ssp_core::torque::counterbalance::{MAX_COUNTERWEIGHT_SIZES, MAX_POWER_W};
 use bpu_ssp_core::torque::net::MAX_MOMENT_N_M;
 use bpu_ssp_core::torque::rod_string::{
     FLUID_DENSITY_RANGE_KG_M3, MAX_DAMPING_PER_S, MAX_HEAD_PRESSURE_PA, MAX_SECTIONS, MAX_STRING_LENGTH_M,
@@ -203,6 +203,54 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("KinematicsRequest", "stroke", angles(None)),
         ("CounterbalanceSpec", "max_moment_n_m", range(0.0, MAX_MOMENT_N_M)),
         ("CounterbalanceSpec", "offset_deg", range(-180.0, 180.0)),
+        // Lone Star's counterweight layout (`CounterweightLayout::new`).
+        ("CounterweightSpec", "count", range(1.0, u32::MAX as f64)),
+        (
+            "CounterweightSpec",
+            "weight_n",
+            Rule::Range(Some(Exclusive(0.0)), None),
+        ),
+        (
+            "CounterweightSpec",
+            "position_m",
+            Rule::Range(Some(Inclusive(0.0)), None),
+        ),
+        ("CranksSpec", "count", range(0.0, u32::MAX as f64)),
+        (
+            "CranksSpec",
+            "crank_weight_n",
+            Rule::Range(Some(Inclusive(0.0)), None),
+        ),
+        (
+            "CranksSpec",
+            "crank_cg_radius_m",
+            Rule::Range(Some(Inclusive(0.0)), None),
+        ),
+        (
+            "CranksSpec",
+            "pin_weight_n",
+            Rule::Range(Some(Inclusive(0.0)), None),
+        ),
+        (
+            "CranksSpec",
+            "pin_radius_m",
+            Rule::Range(Some(Inclusive(0.0)), None),
+        ),
+        (
+            "CounterweightsSpec",
+            "max_position_m",
+            Rule::Range(Some(Inclusive(0.0)), None),
+        ),
+        (
+            "CounterweightsSpec",
+            "weights",
+            Rule::Items {
+                min: 1,
+                max: MAX_COUNTERWEIGHT_SIZES,
+                each: None,
+                contains: &[],
+            },
+        ),
         ("TorqueCycle", "crank_angle_deg", card(MAX_CARD_READING_DEG)),
         ("TorqueCycle", "polished_rod_load_n", card(MAX_LOAD_N)),
         ("TorqueCycle", "polished_rod_load_lbf", card(pounds(MAX_LOAD_N))),

@@ -32,7 +32,10 @@ use crate::jobs::store::{RecordError, StoreError};
 
 use super::samples;
 use super::torque_record::TorqueRecord;
-use bpu_ssp_core::torque::{Counterbalance, Designation, LoadChannelsRecord, RecordTorque, UnitData};
+use bpu_ssp_core::torque::{
+    Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, LoadChannelsRecord,
+    RecordTorque, UnitData,
+};
 
 /// The version of the records written. Version 3 names every value of a
 /// result (version 2 had positional tuples) and keeps the samples of an
@@ -618,6 +621,66 @@ pub struct UnitDataRecord {
     pub strokes_per_minute: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub load_noise_n: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterweights: Option<CounterweightsRecord>,
+}
+
+/// Where the counterweights sit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CounterweightsRecord {
+    /// Count, weight (N) and position (m) of each size.
+    pub weights: Vec<(u32, f64, f64)>,
+    /// The cranks: count, crank weight (N), its centre of gravity's radius
+    /// (m), pin weight (N), pin radius (m).
+    pub cranks: (u32, f64, f64, f64, f64),
+    /// The end of the crank's scale (m).
+    pub max_position_m: Option<f64>,
+}
+
+impl From<&CounterweightLayout> for CounterweightsRecord {
+    fn from(l: &CounterweightLayout) -> Self {
+        let c = l.cranks();
+        CounterweightsRecord {
+            weights: l
+                .weights()
+                .iter()
+                .map(|w| (w.count, w.weight_n, w.position_m))
+                .collect(),
+            cranks: (
+                c.count,
+                c.crank_weight_n,
+                c.crank_cg_radius_m,
+                c.pin_weight_n,
+                c.pin_radius_m,
+            ),
+            max_position_m: l.max_position_m(),
+        }
+    }
+}
+
+impl CounterweightsRecord {
+    fn to_layout(&self) -> Result<CounterweightLayout, RecordError> {
+        let (count, crank_weight_n, crank_cg_radius_m, pin_weight_n, pin_radius_m) = self.cranks;
+        CounterweightLayout::new(
+            self.weights
+                .iter()
+                .map(|&(count, weight_n, position_m)| Counterweight {
+                    count,
+                    weight_n,
+                    position_m,
+                })
+                .collect(),
+            Cranks {
+                count,
+                crank_weight_n,
+                crank_cg_radius_m,
+                pin_weight_n,
+                pin_radius_m,
+            },
+            self.max_position_m,
+        )
+        .map_err(|e| RecordError::malformed("counterweights", e.rule))
+    }
 }
 
 impl From<&UnitData> for UnitDataRecord {
@@ -632,6 +695,7 @@ impl From<&UnitData> for UnitDataRecord {
             articulating_inertia_kg_m2: d.articulating_inertia_kg_m2,
             strokes_per_minute: d.strokes_per_minute,
             load_noise_n: d.load_noise_n,
+            counterweights: d.counterweights.as_ref().map(CounterweightsRecord::from),
         }
     }
 }
@@ -649,6 +713,11 @@ impl UnitDataRecord {
             None => None,
         };
         Ok(UnitData {
+            counterweights: self
+                .counterweights
+                .as_ref()
+                .map(CounterweightsRecord::to_layout)
+                .transpose()?,
             designation,
             gearbox_rating_n_m: self.gearbox_rating_n_m,
             structure_rating_n: self.structure_rating_n,
@@ -1301,6 +1370,18 @@ mod tests {
                 structural_unbalance_n: Some(900.0),
                 motor_efficiency: Some(0.9),
                 articulating_inertia_kg_m2: Some(1.0e5),
+                counterweights: Some(
+                    CounterweightLayout::new(
+                        vec![Counterweight {
+                            count: 4,
+                            weight_n: 3500.0,
+                            position_m: 1.1,
+                        }],
+                        Cranks::NONE,
+                        Some(1.5),
+                    )
+                    .unwrap(),
+                ),
                 ..UnitData::default()
             },
         )

@@ -206,9 +206,25 @@ async fn a_load_above_the_structures_rating_is_a_finding_in_the_warnings_and_the
     let mut b = body(7);
     b["structure_rating_n"] = json!(20_000.0);
     b["counterbalance"] = json!({"max_moment_n_m": MOMENT_N_M, "offset_deg": OFFSET_DEG});
+    // Four weights of 3,500 N whose moment is the counterbalance's.
+    let position = MOMENT_N_M / 14_000.0;
+    b["counterweights"] = json!({"weights": [{"count": 4, "weight_n": 3500.0, "position_m": position}]});
     let id = app.submit_ok(&b).await;
     let job = app.wait_finished(&id).await;
     let r = &job["result"];
+    // Where to move them: the ideal's change of moment over the weights'
+    // 14,000 N, so that the moved weights give the ideal moment.
+    let ideal = &r["torque"]["ideal_counterbalance"];
+    let shift = f(&ideal["counterweight_shift_m"]);
+    let moved = 14_000.0 * (position + shift);
+    assert!(
+        (moved - f(&ideal["max_moment_n_m"])).abs() < 1e-6 * moved,
+        "{ideal}"
+    );
+    assert!(
+        (f(&ideal["counterweight_shift_in"]) - shift / 0.0254).abs() < 1e-9,
+        "{ideal}"
+    );
     assert!(
         r["torque"]["structure_loading_percent"].as_f64().unwrap() > 100.0,
         "{r}"

@@ -6,7 +6,10 @@
 use bpu_ssp_core::identify::InputError;
 use bpu_ssp_core::torque::card::MAX_LOAD_N;
 use bpu_ssp_core::torque::units::{newtons, pounds};
-use bpu_ssp_core::torque::{Counterbalance, Designation, LoadChannelsRecord, RecordTorque, UnitData};
+use bpu_ssp_core::torque::{
+    Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, LoadChannelsRecord,
+    RecordTorque, UnitData,
+};
 
 use crate::http::error::ApiError;
 use crate::http::wire::torque::UnitData as UnitDataFields;
@@ -65,7 +68,29 @@ pub fn unit_data(w: &UnitDataFields) -> Result<UnitData, ApiError> {
         .counterbalance
         .map(|c| Counterbalance::new(c.max_moment_n_m, c.offset_deg))
         .transpose()?;
+    let counterweights = match &w.counterweights {
+        Some(c) => Some(CounterweightLayout::new(
+            c.weights
+                .iter()
+                .map(|x| Counterweight {
+                    count: x.count,
+                    weight_n: x.weight_n,
+                    position_m: x.position_m,
+                })
+                .collect(),
+            c.cranks.map_or(Cranks::NONE, |k| Cranks {
+                count: k.count,
+                crank_weight_n: k.crank_weight_n,
+                crank_cg_radius_m: k.crank_cg_radius_m,
+                pin_weight_n: k.pin_weight_n,
+                pin_radius_m: k.pin_radius_m,
+            }),
+            c.max_position_m,
+        )?),
+        None => None,
+    };
     Ok(UnitData {
+        counterweights,
         designation,
         gearbox_rating_n_m: w.gearbox_rating_n_m,
         structure_rating_n: w.structure_rating_n,

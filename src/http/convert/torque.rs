@@ -190,6 +190,8 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
             peak_net_torque_n_m: ideal.peak_net_torque_n_m,
             present_peak_net_torque_n_m: ideal.present_peak_net_torque_n_m,
             effect_n: a.ideal.effect_n,
+            counterweight_shift_m: a.ideal.counterweight_shift_m,
+            counterweight_shift_in: a.ideal.counterweight_shift_m.map(|m| m / METRES_PER_INCH),
         },
         envelope: EnvelopeReport {
             table: a

@@ -25,6 +25,59 @@ pub struct CounterbalanceSpec {
     pub offset_deg: f64,
 }
 
+/// Counterweights of one size on the cranks (Lone Star's N, W and X).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CounterweightSpec {
+    /// How many, on all cranks together.
+    #[schema(example = 4)]
+    pub count: u32,
+    /// The weight of one (N).
+    #[schema(example = 3500.0)]
+    pub weight_n: f64,
+    /// Its centre of gravity's distance from the crankshaft along the crank
+    /// (m): the counterweight arm radius.
+    #[schema(example = 1.6)]
+    pub position_m: f64,
+}
+
+/// The cranks' own share of the counterbalance moment (Lone Star's CW,
+/// Rcg and CPW); without it, none.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CranksSpec {
+    /// How many crank arms (2 on a beam unit).
+    pub count: u32,
+    /// The weight of one crank (N).
+    pub crank_weight_n: f64,
+    /// The distance of its centre of gravity from the crankshaft (m).
+    pub crank_cg_radius_m: f64,
+    /// The weight of one crank pin (N).
+    pub pin_weight_n: f64,
+    /// The crank pin's radius, API 11E's R (m).
+    pub pin_radius_m: f64,
+}
+
+/// Where the counterweights sit, after Lone Star's "Counterweight Position
+/// & Counterbalance Effect" sheet: M = sum N W X + the cranks' share, the
+/// weights in line with the crank's offset. With it the ideal
+/// counterbalance says how far to move every weight along the crank, and
+/// a layout whose moment is more than 5 % off the counterbalance used is
+/// warned of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CounterweightsSpec {
+    /// The weights, by size (at least one).
+    pub weights: Vec<CounterweightSpec>,
+    /// The cranks' own share; default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cranks: Option<CranksSpec>,
+    /// The end of the crank's scale (m): no weight beyond it, where it
+    /// is also said if the ideal needs one there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_position_m: Option<f64>,
+}
+
 /// The record of one or more turns: crank angle and polished-rod load per
 /// sample, optionally time and motor power.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -67,6 +120,8 @@ pub struct UnitData {
     pub structural_unbalance_n: Option<f64>,
     /// `counterbalance`.
     pub counterbalance: Option<CounterbalanceSpec>,
+    /// `counterweights`.
+    pub counterweights: Option<CounterweightsSpec>,
     /// `motor_efficiency`.
     pub motor_efficiency: Option<f64>,
     /// `articulating_inertia_kg_m2`.
@@ -87,6 +142,7 @@ impl UnitData {
             ("structure_rating_n", self.structure_rating_n.is_some()),
             ("structural_unbalance_n", self.structural_unbalance_n.is_some()),
             ("counterbalance", self.counterbalance.is_some()),
+            ("counterweights", self.counterweights.is_some()),
             ("motor_efficiency", self.motor_efficiency.is_some()),
             (
                 "articulating_inertia_kg_m2",
@@ -139,6 +195,10 @@ macro_rules! with_unit_data {
             /// `cycle.motor_power_w`.
             #[serde(default, skip_serializing_if = "Option::is_none")]
             pub counterbalance: Option<$crate::http::wire::torque::CounterbalanceSpec>,
+            /// Where the counterweights sit (JSON only), for where to move
+            /// them to the ideal counterbalance.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            pub counterweights: Option<$crate::http::wire::torque::CounterweightsSpec>,
             /// The efficiency of motor and drive (above 0, at most 1) that
             /// turns motor power into crank torque; default 0.85, said in
             /// the warnings.
@@ -169,6 +229,7 @@ macro_rules! with_unit_data {
                     structure_rating_n: self.structure_rating_n,
                     structural_unbalance_n: self.structural_unbalance_n,
                     counterbalance: self.counterbalance,
+                    counterweights: self.counterweights.clone(),
                     motor_efficiency: self.motor_efficiency,
                     articulating_inertia_kg_m2: self.articulating_inertia_kg_m2,
                     strokes_per_minute: self.strokes_per_minute,
@@ -344,6 +405,11 @@ pub struct IdealCounterbalanceReport {
     pub present_peak_net_torque_n_m: f64,
     /// Its counterbalance effect (N).
     pub effect_n: Option<f64>,
+    /// How far to move every counterweight along the crank to reach it (m,
+    /// outward positive), given `counterweights`; else null.
+    pub counterweight_shift_m: Option<f64>,
+    /// The same (in).
+    pub counterweight_shift_in: Option<f64>,
 }
 
 /// The loads that keep the net torque within the rating at one angle.

@@ -431,6 +431,9 @@ pub fn ideal_counterbalance(
     }
 }
 
+/// Most sizes of counterweight a layout lists.
+pub const MAX_COUNTERWEIGHT_SIZES: usize = 64;
+
 /// Counterweights of one size on the cranks.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Counterweight {
@@ -458,6 +461,17 @@ pub struct Cranks {
     pub pin_radius_m: f64,
 }
 
+impl Cranks {
+    /// No share: the moment is the weights' alone.
+    pub const NONE: Cranks = Cranks {
+        count: 0,
+        crank_weight_n: 0.0,
+        crank_cg_radius_m: 0.0,
+        pin_weight_n: 0.0,
+        pin_radius_m: 0.0,
+    };
+}
+
 /// Where the counterweights sit, after Lone Star's "Counterweight Position
 /// & Counterbalance Effect" sheet: the counterbalance torque of the cranks
 /// `CBTC = count (CW Rcg + R CPW)` and of the whole `CBT = sum N W X +
@@ -483,10 +497,13 @@ impl CounterweightLayout {
         cranks: Cranks,
         max_position_m: Option<f64>,
     ) -> Result<Self, InputError> {
-        if weights.is_empty() {
+        if weights.is_empty() || weights.len() > MAX_COUNTERWEIGHT_SIZES {
             return Err(InputError::new(
                 "counterweights.weights",
-                "must list at least one counterweight",
+                format!(
+                    "must list 1 to {MAX_COUNTERWEIGHT_SIZES} sizes of counterweight, got {}",
+                    weights.len()
+                ),
             ));
         }
         for (i, w) in weights.iter().enumerate() {
@@ -538,6 +555,16 @@ impl CounterweightLayout {
     /// The weights.
     pub fn weights(&self) -> &[Counterweight] {
         &self.weights
+    }
+
+    /// The cranks.
+    pub fn cranks(&self) -> Cranks {
+        self.cranks
+    }
+
+    /// The end of the crank's scale (m), if given.
+    pub fn max_position_m(&self) -> Option<f64> {
+        self.max_position_m
     }
 
     /// The cranks' own counterbalance torque, Lone Star's CBTC (N m).

@@ -30,6 +30,13 @@ pub enum NotAnalysable {
     /// The identified lengths make no working unit.
     #[error("the identified unit cannot be analysed: {0}")]
     Unit(String),
+    /// The identified lengths are too uncertain for the torque to have an
+    /// uncertainty: a figure came out infinite or undefined.
+    #[error(
+        "the identified lengths are too uncertain to give the torque's {0} (it is not finite); see the \
+         identification's verdict and standard errors"
+    )]
+    TooUncertain(&'static str),
     /// The card of the identified unit breaks a rule of the analysis.
     #[error("{}{}: {}", .0.field, .0.index.map(|i| format!("[{i}]")).unwrap_or_default(), .0.rule)]
     Input(InputError),

@@ -17,7 +17,9 @@ use super::analysis::{
     MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NOISE_N, MAX_RATING,
 };
 use super::card::{Card, LOAD_FIELD, MAX_LOAD_N, MAX_TIME_S, TIME_FIELD};
-use super::counterbalance::{fit_from_motor_power, CounterbalanceFit, MotorPower, POWER_FIELD};
+use super::counterbalance::{
+    fit_from_motor_power, CounterbalanceFit, CounterweightLayout, MotorPower, POWER_FIELD,
+};
 use super::designation::Designation;
 use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 use super::net::{Counterbalance, TorqueUnit};
@@ -56,6 +58,8 @@ pub struct UnitData {
     pub strokes_per_minute: Option<f64>,
     /// The load channel's noise (N), if known.
     pub load_noise_n: Option<f64>,
+    /// Where the counterweights sit, to say where to move them.
+    pub counterweights: Option<CounterweightLayout>,
 }
 
 /// A record's channels for the torque analysis, one value per sample.
@@ -286,7 +290,7 @@ impl RecordTorque {
             load_noise_n: data.load_noise_n,
             articulating_inertia_kg_m2: data.articulating_inertia_kg_m2,
             strokes_per_minute: data.strokes_per_minute,
-            counterweights: None,
+            counterweights: data.counterweights.clone(),
         };
         let mut analysis = analyse(&input)?;
         analysis.warnings.splice(0..0, warnings);
@@ -358,7 +362,36 @@ pub fn analyse_record(
     if let (Some(fit), Some(cov)) = (analysed.analysis.counterbalance.fit.as_mut(), covariance) {
         widen_by_geometry(fit, id, readings_deg, record, cov.matrix())?;
     }
+    check_finite(&analysed.analysis)?;
     Ok(analysed)
+}
+
+/// The figures a poorly identified unit can leave undefined: the peak's
+/// and the minimum's errors (the torque factor at lengths a standard error
+/// away may not exist), and what follows from them.
+fn check_finite(a: &TorqueAnalysis) -> Result<(), NotAnalysable> {
+    let mut figures = vec![
+        ("peak", a.peak.net_torque_n_m),
+        ("peak's standard error", a.peak.std_error_n_m),
+        ("peak's interval", a.peak.interval_95_n_m.0),
+        ("peak's interval", a.peak.interval_95_n_m.1),
+        ("minimum", a.minimum.net_torque_n_m),
+        ("minimum's standard error", a.minimum.std_error_n_m),
+        ("minimum's interval", a.minimum.interval_95_n_m.0),
+        ("minimum's interval", a.minimum.interval_95_n_m.1),
+        ("gearbox loading", a.loading.loading_percent),
+        ("probability of exceeding the rating", a.loading.probability_exceeds),
+        ("probability of exceeding the rating", a.loading.probability_peak_exceeds),
+        ("probability of exceeding the rating", a.loading.probability_minimum_exceeds),
+    ];
+    if let Some(f) = &a.counterbalance.fit {
+        figures.push(("counterbalance's standard error", f.std_error_moment_n_m));
+        figures.push(("counterbalance's standard error", f.std_error_offset_deg));
+    }
+    match figures.into_iter().find(|(_, v)| !v.is_finite()) {
+        Some((what, _)) => Err(NotAnalysable::TooUncertain(what)),
+        None => Ok(()),
+    }
 }
 
 /// Adds the identified lengths' share to the errors of a counterbalance
