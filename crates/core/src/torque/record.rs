@@ -380,9 +380,18 @@ fn check_finite(a: &TorqueAnalysis) -> Result<(), NotAnalysable> {
         ("minimum's interval", a.minimum.interval_95_n_m.0),
         ("minimum's interval", a.minimum.interval_95_n_m.1),
         ("gearbox loading", a.loading.loading_percent),
-        ("probability of exceeding the rating", a.loading.probability_exceeds),
-        ("probability of exceeding the rating", a.loading.probability_peak_exceeds),
-        ("probability of exceeding the rating", a.loading.probability_minimum_exceeds),
+        (
+            "probability of exceeding the rating",
+            a.loading.probability_exceeds,
+        ),
+        (
+            "probability of exceeding the rating",
+            a.loading.probability_peak_exceeds,
+        ),
+        (
+            "probability of exceeding the rating",
+            a.loading.probability_minimum_exceeds,
+        ),
     ];
     if let Some(f) = &a.counterbalance.fit {
         figures.push(("counterbalance's standard error", f.std_error_moment_n_m));
@@ -493,5 +502,90 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
             Verdict::Questionable,
             format!("The record has a load channel, but no gearbox torque could be computed: {why}"),
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::identify::{identify_quietly, IdentifyConfig};
+    use crate::model::{CrankFrame, Rotation};
+    use crate::synthetic::{Noise, Synthetic};
+    use crate::torque::{load_channels, LoadModel, RodString, Well};
+
+    fn record() -> (Identification, Vec<f64>, RecordTorque) {
+        let mut s = Synthetic::table1();
+        s.noise = Noise::REALISTIC;
+        s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
+        let c = s.generate().unwrap();
+        let model = LoadModel {
+            rods: RodString::example(),
+            well: Well::EXAMPLE,
+            strokes_per_minute: 6.0,
+            structural_unbalance_n: 0.0,
+            counterbalance: Counterbalance::new(45_000.0, 0.0).unwrap(),
+            motor_efficiency: 0.9,
+            load_noise_n: 200.0,
+            power_noise_fraction: 0.02,
+        };
+        let l = load_channels(&c, &model, 1).unwrap();
+        let m = c.measurements(false).unwrap();
+        let torque = RecordTorque::new(
+            m.len(),
+            LoadChannelsRecord {
+                polished_rod_load_n: l.polished_rod_load_n,
+                time_s: Some(l.time_s),
+                motor_power_w: Some(l.motor_power_w),
+            },
+            UnitData {
+                gearbox_rating_n_m: Some(40_000.0),
+                ..UnitData::default()
+            },
+        )
+        .unwrap();
+        let id = identify_quietly(&m, &IdentifyConfig::default().with_seed(2)).unwrap();
+        (id, c.crank_angle_deg, torque)
+    }
+
+    #[test]
+    fn a_torque_whose_errors_are_undefined_is_not_analysable_rather_than_reported_with_nulls() {
+        let (id, readings, torque) = record();
+        let analysed = analyse_record(&id, &readings, &torque).unwrap();
+        assert_eq!(check_finite(&analysed.analysis), Ok(()));
+        let mut a = analysed.analysis;
+        a.peak.std_error_n_m = f64::NAN;
+        assert_eq!(
+            check_finite(&a),
+            Err(NotAnalysable::TooUncertain("peak's standard error"))
+        );
+    }
+
+    #[test]
+    fn a_load_channel_without_a_rating_or_a_counterbalance_source_is_refused_by_name() {
+        let (_, readings, torque) = record();
+        let n = readings.len();
+        let channels = torque.channels().clone();
+        let unrated = RecordTorque::new(n, channels.clone(), UnitData::default()).unwrap_err();
+        assert_eq!(unrated.field, "gearbox_rating_n_m");
+        let rated = UnitData {
+            gearbox_rating_n_m: Some(40_000.0),
+            ..UnitData::default()
+        };
+        let powerless = LoadChannelsRecord {
+            motor_power_w: None,
+            ..channels.clone()
+        };
+        assert_eq!(
+            RecordTorque::new(n, powerless, rated.clone()).unwrap_err().field,
+            "counterbalance"
+        );
+        let timeless = LoadChannelsRecord {
+            time_s: None,
+            ..channels
+        };
+        assert_eq!(
+            RecordTorque::new(n, timeless, rated).unwrap_err().field,
+            TIME_FIELD
+        );
     }
 }
