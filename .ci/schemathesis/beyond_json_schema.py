@@ -337,6 +337,15 @@ RULES += [
         r"load\.well\.fluid_density_kg_m3: must be below every rod section's density",
         "rods that sink: the liquid's density against the rods'",
     ),
+    (
+        "POST /v1/simulate",
+        422,
+        "invalid_field",
+        r"load\.counterbalance",
+        r"load\.counterbalance: the default .* makes no counterbalance on this unit",
+        "the default counterbalance against the unbalance: half the fluid load and the rods' weight, a "
+        "function of the string, the well and the unit, against SU",
+    ),
 ]
 
 CSV_RULES = [

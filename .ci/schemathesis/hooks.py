@@ -201,6 +201,7 @@ def coherent_torque_data(body, query):
         return
     for place in (body, query):
         place.pop("api_designation", None)
+    coherent_counterweights(body)
     crank = body["cycle"]["crank_angle_deg"]
     body["cycle"]["polished_rod_load_n"] = [60000.0 + 15000.0 * math.cos(math.radians(a)) for a in crank]
     if not number(body.get("gearbox_rating_n_m")) and "gearbox_rating_n_m" not in query:
@@ -310,6 +311,17 @@ def map_case(ctx, case):
     return case
 
 
+def coherent_counterweights(body):
+    """Counterweights on the crank's scale: its end at or past every
+    weight."""
+    cw = body.get("counterweights")
+    if not isinstance(cw, dict) or not number(cw.get("max_position_m")):
+        return
+    weights = cw.get("weights") if isinstance(cw.get("weights"), list) else []
+    positions = [w.get("position_m") for w in weights if isinstance(w, dict) and number(w.get("position_m"))]
+    cw["max_position_m"] = max([cw["max_position_m"]] + positions)
+
+
 def coherent_load(load):
     """A simulated load's well that the rod string reaches, a column the
     pressures do not lift, and a liquid rods sink in."""
@@ -317,6 +329,10 @@ def coherent_load(load):
         return
     # A grammar the generator does not know.
     load.pop("api_designation", None)
+    # The default counterbalance balances half the fluid load: an
+    # unbalance larger than the rods' load leaves it nothing to balance.
+    if not isinstance(load.get("counterbalance"), dict) and number(load.get("structural_unbalance_n")):
+        load["structural_unbalance_n"] = max(min(load["structural_unbalance_n"], 10000.0), -10000.0)
     rods = load.get("rods")
     lengths = [r.get("length_m") for r in rods] if isinstance(rods, list) else []
     if lengths and all(number(v) for v in lengths) and sum(lengths) > 6000.0:
@@ -342,6 +358,7 @@ def coherent_torque(body):
     inertia as they are. A designation is dropped (its class would have to
     agree with unit_class) and a rating given in its place."""
     body = coherent_unit(body)
+    coherent_counterweights(body)
     cycle = dict(TORQUE_EXAMPLE["cycle"])
     body["cycle"] = cycle
     body.pop("api_designation", None)
