@@ -177,12 +177,26 @@ async fn open_postgres(test: &str, name: &str) -> Option<(TestApp, TestDatabase)
 
 #[tokio::test]
 async fn a_redb_file_of_the_build_deployed_today_serves_every_job_as_it_did() {
+    let (app, _dir) = open_redb("redb-9aa8b9e").await;
+    serves_every_job_as_before(&app, "redb-9aa8b9e", true, &[]).await;
+}
+
+#[tokio::test]
+async fn a_postgres_database_of_the_build_deployed_today_serves_every_job_as_it_did() {
+    let Some((app, _db)) = open_postgres("upgrades::postgres-9aa8b9e", "postgres-9aa8b9e").await else {
+        return;
+    };
+    serves_every_job_as_before(&app, "postgres-9aa8b9e", true, &[]).await;
+}
+
+#[tokio::test]
+async fn a_redb_file_of_schema_2_with_callbacks_serves_every_job_as_it_did() {
     let (app, _dir) = open_redb("redb-57e0fa6").await;
     serves_every_job_as_before(&app, "redb-57e0fa6", true, &[]).await;
 }
 
 #[tokio::test]
-async fn a_postgres_database_of_the_build_deployed_today_serves_every_job_as_it_did() {
+async fn a_postgres_database_of_migrations_1_and_2_serves_every_job_as_it_did() {
     let Some((app, _db)) = open_postgres("upgrades::postgres-57e0fa6", "postgres-57e0fa6").await else {
         return;
     };
