@@ -218,7 +218,7 @@ RULES += [
         422,
         "invalid_field",
         r"counterbalance|cycle\.time_s|gearbox_rating_n_m",
-        r"(counterbalance: is required without|cycle\.time_s: is needed with|gearbox_rating_n_m: is needed)",
+        r"(counterbalance: is (required|needed) with(out)?|cycle\.time_s: is needed with|gearbox_rating_n_m: is needed)",
         "one field or another: the counterbalance or motor power with times, a rating or a designation",
     ),
     (

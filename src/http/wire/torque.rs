@@ -30,6 +30,7 @@ pub struct CounterbalanceSpec {
 #[serde(deny_unknown_fields)]
 pub struct CounterweightSpec {
     /// How many, on all cranks together.
+    #[serde(deserialize_with = "super::whole::required")]
     #[schema(example = 4)]
     pub count: u32,
     /// The weight of one (N).
@@ -47,6 +48,7 @@ pub struct CounterweightSpec {
 #[serde(deny_unknown_fields)]
 pub struct CranksSpec {
     /// How many crank arms (2 on a beam unit).
+    #[serde(deserialize_with = "super::whole::required")]
     pub count: u32,
     /// The weight of one crank (N).
     pub crank_weight_n: f64,
