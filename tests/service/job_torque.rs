@@ -272,3 +272,42 @@ async fn a_csv_record_with_load_columns_and_the_units_data_in_the_query_gives_th
     );
     app.stop().await;
 }
+
+#[tokio::test]
+async fn a_mark_ii_with_its_sensor_toward_the_well_gets_its_class_iii_torque_from_the_record_alone() {
+    let app = spawn_app().await;
+    // Lufkin's M-912D-365-168 on its longest hole (the letters of the
+    // fleet tests), its phased counterweights 160 deg behind the pin.
+    let letters = json!({"A": 334.0, "C": 270.0, "I": 202.56, "P": 193.5, "R": 63.56, "H_minus_G": 183.0});
+    let body = app
+        .simulate(json!({
+            "api_11e_in": letters, "unit_class": "mark_ii", "beam_angle_positive": "horsehead_up",
+            "samples": 800, "turns": 2, "crank_angle_at_bdc_deg": 130, "rotation": "counterclockwise",
+            "noise": {"beam_angle_deg": 0.05, "crank_angle_deg": 0.2, "displacement_m": 0.005},
+            "load": {"counterbalance": {"max_moment_n_m": 25000.0, "offset_deg": -160.0},
+                     "motor_efficiency": 0.9, "noise_n": 200.0, "power_noise_fraction": 0.02},
+            "seed": 4
+        }))
+        .await;
+    // Nothing of the unit, the sensor or the counterbalance is declared.
+    for k in ["unit_class", "counterbalance"] {
+        assert!(body.get(k).is_none(), "{k}: {body}");
+    }
+    let id = app.submit_ok(&with_options(body, json!({"seed": 5}))).await;
+    let job = app.wait_finished(&id).await;
+    let r = &job["result"];
+    assert_eq!(r["lever_class"], "III", "{r}");
+    let t = &r["torque"];
+    assert_eq!(t["lever_class"], "III", "{r}");
+    let w = &t["work"];
+    let (rod, net) = (
+        f(&w["polished_rod_work_per_stroke_j"]),
+        f(&w["net_torque_work_per_stroke_j"]),
+    );
+    assert!((net / rod - 1.0).abs() < 0.005, "{net} J against {rod} J");
+    let cb = &t["counterbalance"];
+    assert!((f(&cb["max_moment_n_m"]) / 25_000.0 - 1.0).abs() < 0.02, "{cb}");
+    let offset = f(&cb["offset_deg"]);
+    assert!(((offset + 160.0 + 180.0).rem_euclid(360.0) - 180.0).abs() < 1.0, "{cb}");
+    app.stop().await;
+}
