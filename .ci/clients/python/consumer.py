@@ -3,7 +3,8 @@
 It does what an integrator's code does, through the generated models only
 (no dicts): simulates a record of a unit given in metres and one given by
 its API 11E letters, submits a job, polls it, reads its result, lists the
-well's jobs, cancels a long job and deletes both. `mypy --strict` checks it
+well's jobs, reads the gearbox torque of a record with its load channel,
+cancels a long job and deletes them. `mypy --strict` checks it
 against the generated package, so a field the document loses, or one it
 calls optional though every answer carries it, fails CI here; running it
 against the service checks that the models read what the service sends.
@@ -31,7 +32,9 @@ from bpu_ssp_client.models import (
     MinMax,
     NoiseSpec,
     PresetName,
+    CounterbalanceSourceName,
     QualityName,
+    SimulatedLoad,
     SimulateRequest,
     Ssp,
 )
@@ -59,6 +62,16 @@ def job(client: AuthenticatedClient, id: UUID) -> Job:
     return answer
 
 
+def finished(client: AuthenticatedClient, queued: Job) -> Job:
+    deadline = time.monotonic() + 60
+    done = queued
+    while done.status not in FINAL:
+        assert time.monotonic() < deadline, "the job did not finish within 60 s"
+        time.sleep(0.1)
+        done = job(client, queued.id)
+    return done
+
+
 def main(base_url: str, key: str) -> None:
     client = AuthenticatedClient(base_url=base_url, token=key, raise_on_unexpected_status=True)
     assert healthz.sync(client=client) is not None
@@ -84,12 +97,7 @@ def main(base_url: str, key: str) -> None:
     queued = submit(client, metres)
     assert queued.status in (JobStatusName.QUEUED, JobStatusName.RUNNING)
     assert queued.result is None and queued.error is None and queued.well_id == WELL
-    deadline = time.monotonic() + 60
-    done = queued
-    while done.status not in FINAL:
-        assert time.monotonic() < deadline, "the job did not finish within 60 s"
-        time.sleep(0.1)
-        done = job(client, queued.id)
+    done = finished(client, queued)
     assert done.status == JobStatusName.SUCCEEDED, done.error
     assert done.started_at is not None and done.finished_at is not None
     result = done.result
@@ -122,6 +130,26 @@ def main(base_url: str, key: str) -> None:
     started = submit(client, long)
     cancelled = cancel_job.sync(id=started.id, client=client)
     assert isinstance(cancelled, Job) and cancelled.status == JobStatusName.CANCELLED, cancelled
+
+    # The gearbox torque of a record with its load channel and motor power.
+    loaded = record(
+        client,
+        SimulateRequest(
+            ssp=table1, samples=360, turns=2.0, noise=noise, load=SimulatedLoad(noise_n=200.0), seed=7,
+            well_id=WELL + "-TORQUE",
+        ),
+    )
+    assert loaded.cycle.polished_rod_load_n is not None and loaded.cycle.motor_power_w is not None
+    loaded.options = JobOptions(seed=1)
+    torque_job = finished(client, submit(client, loaded))
+    assert torque_job.result is not None, torque_job.error
+    torque = torque_job.result.torque
+    assert torque is not None, torque_job.result.torque_unavailable
+    assert torque.samples is not None and len(torque.samples) == 360
+    peak: float = torque.peak.net_torque_n_m
+    assert torque.peak.std_error_n_m > 0 and torque.counterbalance.source == CounterbalanceSourceName.ESTIMATED
+    print(f"python: torque job {torque_job.id}: peak {peak / 1000:.1f} kN m, {torque.gearbox.loading_percent:.0f} %")
+    assert delete_job.sync_detailed(id=torque_job.id, client=client).status_code == 204
 
     # Delete both; a deleted job is an error answer with its code.
     for id in (done.id, started.id):

@@ -116,6 +116,25 @@ const long = await submit({
 const cancelled = await client.POST("/v1/jobs/{id}/cancel", { params: { path: { id: long.id } } });
 check(cancelled.data?.status === "cancelled", JSON.stringify(cancelled.error));
 
+// The gearbox torque of a record with its load channel and motor power.
+const load: Schemas["SimulatedLoad"] = { noise_n: 200 };
+const loaded = await simulate({ ssp: table1, samples: 360, turns: 2, noise, load, seed: 7, well_id: `${WELL}-TORQUE` });
+check(loaded.cycle.polished_rod_load_n != null && loaded.cycle.motor_power_w != null, "the load channels");
+let torqueJob = await submit({ ...loaded, options: { seed: 1 } });
+while (!FINAL.includes(torqueJob.status)) {
+    await new Promise((resolve) => setTimeout(resolve, 100));
+    torqueJob = await job(torqueJob.id);
+}
+const torque = torqueJob.result?.torque;
+check(torque != null, JSON.stringify(torqueJob.result?.torque_unavailable));
+check(torque.samples != null && torque.samples.length === 360, "a torque per sample");
+const peak: number = torque.peak.net_torque_n_m;
+const source: "declared" | "estimated" = torque.counterbalance.source;
+check(torque.peak.std_error_n_m > 0 && source === "estimated", JSON.stringify(torque.counterbalance));
+console.log(`typescript: torque job ${torqueJob.id}: peak ${(peak / 1000).toFixed(1)} kN m, ${torque.gearbox.loading_percent.toFixed(0)} %`);
+const removed = await client.DELETE("/v1/jobs/{id}", { params: { path: { id: torqueJob.id } } });
+check(removed.response.status === 204, `delete ${torqueJob.id}`);
+
 // Delete both; a deleted job is an error answer with its code.
 for (const id of [done.id, long.id]) {
     const deleted = await client.DELETE("/v1/jobs/{id}", { params: { path: { id } } });
