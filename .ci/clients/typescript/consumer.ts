@@ -3,8 +3,8 @@
 // openapi-fetch, which types every path, parameter, body and answer from
 // them. It does what an integrator's code does: simulates a record of a
 // unit in metres and one by its API 11E letters, submits a job, polls it,
-// reads its result, lists the well's jobs, cancels a long job and deletes
-// both. `tsc --strict` checks it against the generated types, so a field
+// reads its result, lists the well's jobs, reads the gearbox torque of a
+// record with its load channel, cancels a long job and deletes them. `tsc --strict` checks it against the generated types, so a field
 // the document loses or calls optional when every answer carries it fails
 // CI here; running it checks the types against what the service sends.
 //
