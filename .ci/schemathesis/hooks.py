@@ -344,7 +344,8 @@ def coherent_load(load):
     if isinstance(well, dict):
         if number(well.get("fluid_level_m")):
             well["fluid_level_m"] = min(well["fluid_level_m"], depth)
-        well.pop("casing_head_pressure_pa", None)
+        # Absent, the example well's; none lifts the column.
+        well["casing_head_pressure_pa"] = 0.0
         if number(well.get("tubing_head_pressure_pa")):
             well["tubing_head_pressure_pa"] = max(well["tubing_head_pressure_pa"], 0.0)
         if number(well.get("fluid_density_kg_m3")):

@@ -30,7 +30,7 @@ use utoipa::openapi::{OpenApi, RefOr};
 use utoipa::Modify;
 
 use super::convert::job_request::{MAX_SEED, MAX_WELL_ID_CHARS};
-use super::convert::tools::MAX_STROKES_PER_MINUTE;
+use super::convert::tools::{MAX_STROKES_PER_MINUTE, MIN_SIMULATED_STROKES_PER_MINUTE};
 use super::extract::MAX_PAGE;
 use super::routes::jobs::MAX_IDEMPOTENCY_KEY_LEN;
 use crate::jobs::store::CURSOR_PATTERN;
@@ -311,7 +311,7 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         (
             "SimulatedLoad",
             "strokes_per_minute",
-            positive_up_to(MAX_STROKES_PER_MINUTE),
+            range(MIN_SIMULATED_STROKES_PER_MINUTE, MAX_STROKES_PER_MINUTE),
         ),
         (
             "SimulatedLoad",
@@ -584,9 +584,14 @@ fn apply_parameters(openapi: &mut OpenApi) {
                         None
                     }
                     ("/v1/jobs", name) if has_body => {
+                        // `counterbalance_<name>` stands for `counterbalance.<name>`.
+                        let (sources, name): (&[&str], &str) = match name.strip_prefix("counterbalance_") {
+                            Some(rest) => (&["CounterbalanceSpec"], rest),
+                            None => (&QUERY_SOURCES, name),
+                        };
                         match rules
                             .iter()
-                            .find(|(s, p, _)| QUERY_SOURCES.contains(s) && *p == name)
+                            .find(|(s, p, _)| sources.contains(s) && *p == name)
                             .map(|(_, _, r)| *r)
                         {
                             // A pair travels as the text `min,max`.

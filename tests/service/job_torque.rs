@@ -308,6 +308,9 @@ async fn a_mark_ii_with_its_sensor_toward_the_well_gets_its_class_iii_torque_fro
     let cb = &t["counterbalance"];
     assert!((f(&cb["max_moment_n_m"]) / 25_000.0 - 1.0).abs() < 0.02, "{cb}");
     let offset = f(&cb["offset_deg"]);
-    assert!(((offset + 160.0 + 180.0).rem_euclid(360.0) - 180.0).abs() < 1.0, "{cb}");
+    assert!(
+        ((offset + 160.0 + 180.0).rem_euclid(360.0) - 180.0).abs() < 1.0,
+        "{cb}"
+    );
     app.stop().await;
 }

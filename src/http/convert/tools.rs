@@ -45,6 +45,11 @@ pub const TORQUE_FACTOR_TABLE_STEP_DEG: f64 = 15.0;
 /// no unit in service.
 pub const MAX_STROKES_PER_MINUTE: f64 = 30.0;
 
+/// Slowest crank of a simulated load (strokes per minute): the rod-string
+/// model steps through every stroke at its wave speed's time step, so its
+/// work grows as the speed falls; the slowest units run at about 1.
+pub const MIN_SIMULATED_STROKES_PER_MINUTE: f64 = 0.5;
+
 /// How closely a given I must agree with `sqrt(K^2 - (H - G)^2)` when K is
 /// given too (relative): catalogue values are rounded to 0.01 in, which
 /// moves I by far less, while H given for H - G, or letters of two
@@ -441,10 +446,12 @@ pub fn load_spec(load: &SimulatedLoad, synthetic: &Synthetic) -> Result<LoadSpec
     let spm = load
         .strokes_per_minute
         .unwrap_or(Simulation::DEFAULT.strokes_per_minute);
-    if !(spm > 0.0 && spm <= MAX_STROKES_PER_MINUTE) {
+    if !(MIN_SIMULATED_STROKES_PER_MINUTE..=MAX_STROKES_PER_MINUTE).contains(&spm) {
         return Err(ApiError::invalid(
             "load.strokes_per_minute",
-            format!("must be greater than 0 and at most {MAX_STROKES_PER_MINUTE}, got {spm}"),
+            format!(
+                "must be between {MIN_SIMULATED_STROKES_PER_MINUTE} and {MAX_STROKES_PER_MINUTE}, got {spm}"
+            ),
         ));
     }
     let su = within(

@@ -117,8 +117,8 @@ pub struct SimulatedLoad {
     /// head, damping 0.4 1/s.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub well: Option<SimulatedWell>,
-    /// Crank speed (strokes per minute, above 0 and at most 30); default
-    /// 8. Sets the dynamics of the load and the record's times.
+    /// Crank speed (strokes per minute, 0.5 to 30); default 8. Sets the
+    /// dynamics of the load and the record's times.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schema(example = 7.0)]
     pub strokes_per_minute: Option<f64>,
