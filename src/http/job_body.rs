@@ -235,6 +235,10 @@ pub(crate) fn set(object: &mut Map<String, Value>, place: Place, value: Value) {
         let entry = at
             .entry(p.to_string())
             .or_insert_with(|| Value::Object(Map::new()));
+        // A null is an absent field, so the query's value fills it.
+        if entry.is_null() {
+            *entry = Value::Object(Map::new());
+        }
         if !entry.is_object() {
             // A body whose `options` is not an object: the typed pass names
             // it; the query value has nowhere to go.
@@ -316,6 +320,23 @@ fn query_value(name: &str, text: &str, kind: Kind) -> Result<Value, ApiError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_query_value_fills_a_field_the_body_gives_as_null() {
+        let mut object = serde_json::json!({"counterbalance": null, "options": null})
+            .as_object()
+            .unwrap()
+            .clone();
+        let query = "counterbalance_max_moment_n_m=45000&counterbalance_offset_deg=-3&seed=2";
+        for (place, value) in query_fields(OPTIONS, query).unwrap() {
+            set(&mut object, place, value);
+        }
+        assert_eq!(
+            Value::Object(object),
+            serde_json::json!({"counterbalance": {"max_moment_n_m": 45000.0, "offset_deg": -3.0},
+                "options": {"seed": 2}})
+        );
+    }
 
     #[test]
     fn query_parameters_go_to_their_places_with_their_types() {

@@ -18,7 +18,7 @@ use bpu_ssp_core::torque::card::{
     MAX_CARD_SAMPLES, MAX_CRANK_READING_DEG as MAX_CARD_READING_DEG, MAX_LOAD_N, MAX_TIME_S, MIN_CARD_SAMPLES,
 };
 use bpu_ssp_core::torque::channels::MAX_POWER_NOISE_FRACTION;
-use bpu_ssp_core::torque::counterbalance::{MAX_COUNTERWEIGHT_SIZES, MAX_POWER_W};
+use bpu_ssp_core::torque::counterbalance::{MAX_COUNTERWEIGHT_SIZES, MAX_POWER_W, MIN_MOTOR_EFFICIENCY};
 use bpu_ssp_core::torque::net::MAX_MOMENT_N_M;
 use bpu_ssp_core::torque::rod_string::{
     FLUID_DENSITY_RANGE_KG_M3, MAX_DAMPING_PER_S, MAX_HEAD_PRESSURE_PA, MAX_SECTIONS, MAX_STRING_LENGTH_M,
@@ -264,7 +264,7 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
             (schema, "gearbox_rating_n_m", range(1.0, MAX_RATING)),
             (schema, "structure_rating_n", range(1.0, MAX_RATING)),
             (schema, "structural_unbalance_n", range(-MAX_LOAD_N, MAX_LOAD_N)),
-            (schema, "motor_efficiency", positive_up_to(1.0)),
+            (schema, "motor_efficiency", range(MIN_MOTOR_EFFICIENCY, 1.0)),
             (
                 schema,
                 "articulating_inertia_kg_m2",
@@ -318,7 +318,11 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
             "structural_unbalance_n",
             range(-MAX_LOAD_N, MAX_LOAD_N),
         ),
-        ("SimulatedLoad", "motor_efficiency", positive_up_to(1.0)),
+        (
+            "SimulatedLoad",
+            "motor_efficiency",
+            range(MIN_MOTOR_EFFICIENCY, 1.0),
+        ),
         ("SimulatedLoad", "noise_n", range(0.0, MAX_LOAD_NOISE_N)),
         (
             "SimulatedLoad",

@@ -286,6 +286,7 @@ pub const API_GEARBOX_RATINGS_KIN_LB: [f64; 18] = [
     1_824.0, 2_560.0, 3_648.0,
 ];
 
+use bpu_ssp_core::torque::counterbalance::check_efficiency;
 /// The default efficiency of motor and drive: the torque analysis' own.
 pub use bpu_ssp_core::torque::record::DEFAULT_MOTOR_EFFICIENCY;
 
@@ -462,12 +463,7 @@ pub fn load_spec(load: &SimulatedLoad, synthetic: &Synthetic) -> Result<LoadSpec
         " N",
     )?;
     let efficiency = load.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY);
-    if !(efficiency > 0.0 && efficiency <= 1.0) {
-        return Err(ApiError::invalid(
-            "load.motor_efficiency",
-            format!("must be above 0 and at most 1, got {efficiency}"),
-        ));
-    }
+    check_efficiency("load.motor_efficiency", efficiency)?;
     let load_noise_n = within(
         "load.noise_n",
         load.noise_n.unwrap_or(0.0),

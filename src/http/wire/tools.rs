@@ -134,7 +134,7 @@ pub struct SimulatedLoad {
     /// the pin).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub counterbalance: Option<CounterbalanceSpec>,
-    /// The efficiency of motor and drive (above 0, at most 1); default
+    /// The efficiency of motor and drive (0.05 to 1); default
     /// 0.85 (the torque analysis' default). Copied into the answer.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     #[schema(example = 0.9)]

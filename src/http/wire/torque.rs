@@ -201,7 +201,7 @@ macro_rules! with_unit_data {
             /// them to the ideal counterbalance.
             #[serde(default, skip_serializing_if = "Option::is_none")]
             pub counterweights: Option<$crate::http::wire::torque::CounterweightsSpec>,
-            /// The efficiency of motor and drive (above 0, at most 1) that
+            /// The efficiency of motor and drive (0.05 to 1) that
             /// turns motor power into crank torque; default 0.85, said in
             /// the warnings.
             #[serde(default, skip_serializing_if = "Option::is_none")]

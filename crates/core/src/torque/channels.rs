@@ -24,7 +24,7 @@ use crate::identify::InputError;
 use crate::model::CrankAngleReference;
 use crate::synthetic::SyntheticCycle;
 
-use super::counterbalance::motor_power_w;
+use super::counterbalance::{check_efficiency, motor_power_w};
 use super::net::{torque_at, Counterbalance, TorqueUnit};
 use super::rod_string::{simulate, RodString, Simulation, Well};
 
@@ -93,12 +93,7 @@ pub fn load_channels(
             ),
         ));
     }
-    if !(model.motor_efficiency > 0.0 && model.motor_efficiency <= 1.0) {
-        return Err(InputError::new(
-            "load.motor_efficiency",
-            format!("must be above 0 and at most 1, got {}", model.motor_efficiency),
-        ));
-    }
+    check_efficiency("load.motor_efficiency", model.motor_efficiency)?;
     let rotation = cycle.class.named_rotation(cycle.frame.rotation);
     let unit = TorqueUnit::new(cycle.unit, cycle.class, rotation, model.structural_unbalance_n)?;
     let sim = Simulation {

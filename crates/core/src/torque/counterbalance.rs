@@ -102,6 +102,24 @@ pub const POWER_FIELD: &str = "cycle.motor_power_w";
 /// motor.
 pub const MAX_POWER_W: f64 = 5.0e6;
 
+/// Lowest efficiency of motor and drive accepted: below any motor's, so
+/// that a smaller one is a unit error (a percentage sent as a fraction of
+/// 100, say) and motor power divided by it stays finite.
+pub const MIN_MOTOR_EFFICIENCY: f64 = 0.05;
+
+/// Checks an efficiency of motor and drive: at least
+/// [`MIN_MOTOR_EFFICIENCY`] and at most 1.
+pub fn check_efficiency(field: &'static str, efficiency: f64) -> Result<(), InputError> {
+    if (MIN_MOTOR_EFFICIENCY..=1.0).contains(&efficiency) {
+        Ok(())
+    } else {
+        Err(InputError::new(
+            field,
+            format!("must be at least {MIN_MOTOR_EFFICIENCY} and at most 1, got {efficiency}"),
+        ))
+    }
+}
+
 /// The motor's power per sample and the efficiency of motor and drive.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MotorPower {
@@ -123,12 +141,7 @@ impl MotorPower {
                 ));
             }
         }
-        if !(efficiency > 0.0 && efficiency <= 1.0) {
-            return Err(InputError::new(
-                "motor_efficiency",
-                format!("must be above 0 and at most 1, got {efficiency}"),
-            ));
-        }
+        check_efficiency("motor_efficiency", efficiency)?;
         Ok(MotorPower { power_w, efficiency })
     }
 

@@ -18,7 +18,7 @@ use super::analysis::{
 };
 use super::card::{Card, LOAD_FIELD, MAX_LOAD_N, MAX_TIME_S, TIME_FIELD};
 use super::counterbalance::{
-    fit_from_motor_power, CounterbalanceFit, CounterweightLayout, MotorPower, POWER_FIELD,
+    check_efficiency, fit_from_motor_power, CounterbalanceFit, CounterweightLayout, MotorPower, POWER_FIELD,
 };
 use super::designation::Designation;
 use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
@@ -171,12 +171,7 @@ impl RecordTorque {
             "strokes per minute",
         )?;
         if let Some(e) = data.motor_efficiency {
-            if !(e > 0.0 && e <= 1.0) {
-                return Err(InputError::new(
-                    "motor_efficiency",
-                    format!("must be above 0 and at most 1, got {e}"),
-                ));
-            }
+            check_efficiency("motor_efficiency", e)?;
         }
         // Checked whether or not it is used (a declared counterbalance
         // leaves it unused), so that no value beyond a rule is kept.
