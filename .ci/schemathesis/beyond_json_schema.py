@@ -341,6 +341,15 @@ RULES += [
         "POST /v1/simulate",
         422,
         "invalid_field",
+        r"load",
+        r"load: makes a simulated sample of .* beyond the .* of a record's channel",
+        "a record within its ranges: the load and the motor's power of the string, the well, the unit and "
+        "the counterbalance together",
+    ),
+    (
+        "POST /v1/simulate",
+        422,
+        "invalid_field",
         r"load\.counterbalance",
         r"load\.counterbalance: the default .* makes no counterbalance on this unit",
         "the default counterbalance against the unbalance: half the fluid load and the rods' weight, a "

@@ -72,8 +72,8 @@ with open(os.path.join(os.path.dirname(__file__), "..", "..", "openapi", "openap
     _JOB = json.load(f)["components"]["schemas"]["JobRequest"]["properties"]
 UNIT_DATA = tuple(name for name in _JOB if name in (
     "api_designation", "gearbox_rating_n_m", "structure_rating_n", "structural_unbalance_n", "counterbalance",
-    "motor_efficiency", "articulating_inertia_kg_m2", "strokes_per_minute", "load_noise_n"))
-UNIT_QUERY = tuple(n for n in UNIT_DATA if n != "counterbalance") + (
+    "counterweights", "motor_efficiency", "articulating_inertia_kg_m2", "strokes_per_minute", "load_noise_n"))
+UNIT_QUERY = tuple(n for n in UNIT_DATA if n not in ("counterbalance", "counterweights")) + (
     "counterbalance_max_moment_n_m", "counterbalance_offset_deg")
 TOP = ("well_id", "crank_radius_m", "crank_radius_std_m", "unit_class") + UNIT_QUERY
 CYCLE = ("crank_angle_at_bdc_deg", "rotation", "beam_angle_positive")
@@ -329,6 +329,11 @@ def coherent_load(load):
         return
     # A grammar the generator does not know.
     load.pop("api_designation", None)
+    # A record's channels hold at most 5 MW and 2 MN: a moderate string,
+    # plunger and counterbalance keep the simulated power and load there.
+    cb = load.get("counterbalance")
+    if isinstance(cb, dict) and number(cb.get("max_moment_n_m")):
+        cb["max_moment_n_m"] = min(cb["max_moment_n_m"], 200000.0)
     # The default counterbalance balances half the fluid load: an
     # unbalance larger than the rods' load leaves it nothing to balance.
     if not isinstance(load.get("counterbalance"), dict) and number(load.get("structural_unbalance_n")):
@@ -339,6 +344,10 @@ def coherent_load(load):
         for r in rods:
             r["length_m"] = r["length_m"] * 6000.0 / sum(lengths)
         lengths = [r["length_m"] for r in rods]
+    if lengths and all(number(v) for v in lengths) and sum(lengths) > 3000.0:
+        for r in rods:
+            r["length_m"] = r["length_m"] * 3000.0 / sum(lengths)
+        lengths = [r["length_m"] for r in rods]
     depth = sum(lengths) if lengths and all(number(v) for v in lengths) else 1200.0
     well = load.get("well")
     if isinstance(well, dict):
@@ -348,6 +357,8 @@ def coherent_load(load):
         well["casing_head_pressure_pa"] = 0.0
         if number(well.get("tubing_head_pressure_pa")):
             well["tubing_head_pressure_pa"] = max(well["tubing_head_pressure_pa"], 0.0)
+        if number(well.get("plunger_diameter_in")):
+            well["plunger_diameter_in"] = min(well["plunger_diameter_in"], 2.25)
         if number(well.get("fluid_density_kg_m3")):
             well["fluid_density_kg_m3"] = min(well["fluid_density_kg_m3"], 2000.0)
 
