@@ -18,9 +18,7 @@ use bpu_ssp::jobs::runner::compute;
 use bpu_ssp_core::identify::{IdentifyConfig, IdentifyProgress};
 use bpu_ssp_core::model::{CrankFrame, Rotation};
 use bpu_ssp_core::synthetic::{Noise, Synthetic};
-use bpu_ssp_core::torque::{
-    load_channels, Counterbalance, LoadChannelsRecord, LoadModel, RecordTorque, RodString, UnitData, Well,
-};
+use bpu_ssp_core::torque::{load_channels, LoadChannelsRecord, LoadModel, RecordTorque, UnitData};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
 fn inputs() -> (JobInput, JobInput) {
@@ -31,16 +29,7 @@ fn inputs() -> (JobInput, JobInput) {
     s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
     s.seed = 3;
     let cycle = s.generate().unwrap();
-    let model = LoadModel {
-        rods: RodString::example(),
-        well: Well::EXAMPLE,
-        strokes_per_minute: 6.0,
-        structural_unbalance_n: 0.0,
-        counterbalance: Counterbalance::new(60_000.0, 4.0).unwrap(),
-        motor_efficiency: 0.9,
-        load_noise_n: 200.0,
-        power_noise_fraction: 0.02,
-    };
+    let model = LoadModel::example(60_000.0, 4.0).unwrap();
     let l = load_channels(&cycle, &model, 3).unwrap();
     let measurements = cycle.measurements(false).unwrap();
     let torque = RecordTorque::new(

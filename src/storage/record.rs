@@ -1340,20 +1340,14 @@ mod tests {
     #[test]
     fn a_record_with_load_channels_and_its_jobs_torque_round_trip_and_one_without_is_written_as_before() {
         use bpu_ssp_core::model::CrankFrame;
-        use bpu_ssp_core::torque::{analyse_record, load_channels, LoadModel, RodString, Well};
+        use bpu_ssp_core::torque::{analyse_record, load_channels, LoadModel};
         let mut s = Synthetic::table1();
         s.noise = Noise::REALISTIC;
         s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
         let c = s.generate().unwrap();
         let model = LoadModel {
-            rods: RodString::example(),
-            well: Well::EXAMPLE,
-            strokes_per_minute: 6.0,
             structural_unbalance_n: 900.0,
-            counterbalance: Counterbalance::new(60_000.0, 3.0).unwrap(),
-            motor_efficiency: 0.9,
-            load_noise_n: 200.0,
-            power_noise_fraction: 0.02,
+            ..LoadModel::example(60_000.0, 3.0).unwrap()
         };
         let l = load_channels(&c, &model, 4).unwrap();
         let measurements = c.measurements(false).unwrap();

@@ -9,7 +9,7 @@
 
 use bpu_ssp_core::model::{CrankFrame, Rotation};
 use bpu_ssp_core::synthetic::{Noise, Synthetic, SyntheticCycle};
-use bpu_ssp_core::torque::{load_channels, Counterbalance, LoadChannels, LoadModel, RodString, Well};
+use bpu_ssp_core::torque::{load_channels, LoadChannels, LoadModel};
 use serde_json::{json, Value};
 
 use crate::common::*;
@@ -28,16 +28,7 @@ fn record(seed: u64) -> (SyntheticCycle, LoadChannels) {
     s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
     s.seed = seed;
     let cycle = s.generate().unwrap();
-    let model = LoadModel {
-        rods: RodString::example(),
-        well: Well::EXAMPLE,
-        strokes_per_minute: 6.0,
-        structural_unbalance_n: 0.0,
-        counterbalance: Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap(),
-        motor_efficiency: 0.9,
-        load_noise_n: 200.0,
-        power_noise_fraction: 0.02,
-    };
+    let model = LoadModel::example(MOMENT_N_M, OFFSET_DEG).unwrap();
     let channels = load_channels(&cycle, &model, seed).unwrap();
     (cycle, channels)
 }

@@ -13,7 +13,7 @@ use bpu_ssp_core::model::{CrankAngleReference, CrankFrame, LeverClass, Rotation}
 use bpu_ssp_core::synthetic::{Noise, Synthetic};
 use bpu_ssp_core::torque::{
     analyse, analyse_record, load_channels, Card, Counterbalance, CounterbalanceSource, LoadChannelsRecord,
-    LoadModel, RecordTorque, RodString, TorqueInput, TorqueUnit, UnitData, Well,
+    LoadModel, RecordTorque, TorqueInput, TorqueUnit, UnitData,
 };
 
 const MOMENT_N_M: f64 = 60_000.0;
@@ -21,14 +21,8 @@ const OFFSET_DEG: f64 = 4.0;
 
 fn model(load_noise_n: f64) -> LoadModel {
     LoadModel {
-        rods: RodString::example(),
-        well: Well::EXAMPLE,
-        strokes_per_minute: 6.0,
-        structural_unbalance_n: 0.0,
-        counterbalance: Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap(),
-        motor_efficiency: 0.9,
         load_noise_n,
-        power_noise_fraction: 0.02,
+        ..LoadModel::example(MOMENT_N_M, OFFSET_DEG).unwrap()
     }
 }
 

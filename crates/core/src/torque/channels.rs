@@ -54,6 +54,26 @@ pub struct LoadModel {
     pub power_noise_fraction: f64,
 }
 
+impl LoadModel {
+    /// The example string in the example well ([`RodString::example`],
+    /// [`Well::EXAMPLE`]) at 6 strokes per minute with the counterbalance
+    /// `m_n_m`, `tau_deg`, no SU, a motor and drive of 0.9, and a field
+    /// record's noise: 200 N on the load cell, 2 % on the power meter (of
+    /// the largest |power| of the turn).
+    pub fn example(m_n_m: f64, tau_deg: f64) -> Result<Self, InputError> {
+        Ok(LoadModel {
+            rods: RodString::example(),
+            well: Well::EXAMPLE,
+            strokes_per_minute: 6.0,
+            structural_unbalance_n: 0.0,
+            counterbalance: Counterbalance::new(m_n_m, tau_deg)?,
+            motor_efficiency: 0.9,
+            load_noise_n: 200.0,
+            power_noise_fraction: 0.02,
+        })
+    }
+}
+
 /// The channels of a simulated record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadChannels {

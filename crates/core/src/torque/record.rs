@@ -506,23 +506,14 @@ mod tests {
     use crate::identify::{identify_quietly, IdentifyConfig};
     use crate::model::{CrankFrame, Rotation};
     use crate::synthetic::{Noise, Synthetic};
-    use crate::torque::{load_channels, LoadModel, RodString, Well};
+    use crate::torque::{load_channels, LoadModel};
 
     fn record() -> (Identification, Vec<f64>, RecordTorque) {
         let mut s = Synthetic::table1();
         s.noise = Noise::REALISTIC;
         s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
         let c = s.generate().unwrap();
-        let model = LoadModel {
-            rods: RodString::example(),
-            well: Well::EXAMPLE,
-            strokes_per_minute: 6.0,
-            structural_unbalance_n: 0.0,
-            counterbalance: Counterbalance::new(45_000.0, 0.0).unwrap(),
-            motor_efficiency: 0.9,
-            load_noise_n: 200.0,
-            power_noise_fraction: 0.02,
-        };
+        let model = LoadModel::example(45_000.0, 0.0).unwrap();
         let l = load_channels(&c, &model, 1).unwrap();
         let m = c.measurements(false).unwrap();
         let torque = RecordTorque::new(
