@@ -291,17 +291,31 @@ fn bad_input_is_refused_with_a_typed_error_naming_the_field() {
     );
     let e: bpu_ssp_core::identify::InputError = Designation::parse("C-320-256").unwrap_err().into();
     assert_eq!(e.field, DESIGNATION_FIELD);
-    // A designation of the other lever class, and no rating at all.
+    // No rating at all.
     let card = sim.card().unwrap();
     let mut wrong = input(
         case,
         card.clone(),
         CounterbalanceSource::Declared(Counterbalance::new(1.0, 0.0).unwrap()),
     );
+    // A designation of the other class is a warning: the torque follows
+    // the unit's class, and the designation still gives the ratings.
     wrong.designation = Some(Designation::parse("M-320D-256-120").unwrap());
-    let e = analyse(&wrong).unwrap_err();
-    assert_eq!(e.field, DESIGNATION_FIELD);
-    assert!(e.rule.contains("Class III"), "{e}");
+    let warned = analyse(&wrong).unwrap();
+    assert!(
+        warned
+            .warnings
+            .iter()
+            .any(|w| w.contains("designates a Class III unit")),
+        "{:?}",
+        warned.warnings
+    );
+    assert_eq!(
+        warned.loading.rating_n_m,
+        Designation::parse("M-320D-256-120")
+            .unwrap()
+            .peak_torque_rating_n_m()
+    );
     wrong.designation = None;
     assert_eq!(analyse(&wrong).unwrap_err().field, "gearbox_rating_n_m");
     let mut noisy = input(

@@ -207,7 +207,8 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
         // the ratings.
         if d.class() != input.unit.class() {
             warnings.push(format!(
-                "{d} designates a Class {} unit, but the unit is Class {}: the torque follows the unit's class;                  check {DESIGNATION_FIELD} or unit_class.",
+                "{d} designates a Class {} unit, but the unit is Class {}: the torque follows the unit's class; \
+                 check {DESIGNATION_FIELD} or unit_class.",
                 d.class().as_str(),
                 input.unit.class().as_str()
             ));
