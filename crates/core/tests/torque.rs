@@ -291,7 +291,6 @@ fn bad_input_is_refused_with_a_typed_error_naming_the_field() {
     );
     let e: bpu_ssp_core::identify::InputError = Designation::parse("C-320-256").unwrap_err().into();
     assert_eq!(e.field, DESIGNATION_FIELD);
-    // No rating at all.
     let card = sim.card().unwrap();
     let mut wrong = input(
         case,
