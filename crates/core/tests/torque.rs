@@ -315,6 +315,7 @@ fn bad_input_is_refused_with_a_typed_error_naming_the_field() {
             .unwrap()
             .peak_torque_rating_n_m()
     );
+    // No rating at all.
     wrong.designation = None;
     assert_eq!(analyse(&wrong).unwrap_err().field, "gearbox_rating_n_m");
     let mut noisy = input(
