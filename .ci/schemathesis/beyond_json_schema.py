@@ -318,7 +318,7 @@ RULES += [
         422,
         "invalid_field",
         r"load\.well\.fluid_level_m",
-        r"load\.well\.fluid_level_m: must be between 0 and the pump's depth",
+        r"load\.well\.fluid_level_m: must be between 0 and (the pump's depth|[0-9.]+, got)",
         "a fluid level above the pump: one value bounded by the sum of the rod sections' lengths",
     ),
     (

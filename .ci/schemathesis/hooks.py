@@ -350,6 +350,11 @@ def coherent_load(load):
         lengths = [r["length_m"] for r in rods]
     depth = sum(lengths) if lengths and all(number(v) for v in lengths) else 1200.0
     well = load.get("well")
+    if not isinstance(well, dict) and lengths and depth < 1000.0 and all(number(v) for v in lengths):
+        # The example well's fluid level, 1,000 m, must lie above the pump.
+        for r in rods:
+            r["length_m"] = r["length_m"] * 1200.0 / depth
+        depth = 1200.0
     if isinstance(well, dict):
         if number(well.get("fluid_level_m")):
             well["fluid_level_m"] = min(well["fluid_level_m"], depth)

@@ -85,6 +85,7 @@ async fn a_job_with_a_load_channel_gives_the_gearbox_torque_of_the_unit_it_ident
     let m = f(&cb["max_moment_n_m"]);
     assert!((m / MOMENT_N_M - 1.0).abs() < 0.02, "{cb}");
     assert!((f(&cb["offset_deg"]) - OFFSET_DEG).abs() < 1.0, "{cb}");
+    assert!(f(&cb["effect_std_error_n"]) > 0.0, "{cb}");
     let iv = cb["max_moment_interval_95_n_m"].as_array().unwrap();
     assert!(f(&iv[0]) < MOMENT_N_M && MOMENT_N_M < f(&iv[1]), "{cb}");
     // The peak with its uncertainty, and the loading it gives.

@@ -182,6 +182,7 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
             structural_unbalance_n: cb.structural_unbalance_n,
             effect_n: cb.effect_n,
             effect_lb: cb.effect_n.map(pounds),
+            effect_std_error_n: cb.effect_std_error_n,
         },
         ideal_counterbalance: IdealCounterbalanceReport {
             max_moment_n_m: ideal.max_moment_n_m,

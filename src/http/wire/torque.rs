@@ -390,6 +390,9 @@ pub struct CounterbalanceUsed {
     pub effect_n: Option<f64>,
     /// The same (lb).
     pub effect_lb: Option<f64>,
+    /// Its standard error (N), for a counterbalance estimated from motor
+    /// power; null when declared.
+    pub effect_std_error_n: Option<f64>,
 }
 
 /// The counterbalance that minimises the peak net torque.
