@@ -329,11 +329,11 @@ def coherent_load(load):
         return
     # A grammar the generator does not know.
     load.pop("api_designation", None)
-    # A record's channels hold at most 5 MW and 2 MN: a moderate string,
-    # plunger and counterbalance keep the simulated power and load there.
-    cb = load.get("counterbalance")
-    if isinstance(cb, dict) and number(cb.get("max_moment_n_m")):
-        cb["max_moment_n_m"] = min(cb["max_moment_n_m"], 200000.0)
+    # A record's channels hold at most 5 MW and 2 MN: a moderate string and
+    # plunger, and the default counterbalance, which balances this unit's
+    # rods and fluid (a generated one may be many times what a unit of the
+    # generated size carries), keep the simulated power and load there.
+    load.pop("counterbalance", None)
     # The default counterbalance balances half the fluid load: an
     # unbalance larger than the rods' load leaves it nothing to balance.
     if not isinstance(load.get("counterbalance"), dict) and number(load.get("structural_unbalance_n")):
