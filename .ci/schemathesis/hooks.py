@@ -284,6 +284,7 @@ def map_case(ctx, case):
     elif label == "POST /v1/simulate" and isinstance(case.body, dict):
         case.body = coherent_unit(case.body)
         coherent_load(case.body.get("load"))
+        coherent_speed(case.body)
         samples = case.body.get("samples") or 511
         spikes = case.body.get("spikes")
         if isinstance(spikes, dict):
@@ -320,6 +321,26 @@ def coherent_counterweights(body):
     weights = cw.get("weights") if isinstance(cw.get("weights"), list) else []
     positions = [w.get("position_m") for w in weights if isinstance(w, dict) and number(w.get("position_m"))]
     cw["max_position_m"] = max([cw["max_position_m"]] + positions)
+
+
+def coherent_speed(body):
+    """A simulated load's crank slow enough for its unit's size: the
+    polished rod's speed, so the power, grows with R A / C times the
+    strokes per minute, and a record's power channel holds 5 MW; the
+    default 8 strokes per minute are kept for the Table 1 unit's size."""
+    load = body.get("load")
+    if not isinstance(load, dict):
+        return
+    if body.get("api_11e_in") is not None:
+        u = body["api_11e_in"]
+        r, a, c = (u[k] * INCH for k in ("R", "A", "C"))
+    else:
+        u = body["ssp"]
+        r, a, c = u["crank_radius_m"], u["front_arm_m"], u["rear_arm_m"]
+    table1 = TABLE1["crank_radius_m"] * TABLE1["front_arm_m"] / TABLE1["rear_arm_m"]
+    fastest = max(0.5, min(30.0, 8.0 * table1 / (r * a / c)))
+    spm = load.get("strokes_per_minute")
+    load["strokes_per_minute"] = min(spm, fastest) if number(spm) else fastest
 
 
 def coherent_load(load):
