@@ -324,18 +324,23 @@ def coherent_counterweights(body):
 
 
 def coherent_speed(body):
-    """A simulated load's crank slow enough for its unit's size: the
+    """A simulated load's beam of a unit's proportions, and its crank slow
+    enough for its unit's size: the
     polished rod's speed, so the power, grows with R A / C times the
     strokes per minute, and a record's power channel holds 5 MW; the
     default 8 strokes per minute are kept for the Table 1 unit's size."""
     load = body.get("load")
     if not isinstance(load, dict):
         return
+    # A beam whose front arm is at most three times its rear arm (units
+    # have 1 to 1.5): the counterbalance its rods need stays within 2 MN m.
     if body.get("api_11e_in") is not None:
         u = body["api_11e_in"]
+        u["A"] = min(u["A"], 3.0 * u["C"])
         r, a, c = (u[k] * INCH for k in ("R", "A", "C"))
     else:
         u = body["ssp"]
+        u["front_arm_m"] = min(u["front_arm_m"], 3.0 * u["rear_arm_m"])
         r, a, c = u["crank_radius_m"], u["front_arm_m"], u["rear_arm_m"]
     table1 = TABLE1["crank_radius_m"] * TABLE1["front_arm_m"] / TABLE1["rear_arm_m"]
     fastest = max(0.5, min(30.0, 8.0 * table1 / (r * a / c)))
