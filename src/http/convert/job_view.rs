@@ -12,9 +12,9 @@ use crate::http::wire::{
 };
 use crate::jobs::callback::{Callback, DeliveryState};
 use crate::jobs::model::{best_objective, Job, JobInput, JobResult, JobStatus, JobTorque};
-use bpu_ssp_core::torque::{analyse_record, identified_unit};
+use bpu_ssp_core::torque::{identified_unit, record_samples};
 
-use super::torque::torque_report;
+use super::torque::{torque_report, torque_row};
 use crate::http::wire::torque::TorqueRow;
 
 impl From<JobStatus> for JobStatusName {
@@ -212,12 +212,20 @@ pub fn result(r: &JobResult) -> WireResult {
 /// pool). None for a job without an analysed torque.
 pub fn torque_samples(job: &Job, input: &JobInput) -> Option<Vec<TorqueRow>> {
     let r = job.result.as_deref()?;
-    let Some(JobTorque::Analysed(_)) = &r.torque else {
+    let Some(JobTorque::Analysed(a)) = &r.torque else {
         return None;
     };
     let record = input.torque.as_ref()?;
-    let analysed = analyse_record(&r.identification, input.measurements.crank_angle_deg(), record).ok()?;
-    torque_report(&analysed.unit, &analysed.analysis).samples
+    let cb = &a.counterbalance;
+    let rows = record_samples(
+        &r.identification,
+        input.measurements.crank_angle_deg(),
+        record,
+        &cb.used,
+        cb.structural_unbalance_n,
+    )
+    .ok()?;
+    Some(rows.iter().map(torque_row).collect())
 }
 
 impl From<&Job> for WireJob {

@@ -105,7 +105,8 @@ impl TorqueJob {
     }
 }
 
-fn row(s: &TorqueSample) -> TorqueRow {
+/// One per-sample row on the wire.
+pub fn torque_row(s: &TorqueSample) -> TorqueRow {
     TorqueRow {
         crank_angle_deg: s.crank_angle_deg,
         polished_rod_load_n: s.polished_rod_load_n,
@@ -138,7 +139,7 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
     TorqueReport {
         lever_class: unit.class().into(),
         rotation: unit.rotation().into(),
-        samples: Some(a.samples.iter().map(row).collect()),
+        samples: Some(a.samples.iter().map(torque_row).collect()),
         table: a
             .table
             .iter()

@@ -119,6 +119,8 @@ pub use envelope::{load_limits, permissible_load, LoadLimits, PermissibleLoad};
 pub use identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 pub use net::{net_torque, torque_table, Counterbalance, TorqueSample, TorqueUnit};
 pub use peak::{extremes, gearbox_loading, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty};
-pub use record::{analyse_record, grade, LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData};
+pub use record::{
+    analyse_record, grade, record_samples, LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData,
+};
 pub use rod_string::{simulate, static_card, RodSection, RodString, SimulatedCard, Simulation, Well};
 pub use work::{articulating_inertia_torque, crank_motion, work, CrankMotion, Work};

@@ -22,7 +22,7 @@ use super::counterbalance::{
 };
 use super::designation::Designation;
 use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
-use super::net::{Counterbalance, TorqueUnit};
+use super::net::{net_torque, Counterbalance, TorqueSample, TorqueUnit};
 use super::peak::LengthCovariance;
 use super::work::{articulating_inertia_torque, crank_motion};
 use crate::identify::uncertainty::Z_95;
@@ -340,6 +340,30 @@ impl RecordTorque {
     }
 }
 
+/// The per-sample torque of an analysis kept without its rows (a job's),
+/// computed again from the record on the unit `id` identified, with the
+/// counterbalance and SU the analysis used: the rows [`analyse_record`]
+/// gives, without the peak's, the counterbalance's or the envelope's work.
+pub fn record_samples(
+    id: &Identification,
+    readings_deg: &[f64],
+    record: &RecordTorque,
+    used: &Counterbalance,
+    structural_unbalance_n: f64,
+) -> Result<Vec<TorqueSample>, NotAnalysable> {
+    let unit = identified_unit(id, 0.0)?;
+    let crank = api_crank_angles(id, &unit, readings_deg);
+    let (unit, card) = record.card(unit, crank).map_err(NotAnalysable::Input)?;
+    let unit = unit
+        .with_structural_unbalance(structural_unbalance_n)
+        .map_err(NotAnalysable::Input)?;
+    let inertia = match (record.data.articulating_inertia_kg_m2, crank_motion(&card)) {
+        (Some(i), Some(m)) => Some(articulating_inertia_torque(&unit, &card, &m, i)),
+        _ => None,
+    };
+    Ok(net_torque(&unit, &card, used, inertia.as_deref()))
+}
+
 /// Analyses the load channel of the record `readings_deg` (its crank
 /// readings) came from, on the unit `id` identified from it, with the
 /// geometry's covariance carried into the peak.
@@ -531,6 +555,15 @@ mod tests {
         .unwrap();
         let id = identify_quietly(&m, &IdentifyConfig::default().with_seed(2)).unwrap();
         (id, c.crank_angle_deg, torque)
+    }
+
+    #[test]
+    fn the_rows_computed_again_for_a_kept_analysis_are_the_rows_of_the_analysis() {
+        let (id, readings, torque) = record();
+        let a = analyse_record(&id, &readings, &torque).unwrap().analysis;
+        let cb = &a.counterbalance;
+        let rows = record_samples(&id, &readings, &torque, &cb.used, cb.structural_unbalance_n).unwrap();
+        assert_eq!(rows, a.samples);
     }
 
     #[test]
