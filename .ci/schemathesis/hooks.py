@@ -285,6 +285,7 @@ def map_case(ctx, case):
         case.body = coherent_unit(case.body)
         coherent_load(case.body.get("load"))
         coherent_speed(case.body)
+        coherent_balance(case.body)
         samples = case.body.get("samples") or 511
         spikes = case.body.get("spikes")
         if isinstance(spikes, dict):
@@ -346,6 +347,57 @@ def coherent_speed(body):
     fastest = max(0.5, min(30.0, 8.0 * table1 / (r * a / c)))
     spm = load.get("strokes_per_minute")
     load["strokes_per_minute"] = min(spm, fastest) if number(spm) else fastest
+
+
+def coherent_balance(body):
+    """A simulated load whose default counterbalance a crank can carry: the
+    moment `(CBE - SU) TF(90 deg)`, with the textbook CBE (the rods' weight
+    in the liquid plus half the fluid load) and TF(90 deg) about R A / C,
+    within 2 MN m. A heavier string and plunger than its unit's size
+    carries are thinned (rods and plunger by one factor, so the load keeps
+    its proportions), and then the front arm is shortened."""
+    load = body.get("load")
+    if not isinstance(load, dict):
+        return
+    rods = load.get("rods")
+    rods = rods if isinstance(rods, list) else []
+    if not all(isinstance(r, dict) and number(r.get("diameter_in")) and number(r.get("length_m")) for r in rods):
+        return
+    well = load.get("well") if isinstance(load.get("well"), dict) else None
+    density = 950.0
+    if well is not None and number(well.get("fluid_density_kg_m3")):
+        density = well["fluid_density_kg_m3"]
+
+    def effect():
+        sections = rods or [{"diameter_in": 0.875, "length_m": 400.0}, {"diameter_in": 0.75, "length_m": 800.0}]
+        weight = sum(
+            (7849.0 - density) * 9.80665 * math.pi * (s["diameter_in"] * INCH) ** 2 / 4.0 * s["length_m"]
+            for s in sections
+        )
+        if well is None:
+            plunger, level, tubing, casing = 1.25, 1000.0, 3.0e5, 1.0e5
+        else:
+            plunger = well.get("plunger_diameter_in") if number(well.get("plunger_diameter_in")) else 1.25
+            level = well.get("fluid_level_m") if number(well.get("fluid_level_m")) else 1000.0
+            tubing = well.get("tubing_head_pressure_pa") if number(well.get("tubing_head_pressure_pa")) else 3.0e5
+            casing = well.get("casing_head_pressure_pa") if number(well.get("casing_head_pressure_pa")) else 1.0e5
+        area = math.pi * (plunger * INCH) ** 2 / 4.0
+        return weight + 0.5 * area * (density * 9.80665 * level + tubing - casing) + 10000.0
+
+    if body.get("api_11e_in") is not None:
+        u, keys, scale = body["api_11e_in"], ("R", "A", "C"), INCH
+    else:
+        u, keys, scale = body["ssp"], ("crank_radius_m", "front_arm_m", "rear_arm_m"), 1.0
+    lever = 1.3 * u[keys[0]] * u[keys[1]] / u[keys[2]] * scale
+    limit = 1.5e6
+    if effect() * lever > limit:
+        k = math.sqrt(limit / (effect() * lever))
+        for r in rods:
+            r["diameter_in"] = max(r["diameter_in"] * k, 0.2)
+        if well is not None and number(well.get("plunger_diameter_in")):
+            well["plunger_diameter_in"] = max(well["plunger_diameter_in"] * k, 0.4)
+    if effect() * lever > limit:
+        u[keys[1]] *= limit / (effect() * lever)
 
 
 def coherent_load(load):
