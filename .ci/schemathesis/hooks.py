@@ -353,8 +353,8 @@ def coherent_balance(body):
     """A simulated load whose default counterbalance a crank can carry: the
     moment `(CBE - SU) TF(90 deg)`, with the textbook CBE (the rods' weight
     in the liquid plus half the fluid load) and TF(90 deg) about R A / C,
-    within 2 MN m. A heavier string and plunger than its unit's size
-    carries are thinned (rods and plunger by one factor, so the load keeps
+    within 2 MN m, and a load within a record's 2 MN. A heavier string and
+    plunger are thinned (rods and plunger by one factor, so the load keeps
     its proportions), and then the front arm is shortened."""
     load = body.get("load")
     if not isinstance(load, dict):
@@ -390,8 +390,12 @@ def coherent_balance(body):
         u, keys, scale = body["ssp"], ("crank_radius_m", "front_arm_m", "rear_arm_m"), 1.0
     lever = 1.3 * u[keys[0]] * u[keys[1]] / u[keys[2]] * scale
     limit = 1.5e6
-    if effect() * lever > limit:
-        k = math.sqrt(limit / (effect() * lever))
+    # The peak load is about the CBE plus half the fluid load plus the
+    # dynamics (up to 60 % more at 30 strokes per minute) and the load
+    # noise (up to 1e5 N): a CBE of 7e5 N keeps it within 2 MN.
+    heaviest = 7.0e5
+    if effect() * lever > limit or effect() > heaviest:
+        k = math.sqrt(min(limit / (effect() * lever), heaviest / effect()))
         for r in rods:
             r["diameter_in"] = max(r["diameter_in"] * k, 0.2)
         if well is not None and number(well.get("plunger_diameter_in")):
