@@ -534,6 +534,7 @@ mod tests {
             counterbalance: CounterbalanceSource::Declared(Counterbalance::new(moment_n_m, 0.0).unwrap()),
             geometry_covariance: None,
             load_noise_n: None,
+            crank_angle_noise_deg: None,
             articulating_inertia_kg_m2: None,
             strokes_per_minute: None,
             counterweights: None,

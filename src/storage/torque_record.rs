@@ -51,6 +51,10 @@ pub struct ExtremeRecord {
     samples_fitted: usize,
     /// Angle, torque, standard error of each.
     competitors: Vec<(f64, f64, f64)>,
+    /// The quadratic's misfit beyond the noise (N m); absent where it fit,
+    /// and in records of builds that did not test it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    misfit_n_m: Option<f64>,
 }
 
 /// The counterbalance fitted from motor power.
@@ -160,6 +164,7 @@ fn extreme_record(e: &Extreme) -> ExtremeRecord {
             .iter()
             .map(|b| (b.crank_angle_deg, b.net_torque_n_m, b.std_error_n_m))
             .collect(),
+        misfit_n_m: e.misfit_n_m,
     }
 }
 
@@ -187,6 +192,7 @@ fn extreme(kind: ExtremeKind, r: &ExtremeRecord) -> Extreme {
                 std_error_n_m,
             })
             .collect(),
+        misfit_n_m: r.misfit_n_m,
     }
 }
 

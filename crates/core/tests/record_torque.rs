@@ -31,6 +31,8 @@ struct Outcome {
     offset: (f64, (f64, f64)),
     peak: (f64, (f64, f64)),
     true_peak: f64,
+    /// Whether the noiseless card's peak was said to be rounded off.
+    corner_warned: bool,
 }
 
 fn one(seed: u64) -> Outcome {
@@ -87,6 +89,7 @@ fn one(seed: u64) -> Outcome {
         counterbalance: CounterbalanceSource::Declared(Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap()),
         geometry_covariance: None,
         load_noise_n: Some(0.0),
+        crank_angle_noise_deg: None,
         articulating_inertia_kg_m2: None,
         strokes_per_minute: None,
         counterweights: None,
@@ -97,6 +100,11 @@ fn one(seed: u64) -> Outcome {
         offset: (fit.counterbalance.offset_deg(), fit.interval_offset_deg),
         peak: (a.peak.net_torque_n_m, a.peak.interval_95_n_m),
         true_peak: truth.peak.net_torque_n_m,
+        corner_warned: truth.peak.misfit_n_m.is_some()
+            && truth
+                .warnings
+                .iter()
+                .any(|w| w.contains("sharper than the quadratic")),
     }
 }
 
@@ -113,6 +121,9 @@ fn the_counterbalance_from_motor_power_and_the_peak_of_identified_units_have_int
         p_in += holds(o.peak, o.true_peak) as usize;
         m_worst = m_worst.max((o.moment.0 / MOMENT_N_M - 1.0).abs());
         t_worst = t_worst.max((o.offset.0 - OFFSET_DEG).abs());
+        // The model's load turns a corner at the peak (the travelling
+        // valve's): the +-10 deg quadratic rounds it, and says so.
+        assert!(o.corner_warned, "seed {seed}");
     }
     let cover = |k: usize| k as f64 / n as f64;
     println!(

@@ -106,6 +106,7 @@ fn input(case: &Case, card: Card, counterbalance: CounterbalanceSource) -> Torqu
         counterbalance,
         geometry_covariance: None,
         load_noise_n: None,
+        crank_angle_noise_deg: None,
         articulating_inertia_kg_m2: None,
         strokes_per_minute: None,
         counterweights: None,

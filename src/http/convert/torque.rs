@@ -84,7 +84,9 @@ impl TryFrom<TorqueRequest> for TorqueJob {
 impl TorqueJob {
     /// Runs the analysis (CPU work: call it on the runner's pool).
     pub fn analyse(&self) -> Result<RecordAnalysis, ApiError> {
-        Ok(self.record.analyse(self.unit, self.crank_api_deg.clone(), None)?)
+        Ok(self
+            .record
+            .analyse(self.unit, self.crank_api_deg.clone(), None, None)?)
     }
 
     /// The analysis as `POST /v1/torque` answers it.

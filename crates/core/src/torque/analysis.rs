@@ -16,7 +16,10 @@ use super::counterbalance::{
 use super::designation::{Designation, DESIGNATION_FIELD};
 use super::envelope::{permissible_load, PermissibleLoad};
 use super::net::{net_torque, torque_table, Counterbalance, TorqueSample, TorqueUnit};
-use super::peak::{extremes, gearbox_loading, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty};
+use super::peak::{
+    extremes, gearbox_loading, CrankAngleNoise, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty,
+    PEAK_HALF_WINDOW_DEG,
+};
 use super::units::METRES_PER_INCH;
 use super::work::{articulating_inertia_torque, crank_motion, work, Work};
 
@@ -75,6 +78,10 @@ pub struct TorqueInput {
     /// The load channel's noise (N), if known; else estimated from the
     /// card.
     pub load_noise_n: Option<f64>,
+    /// The noise of the crank-angle readings the card's angles come from
+    /// (deg), as the identification estimates it; `None` when the angles
+    /// are taken as exact.
+    pub crank_angle_noise_deg: Option<f64>,
     /// The articulating inertia about the centre bearing (kg m^2), if
     /// known; with time stamps it adds the articulating-inertia torque.
     pub articulating_inertia_kg_m2: Option<f64>,
@@ -314,10 +321,25 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
     let uncertainty = TorqueUncertainty {
         geometry: input.geometry_covariance.as_ref(),
         load_noise_n,
+        crank_angle_noise: input
+            .crank_angle_noise_deg
+            .filter(|n| n.is_finite() && *n > 0.0)
+            .map(|std_dev_deg| CrankAngleNoise { std_dev_deg }),
         counterbalance: fit.as_ref().map(|f| &f.covariance),
     };
     let (peak, minimum) = extremes(&unit, card, &samples, &uncertainty);
     let loading = gearbox_loading(&peak, &minimum, rating);
+    for (e, what, sample) in [(&peak, "peak", "largest"), (&minimum, "minimum", "smallest")] {
+        if let Some(m) = e.misfit_n_m {
+            warnings.push(format!(
+                "The net torque's {what} near {:.0} deg is sharper than the quadratic that measures it over \
+                 +-{PEAK_HALF_WINDOW_DEG:.0} deg (a corner, as where the valves act): the samples there stray \
+                 from it by {m:.0} N m beyond their noise, so the estimate, {:.0} N m, and its interval round \
+                 the corner off. The card's {sample} sample is {:.0} N m.",
+                e.crank_angle_deg, e.net_torque_n_m, e.sample_net_torque_n_m
+            ));
+        }
+    }
     if loading.loading_percent > 100.0 {
         warnings.push(format!(
             "The gear reducer is loaded to {:.0} % of its rating ({:.0} N m): the probability that the net torque \

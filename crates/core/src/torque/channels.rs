@@ -234,6 +234,7 @@ mod tests {
             },
             geometry_covariance: None,
             load_noise_n: Some(1.0),
+            crank_angle_noise_deg: None,
             articulating_inertia_kg_m2: None,
             strokes_per_minute: None,
             counterweights: None,

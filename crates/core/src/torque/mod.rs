@@ -118,7 +118,9 @@ pub use designation::{Designation, DesignationError, DesignationPart};
 pub use envelope::{load_limits, permissible_load, LoadLimits, PermissibleLoad};
 pub use identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
 pub use net::{net_torque, torque_table, Counterbalance, TorqueSample, TorqueUnit};
-pub use peak::{extremes, gearbox_loading, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty};
+pub use peak::{
+    extremes, gearbox_loading, CrankAngleNoise, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty,
+};
 pub use record::{
     analyse_record, grade, record_samples, LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData,
 };

@@ -27,9 +27,11 @@
 //! of the samples' torques, so its errors propagate exactly to first order
 //! (the delta method):
 //!
-//! - from the load channel's noise sigma_W (estimated from the card by
-//!   [`super::card::Card::load_noise_n`], or declared): `sigma_W^2 sum c_j^2
-//!   TF_j^2`;
+//! - from the samples' own noise: the load channel's sigma_W (estimated
+//!   from the card by [`super::card::Card::load_noise_n`], or declared) and,
+//!   when the angles are readings, the readings' sigma_theta through the
+//!   load's slope W' ([`CrankAngleNoise`]): `sum c_j^2 TF_j^2 (sigma_W^2 +
+//!   W'_j^2 sigma_theta^2)`;
 //! - from the geometry, with `C` the covariance of `[L, P, H, L_B, L_A]`
 //!   and `g = sum c_j (W_j - SU) grad TF_j` (the gradient of the torque
 //!   factor by central differences in each length, the crank radius held
@@ -39,6 +41,23 @@
 //!   derivatives `-(sin theta_j, cos theta_j, TF_j)`.
 //!
 //! The three are independent, so their variances add.
+//!
+//! # A top sharper than the window
+//!
+//! A rod-string card turns corners where the valves act, and a net torque
+//! whose top is such a corner is rounded off by any quadratic over +-10
+//! deg: on the Gibbs card of the record tests, by 1.1 kN m of a 29.2 kN m
+//! top. Where it matters is told by the fit itself: the window's residual
+//! sum of squares against what the samples' noise alone leaves, `sum
+//! var_j (1 - h_jj)` (h_jj the fit's leverage), the chi-square's
+//! expectation. Residuals beyond it by three of its standard deviations
+//! (`sqrt(2 / (n - 3))` of it) and by more than [`ROUNDING_TOLERANCE`] of
+//! the extreme's torque in root mean square give the extreme a
+//! `misfit_n_m`: the analysis warns that the estimate and its interval
+//! round a corner off, and a record whose corner sample exceeds the rating
+//! while the estimate does not is at most questionable. Narrowing the
+//! window about the vertex instead was tried and rejected: where it stops
+//! depends on the noise, and the estimate's spread more than doubled.
 //!
 //! # Several tops
 //!
@@ -75,6 +94,14 @@ pub const PEAK_HALF_WINDOW_DEG: f64 = 10.0;
 /// Half the width of the window of the wider smoothing that locates the
 /// extremes (deg).
 pub const LOCATE_HALF_WINDOW_DEG: f64 = 25.0;
+/// The span, as a fraction of the card's samples, on either side of a
+/// sample over which the load's slope is taken: about 1.5 deg of a card of
+/// hundreds of samples per turn.
+pub const SLOPE_SPAN: f64 = 1.0 / 240.0;
+/// The root-mean-square misfit, as a fraction of the extreme's torque,
+/// that the quadratic may leave beyond the samples' noise before the
+/// extreme is said to be rounded off.
+pub const ROUNDING_TOLERANCE: f64 = 0.002;
 /// Fewest samples the quadratic is fitted to; with fewer the extreme
 /// sample itself is the estimate.
 pub const MIN_WINDOW_SAMPLES: usize = 5;
@@ -195,9 +222,23 @@ pub struct TorqueUncertainty<'a> {
     pub geometry: Option<&'a LengthCovariance>,
     /// The load channel's noise (N).
     pub load_noise_n: f64,
+    /// The crank-angle readings' noise, when the angles are readings rather
+    /// than exact.
+    pub crank_angle_noise: Option<CrankAngleNoise>,
     /// The covariance of `(M cos tau, M sin tau, SU)` (N m, N m, N) of a
     /// counterbalance estimated from motor power.
     pub counterbalance: Option<&'a [[f64; 3]; 3]>,
+}
+
+/// The noise of the crank-angle readings a card's angles come from. The
+/// card is read against the readings, and a sample's load was measured at
+/// the true angle: a reading off by `e` puts the load of `theta` at
+/// `theta + e`, off the curve by `-W'(theta) e`, so its torque is off by
+/// `-TF W' e`, large where the load changes fast (the valves' corners).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CrankAngleNoise {
+    /// The readings' standard deviation (deg).
+    pub std_dev_deg: f64,
 }
 
 /// The parts of an extreme's standard error by the delta method (N m): to
@@ -206,7 +247,8 @@ pub struct TorqueUncertainty<'a> {
 pub struct ErrorParts {
     /// From the geometry's covariance.
     pub geometry_n_m: f64,
-    /// From the load channel's noise.
+    /// From the samples' own noise: the load channel's and, through the
+    /// load's slope, the crank-angle readings'.
     pub load_noise_n_m: f64,
     /// From the counterbalance's estimate.
     pub counterbalance_n_m: f64,
@@ -270,6 +312,12 @@ pub struct Extreme {
     /// The other bumps of the curve that could be the true extreme: those
     /// whose 95 % intervals reach the extreme's.
     pub competitors: Vec<Bump>,
+    /// When the window's quadratic does not fit the samples about the
+    /// extreme within their noise (a top sharper than a parabola over the
+    /// window, as where the valves act), how far they stray from it beyond
+    /// their noise (N m, root mean square): the estimate rounds the top
+    /// off, and the curve's own extreme lies beyond it.
+    pub misfit_n_m: Option<f64>,
 }
 
 impl Extreme {
@@ -299,8 +347,6 @@ pub const MAX_COMPETITORS: usize = 8;
 /// The local quadratic smoother of per-sample values against crank angle,
 /// on the grid: the weights of every grid point's value, once.
 struct Smoother {
-    /// Half the window (deg).
-    half_window_deg: f64,
     /// The samples in order of crank angle, and their angles (deg).
     order: Vec<usize>,
     sorted: Vec<f64>,
@@ -325,7 +371,6 @@ impl Smoother {
             |lo: f64, hi: f64| sorted.partition_point(|v| *v < lo)..sorted.partition_point(|v| *v <= hi);
         let g = (360.0 / GRID_STEP_DEG).round() as usize;
         let mut s = Smoother {
-            half_window_deg,
             order: order.clone(),
             sorted: sorted.clone(),
             angles: Vec::with_capacity(g),
@@ -371,8 +416,7 @@ impl Smoother {
 
     /// The samples within +-h of `centre` (deg) with their scaled offsets
     /// `z = (theta - centre) / h`.
-    fn window(&self, centre: f64) -> Vec<(usize, f64)> {
-        let h = self.half_window_deg;
+    fn window(&self, centre: f64, h: f64) -> Vec<(usize, f64)> {
         let c = centre.rem_euclid(360.0);
         let range = |lo: f64, hi: f64| {
             self.sorted.partition_point(|v| *v < lo)..self.sorted.partition_point(|v| *v <= hi)
@@ -403,8 +447,8 @@ impl Smoother {
     /// at the centre. With the vertex's angle treated as fixed the value
     /// is linear in the samples, and since the quadratic's slope is zero
     /// there, that is right to first order.
-    fn vertex(&self, values: &[f64], centre: f64, sign: f64) -> Option<(f64, Vec<(usize, f64)>)> {
-        let window = self.window(centre);
+    fn vertex(&self, values: &[f64], centre: f64, sign: f64, h: f64) -> Option<Vertex> {
+        let window = self.window(centre, h);
         if window.len() < MIN_WINDOW_SAMPLES {
             return None;
         }
@@ -427,7 +471,23 @@ impl Smoother {
             .iter()
             .map(|(j, zj)| (*j, at.dot(&Vector3::new(1.0, *zj, zj * zj))))
             .collect();
-        Some(((centre + z * self.half_window_deg).rem_euclid(360.0), weights))
+        // What the quadratic leaves unexplained: the residuals' sum of
+        // squares, and what the samples' noise alone would leave,
+        // `sum var_j (1 - h_jj)` with h_jj the fit's leverage.
+        let residuals = window
+            .iter()
+            .map(|(j, zj)| {
+                let x = Vector3::new(1.0, *zj, zj * zj);
+                (values[*j] - beta.dot(&x)).powi(2)
+            })
+            .sum();
+        Some(Vertex {
+            angle_deg: (centre + z * h).rem_euclid(360.0),
+            weights,
+            residuals,
+            window,
+            inverse: inv,
+        })
     }
 
     /// The weights of grid point `i`.
@@ -445,6 +505,90 @@ impl Smoother {
             .map(|i| self.weights(i).map(|(j, c)| c * values[j]).sum())
             .collect()
     }
+}
+
+/// The vertex of a window's quadratic, and how well the quadratic fits.
+struct Vertex {
+    /// Where it lies (deg).
+    angle_deg: f64,
+    /// The weights `c_j` of its value `sum c_j T_j`.
+    weights: Vec<(usize, f64)>,
+    /// The residuals' sum of squares (N m)^2.
+    residuals: f64,
+    /// The window's samples and their scaled offsets.
+    window: Vec<(usize, f64)>,
+    /// `(X^T X)^-1` of the window's quadratic.
+    inverse: Matrix3<f64>,
+}
+
+impl Vertex {
+    /// The root-mean-square misfit (N m) of a quadratic that does not fit
+    /// the window's samples as well as their noise allows: the residuals
+    /// beyond three standard deviations of their chi-square expectation
+    /// and beyond [`ROUNDING_TOLERANCE`] of `scale`. `None` when it fits.
+    fn misfit(&self, variances: &[f64], scale: f64) -> Option<f64> {
+        let n = self.window.len();
+        if n <= 3 {
+            return None;
+        }
+        let expected: f64 = self
+            .window
+            .iter()
+            .map(|(j, z)| {
+                let x = Vector3::new(1.0, *z, z * z);
+                variances[*j] * (1.0 - x.dot(&(self.inverse * x))).max(0.0)
+            })
+            .sum();
+        let dof = (n - 3) as f64;
+        let floor = n as f64 * (ROUNDING_TOLERANCE * scale).powi(2);
+        (self.residuals > expected * (1.0 + 3.0 * (2.0 / dof).sqrt()) + floor)
+            .then(|| ((self.residuals - expected).max(0.0) / n as f64).sqrt())
+    }
+}
+
+/// Every sample's own torque variance (N m)^2: the load channel's noise
+/// and the crank-angle reading's (see [`CrankAngleNoise`]), both through
+/// the torque factor. The load's slope is the chord between the samples
+/// [`SLOPE_SPAN`] of the card away in crank angle on either side, long
+/// enough that the load's noise hardly adds to it.
+fn sample_variances(card: &Card, samples: &[TorqueSample], uncertainty: &TorqueUncertainty) -> Vec<f64> {
+    let load = uncertainty.load_noise_n.powi(2);
+    let slope = uncertainty
+        .crank_angle_noise
+        .filter(|n| n.std_dev_deg > 0.0 && samples.len() >= 3)
+        .map(|n| {
+            let angles = card.crank_angle_deg();
+            let loads = card.load_n();
+            let turn = |i: usize| angles[i].rem_euclid(360.0);
+            let mut order: Vec<usize> = (0..angles.len()).collect();
+            order.sort_by(|a, b| turn(*a).total_cmp(&turn(*b)));
+            let count = order.len();
+            let m = ((count as f64 * SLOPE_SPAN).round() as usize).clamp(1, (count - 1) / 2);
+            let mut out = vec![0.0; count];
+            for k in 0..count {
+                let (lo, hi) = (order[(k + count - m) % count], order[(k + m) % count]);
+                let span = (turn(hi) - turn(lo)).rem_euclid(360.0);
+                let w = if span > 0.0 {
+                    (loads[hi] - loads[lo]) / span
+                } else {
+                    0.0
+                };
+                out[order[k]] = (w * n.std_dev_deg).powi(2);
+            }
+            out
+        });
+    samples
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            let v = s.torque_factor_m.powi(2) * (load + slope.as_ref().map_or(0.0, |d| d[j]));
+            if v.is_finite() {
+                v
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 /// d TF / d[L, P, H, L_B, L_A] at the API crank angle, by central
@@ -511,7 +655,6 @@ pub fn extremes(
     // hardly depends on the noise it is measured in: a window placed where
     // the noise happens to be high would lift the estimate.
     let smoother = Smoother::new(card, LOCATE_HALF_WINDOW_DEG);
-    let fitter = Smoother::new(card, PEAK_HALF_WINDOW_DEG);
     let observed = match &smoother {
         Some(s) => s.smooth(&torque),
         None => torque.clone(),
@@ -519,18 +662,29 @@ pub fn extremes(
     let gradients = uncertainty
         .geometry
         .map(|_| torque_factor_gradients(unit, card.crank_angle_deg()));
+    let variances = sample_variances(card, samples, uncertainty);
     // A bump's estimate: the vertex of the narrow window's quadratic about
     // the smoothed curve's top.
     let bump = |at: usize, sign: f64| {
-        let (angle, weights) = match &smoother {
-            Some(s) => fitter
-                .as_ref()
-                .unwrap_or(s)
-                .vertex(&torque, s.angles[at], sign)
-                .unwrap_or_else(|| (s.angles[at], s.weights(at).collect())),
-            None => (samples[at].crank_angle_deg, vec![(at, 1.0)]),
+        let (angle, weights, misfit) = match &smoother {
+            Some(s) => match s.vertex(&torque, s.angles[at], sign, PEAK_HALF_WINDOW_DEG) {
+                Some(v) => {
+                    let value: f64 = v.weights.iter().map(|(j, c)| c * torque[*j]).sum();
+                    let misfit = v.misfit(&variances, value.abs());
+                    (v.angle_deg, v.weights, misfit)
+                }
+                None => (s.angles[at], s.weights(at).collect(), None),
+            },
+            None => (samples[at].crank_angle_deg, vec![(at, 1.0)], None),
         };
-        let (se, parts) = delta_method(unit, samples, &weights, gradients.as_deref(), uncertainty);
+        let (se, parts) = delta_method(
+            unit,
+            samples,
+            &weights,
+            &variances,
+            gradients.as_deref(),
+            uncertainty,
+        );
         let value: f64 = weights.iter().map(|(j, c)| c * torque[*j]).sum();
         (
             Bump {
@@ -540,6 +694,7 @@ pub fn extremes(
             },
             parts,
             weights.len(),
+            misfit,
         )
     };
     let build = |kind: ExtremeKind| {
@@ -581,7 +736,7 @@ pub fn extremes(
             }
         }
         let tops = kept;
-        let (top, parts, fitted) = bump(tops[0], sign);
+        let (top, parts, fitted, misfit) = bump(tops[0], sign);
         let reach = sign * top.net_torque_n_m - Z_95 * top.std_error_n_m;
         let competitors: Vec<Bump> = tops[1..]
             .iter()
@@ -616,6 +771,7 @@ pub fn extremes(
             sample_index: index,
             sample_net_torque_n_m: torque[index],
             samples_fitted: fitted,
+            misfit_n_m: misfit,
             competitors,
         }
     };
@@ -627,13 +783,11 @@ fn delta_method(
     unit: &TorqueUnit,
     samples: &[TorqueSample],
     weights: &[(usize, f64)],
+    variances: &[f64],
     gradients: Option<&[[f64; 5]]>,
     uncertainty: &TorqueUncertainty,
 ) -> (f64, ErrorParts) {
-    let noise: f64 = weights
-        .iter()
-        .map(|(j, c)| (c * samples[*j].torque_factor_m * uncertainty.load_noise_n).powi(2))
-        .sum();
+    let noise: f64 = weights.iter().map(|(j, c)| c * c * variances[*j]).sum();
     let su = unit.structural_unbalance_n();
     let geometry = match (uncertainty.geometry, gradients) {
         (Some(cov), Some(grad)) => {
@@ -787,6 +941,7 @@ mod tests {
             let none = TorqueUncertainty {
                 geometry: None,
                 load_noise_n: 0.0,
+                crank_angle_noise: None,
                 counterbalance: None,
             };
             let (peak, minimum) = extremes(&u, &card, &samples, &none);
@@ -799,6 +954,7 @@ mod tests {
             assert!((minimum.net_torque_n_m - lo).abs() < 5.0);
             assert!(peak.std_error_n_m.abs() < 1e-9);
             assert!(peak.samples_fitted > 20);
+            assert_eq!((peak.misfit_n_m, minimum.misfit_n_m), (None, None));
             let loading = gearbox_loading(&peak, &minimum, 1.25 * hi.max(-lo));
             assert!((loading.loading_percent - 80.0).abs() < 0.05, "{loading:?}");
             assert_eq!(loading.probability_exceeds, 0.0);
@@ -838,6 +994,7 @@ mod tests {
         let unc = TorqueUncertainty {
             geometry: Some(cov),
             load_noise_n: card.load_noise_n(),
+            crank_angle_noise: None,
             counterbalance: None,
         };
         extremes(&found, &card, &samples, &unc)
@@ -848,18 +1005,19 @@ mod tests {
     /// standard error, the bias, and the Kolmogorov-Smirnov distance from
     /// uniform of the probability that the peak exceeds a rating set at
     /// the true peak (uniform when calibrated).
-    fn sweep(cb: &Counterbalance) -> (f64, f64, f64, f64, f64, usize) {
+    fn sweep(cb: &Counterbalance) -> (f64, f64, f64, f64, f64, usize, usize) {
         let truth = unit();
         let cov = covariance();
         let (hi, lo) = true_extremes(&truth, cb);
         let records = 200;
-        let (mut covered, mut covered_min, mut with_competitors) = (0, 0, 0);
+        let (mut covered, mut covered_min, mut with_competitors, mut rounded) = (0, 0, 0, 0);
         let (mut probabilities, mut estimates, mut errors) = (Vec::new(), Vec::new(), Vec::new());
         for seed in 0..records {
             let (p, m) = seeded_record(&truth, cb, &cov, 600.0, 9_000 + seed);
             covered += usize::from(p.interval_95_n_m.0 <= hi && hi <= p.interval_95_n_m.1);
             covered_min += usize::from(m.interval_95_n_m.0 <= lo && lo <= m.interval_95_n_m.1);
             with_competitors += usize::from(!p.competitors.is_empty());
+            rounded += usize::from(p.misfit_n_m.is_some() || m.misfit_n_m.is_some());
             probabilities.push(p.probability_beyond(hi));
             estimates.push(p.net_torque_n_m);
             errors.push(p.std_error_n_m);
@@ -877,7 +1035,8 @@ mod tests {
         println!(
             "M {:.0} N m: peak {hi:.0} N m, coverage {:.3}, minimum's {:.3}; spread {spread:.0} N m \
              against a standard error of {predicted:.0} N m; bias {:.0} N m; competitors in {with_competitors} \
-             records; KS distance of the probabilities from uniform {ks:.3}",
+             records; KS distance of the probabilities from uniform {ks:.3}; an extreme said rounded off in \
+             {rounded}",
             cb.max_moment_n_m(),
             covered as f64 / n,
             covered_min as f64 / n,
@@ -890,6 +1049,7 @@ mod tests {
             (mean - hi) / predicted,
             ks,
             with_competitors,
+            rounded,
         )
     }
 
@@ -897,7 +1057,7 @@ mod tests {
     fn with_one_top_the_intervals_hold_and_the_exceedance_probability_is_calibrated_over_200_seeded_records()
     {
         // Under-balanced: the upstroke's peak stands well above the rest.
-        let (coverage, coverage_min, spread, bias, ks, _) =
+        let (coverage, coverage_min, spread, bias, ks, _, rounded) =
             sweep(&Counterbalance::new(55_000.0, 5.0).unwrap());
         assert!((0.90..=0.99).contains(&coverage), "{coverage}");
         assert!((0.90..=0.99).contains(&coverage_min), "{coverage_min}");
@@ -906,17 +1066,96 @@ mod tests {
         // The 1 % critical value of the Kolmogorov-Smirnov distance for 200
         // draws: 1.63 / sqrt(200).
         assert!(ks < 1.63 / 200f64.sqrt(), "{ks}");
+        // A smooth card's tops are parabolas within the window: the misfit
+        // test, at three standard deviations, seldom calls them corners.
+        assert!(rounded <= 6, "{rounded} of 200 records");
     }
 
     #[test]
     fn with_three_tops_within_two_standard_errors_the_simultaneous_interval_still_holds() {
         // Balanced: three tops of the net torque within 310 N m of each
         // other (at 54, 205 and 272 deg), less than two standard errors.
-        let (coverage, coverage_min, _, _, _, competing) =
+        let (coverage, coverage_min, _, _, _, competing, _) =
             sweep(&Counterbalance::new(70_000.0, 5.0).unwrap());
         assert!((0.90..=0.99).contains(&coverage), "{coverage}");
         assert!((0.90..=0.99).contains(&coverage_min), "{coverage_min}");
         assert!(competing > 100, "{competing}");
+    }
+
+    #[test]
+    fn a_top_sharper_than_the_windows_quadratic_is_said_to_be_rounded_off_and_lies_below_the_curves_own_top()
+    {
+        let u = unit();
+        let cb = Counterbalance::new(55_000.0, 5.0).unwrap();
+        let a = angles(720);
+        let smooth = Card::new(a.iter().map(|x| smooth_load(*x)).collect(), a.clone(), None).unwrap();
+        let top = extremes(&u, &smooth, &net_torque(&u, &smooth, &cb, None), &quiet()).0;
+        // A valve's corner: 3 kN more load over 2 deg either side of the
+        // smooth top, a tent no parabola over +-10 deg follows.
+        let tent = |x: f64| 3_000.0 * (1.0 - (x - top.crank_angle_deg).abs() / 2.0).max(0.0);
+        let card = Card::new(a.iter().map(|x| smooth_load(*x) + tent(*x)).collect(), a, None).unwrap();
+        let samples = net_torque(&u, &card, &cb, None);
+        let (peak, _) = extremes(&u, &card, &samples, &quiet());
+        let misfit = peak.misfit_n_m.expect("the corner is found");
+        println!(
+            "corner: estimate {:.0} N m, the curve's top {:.0} N m, misfit {misfit:.0} N m",
+            peak.net_torque_n_m, peak.sample_net_torque_n_m
+        );
+        assert!(misfit > 100.0, "{misfit}");
+        assert!(
+            peak.sample_net_torque_n_m - peak.net_torque_n_m > 1_000.0,
+            "{peak:?}"
+        );
+    }
+
+    #[test]
+    fn a_crank_readings_noise_adds_the_loads_slope_times_it_to_each_samples_variance() {
+        let u = unit();
+        let cb = Counterbalance::new(55_000.0, 5.0).unwrap();
+        let a = angles(720);
+        let card = Card::new(a.iter().map(|x| smooth_load(*x)).collect(), a, None).unwrap();
+        let samples = net_torque(&u, &card, &cb, None);
+        let (sigma_w, sigma_theta) = (300.0, 0.2);
+        let with = TorqueUncertainty {
+            load_noise_n: sigma_w,
+            crank_angle_noise: Some(CrankAngleNoise {
+                std_dev_deg: sigma_theta,
+            }),
+            ..quiet()
+        };
+        let variances = sample_variances(&card, &samples, &with);
+        for (v, s) in variances.iter().zip(&samples) {
+            // dW/dtheta of the smooth card, per degree.
+            let h = 1e-4;
+            let slope = (smooth_load(s.crank_angle_deg + h) - smooth_load(s.crank_angle_deg - h)) / (2.0 * h);
+            let expected = s.torque_factor_m.powi(2) * (sigma_w.powi(2) + (slope * sigma_theta).powi(2));
+            assert!(
+                (v - expected).abs() < 1e-3 * expected,
+                "{v} against {expected} at {}",
+                s.crank_angle_deg
+            );
+        }
+        let (peak, _) = extremes(&u, &card, &samples, &with);
+        let (without, _) = extremes(
+            &u,
+            &card,
+            &samples,
+            &TorqueUncertainty {
+                crank_angle_noise: None,
+                ..with
+            },
+        );
+        assert!(peak.parts.load_noise_n_m > without.parts.load_noise_n_m);
+    }
+
+    /// No uncertainty at all.
+    fn quiet() -> TorqueUncertainty<'static> {
+        TorqueUncertainty {
+            geometry: None,
+            load_noise_n: 0.0,
+            crank_angle_noise: None,
+            counterbalance: None,
+        }
     }
 
     #[test]

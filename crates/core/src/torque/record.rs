@@ -241,12 +241,15 @@ pub struct RecordAnalysis {
 impl RecordTorque {
     /// Analyses the card of `unit` whose API 11E crank angles (deg, one
     /// path over the record's turns) are `crank_api_deg`, with the
-    /// covariance of its lengths, if uncertain.
+    /// covariance of its lengths, if uncertain, and the noise of the
+    /// crank-angle readings the angles come from (deg), if they are
+    /// readings.
     pub fn analyse(
         &self,
         unit: TorqueUnit,
         crank_api_deg: Vec<f64>,
         geometry_covariance: Option<LengthCovariance>,
+        crank_angle_noise_deg: Option<f64>,
     ) -> Result<RecordAnalysis, InputError> {
         let (data, channels) = (&self.data, &self.channels);
         let (unit, card) = self.card(unit, crank_api_deg)?;
@@ -283,6 +286,7 @@ impl RecordTorque {
             counterbalance,
             geometry_covariance,
             load_noise_n: data.load_noise_n,
+            crank_angle_noise_deg,
             articulating_inertia_kg_m2: data.articulating_inertia_kg_m2,
             strokes_per_minute: data.strokes_per_minute,
             counterweights: data.counterweights.clone(),
@@ -366,7 +370,8 @@ pub fn record_samples(
 
 /// Analyses the load channel of the record `readings_deg` (its crank
 /// readings) came from, on the unit `id` identified from it, with the
-/// geometry's covariance carried into the peak.
+/// geometry's covariance and the readings' noise (as the beam-angle fit
+/// estimates it) carried into the peak.
 pub fn analyse_record(
     id: &Identification,
     readings_deg: &[f64],
@@ -376,7 +381,7 @@ pub fn analyse_record(
     let crank = api_crank_angles(id, &unit, readings_deg);
     let covariance = length_covariance(id);
     let mut analysed = record
-        .analyse(unit, crank, covariance)
+        .analyse(unit, crank, covariance, id.noise.map(|n| n.crank_angle_deg))
         .map_err(NotAnalysable::Input)?;
     if let (Some(fit), Some(cov)) = (analysed.analysis.counterbalance.fit.as_mut(), covariance) {
         widen_by_geometry(fit, id, readings_deg, record, cov.matrix())?;
@@ -515,6 +520,25 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
                         a.loading.loading_percent, a.loading.probability_exceeds
                     ),
                 );
+            } else if let Some(e) = [&a.peak, &a.minimum]
+                .into_iter()
+                .find(|e| e.misfit_n_m.is_some() && e.sample_net_torque_n_m.abs() > a.loading.rating_n_m)
+            {
+                // The smoothed extreme rounds a corner off: below the rating
+                // it does not clear a card whose corner lies above it.
+                quality.flag(
+                    Verdict::Questionable,
+                    format!(
+                        "The net torque turns a corner at {:.0} deg that its smoothed estimate rounds off, and the \
+                         card's sample there, {:.0} N m, exceeds the gear reducer's rating ({:.0} N m): the reducer \
+                         may be overloaded at the corner.",
+                        a.samples
+                            .get(e.sample_index)
+                            .map_or(e.crank_angle_deg, |s| s.crank_angle_deg),
+                        e.sample_net_torque_n_m,
+                        a.loading.rating_n_m
+                    ),
+                );
             }
         }
         Err(why) => quality.flag(
@@ -530,6 +554,7 @@ mod tests {
     use crate::identify::{identify_quietly, IdentifyConfig};
     use crate::model::{CrankFrame, Rotation};
     use crate::synthetic::{Noise, Synthetic};
+    use crate::torque::peak::gearbox_loading;
     use crate::torque::{load_channels, LoadModel};
 
     fn record() -> (Identification, Vec<f64>, RecordTorque) {
@@ -577,6 +602,34 @@ mod tests {
             check_finite(&a),
             Err(NotAnalysable::TooUncertain("peak's standard error"))
         );
+    }
+
+    #[test]
+    fn a_corner_above_the_rating_that_the_smoothed_peak_rounds_below_it_is_not_a_plain_success() {
+        let (id, readings, torque) = record();
+        let analysed = analyse_record(&id, &readings, &torque).unwrap();
+        let peak = analysed.analysis.peak.clone();
+        // The model's card turns a corner at its peak (a valve's).
+        assert!(peak.misfit_n_m.is_some(), "{peak:?}");
+        assert!(peak.sample_net_torque_n_m > peak.net_torque_n_m);
+        let verdict = |rating: f64| {
+            let mut r = analysed.clone();
+            r.analysis.loading = gearbox_loading(&r.analysis.peak, &r.analysis.minimum, rating);
+            let mut q = id.quality.clone();
+            grade(&mut q, &Ok(r));
+            q
+        };
+        // A rating between the estimate's interval and the corner's sample.
+        let between = 0.5 * (peak.interval_95_n_m.1 + peak.sample_net_torque_n_m);
+        assert_eq!(
+            verdict(between).verdict,
+            Verdict::Questionable,
+            "{:?}",
+            verdict(between)
+        );
+        assert!(verdict(between).reasons.iter().any(|r| r.contains("corner")));
+        let good = verdict(2.0 * peak.sample_net_torque_n_m);
+        assert!(!good.reasons.iter().any(|r| r.contains("corner")), "{good:?}");
     }
 
     #[test]
