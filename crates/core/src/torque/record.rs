@@ -520,10 +520,15 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
                         a.loading.loading_percent, a.loading.probability_exceeds
                     ),
                 );
-            } else if let Some(e) = [&a.peak, &a.minimum]
-                .into_iter()
-                .find(|e| e.misfit_n_m.is_some() && e.sample_net_torque_n_m.abs() > a.loading.rating_n_m)
-            {
+            } else if let Some(e) = [&a.peak, &a.minimum].into_iter().find(|e| {
+                // The sample's own noise, which lifts the extreme sample of
+                // a card, is allowed for at two standard deviations.
+                let noise = a
+                    .samples
+                    .get(e.sample_index)
+                    .map_or(0.0, |s| (s.torque_factor_m * a.load_noise_n).abs());
+                e.misfit_n_m.is_some() && e.sample_net_torque_n_m.abs() - 2.0 * noise > a.loading.rating_n_m
+            }) {
                 // The smoothed extreme rounds a corner off: below the rating
                 // it does not clear a card whose corner lies above it.
                 quality.flag(
@@ -619,8 +624,15 @@ mod tests {
             grade(&mut q, &Ok(r));
             q
         };
-        // A rating between the estimate's interval and the corner's sample.
-        let between = 0.5 * (peak.interval_95_n_m.1 + peak.sample_net_torque_n_m);
+        // A rating between the estimate's interval and the corner's sample
+        // less its noise.
+        let a = &analysed.analysis;
+        let noise = 2.0 * a.samples[peak.sample_index].torque_factor_m.abs() * a.load_noise_n;
+        assert!(
+            peak.sample_net_torque_n_m - noise > peak.interval_95_n_m.1,
+            "{peak:?}"
+        );
+        let between = 0.5 * (peak.interval_95_n_m.1 + peak.sample_net_torque_n_m - noise);
         assert_eq!(
             verdict(between).verdict,
             Verdict::Questionable,
