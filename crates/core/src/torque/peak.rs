@@ -362,10 +362,7 @@ impl Smoother {
     /// The smoother of a card's samples, or `None` for a card too sparse
     /// for any window to hold [`MIN_WINDOW_SAMPLES`].
     fn new(card: &Card, half_window_deg: f64) -> Option<Self> {
-        let angles = card.crank_angle_deg();
-        let mut order: Vec<usize> = (0..angles.len()).collect();
-        order.sort_by(|a, b| angles[*a].total_cmp(&angles[*b]));
-        let sorted: Vec<f64> = order.iter().map(|i| angles[*i]).collect();
+        let (order, sorted) = by_crank_angle(card);
         let h = half_window_deg;
         let range =
             |lo: f64, hi: f64| sorted.partition_point(|v| *v < lo)..sorted.partition_point(|v| *v <= hi);
@@ -546,6 +543,16 @@ impl Vertex {
     }
 }
 
+/// The card's samples in order of crank angle, and their angles (deg, in
+/// [0, 360)).
+fn by_crank_angle(card: &Card) -> (Vec<usize>, Vec<f64>) {
+    let angles = card.crank_angle_deg();
+    let mut order: Vec<usize> = (0..angles.len()).collect();
+    order.sort_by(|a, b| angles[*a].total_cmp(&angles[*b]));
+    let sorted = order.iter().map(|i| angles[*i]).collect();
+    (order, sorted)
+}
+
 /// Every sample's own torque variance (N m)^2: the load channel's noise
 /// and the crank-angle reading's (see [`CrankAngleNoise`]), both through
 /// the torque factor. The load's slope is the chord between the samples
@@ -557,17 +564,15 @@ fn sample_variances(card: &Card, samples: &[TorqueSample], uncertainty: &TorqueU
         .crank_angle_noise
         .filter(|n| n.std_dev_deg > 0.0 && samples.len() >= 3)
         .map(|n| {
-            let angles = card.crank_angle_deg();
             let loads = card.load_n();
-            let turn = |i: usize| angles[i].rem_euclid(360.0);
-            let mut order: Vec<usize> = (0..angles.len()).collect();
-            order.sort_by(|a, b| turn(*a).total_cmp(&turn(*b)));
+            let (order, sorted) = by_crank_angle(card);
             let count = order.len();
             let m = ((count as f64 * SLOPE_SPAN).round() as usize).clamp(1, (count - 1) / 2);
             let mut out = vec![0.0; count];
             for k in 0..count {
-                let (lo, hi) = (order[(k + count - m) % count], order[(k + m) % count]);
-                let span = (turn(hi) - turn(lo)).rem_euclid(360.0);
+                let (a, b) = ((k + count - m) % count, (k + m) % count);
+                let (lo, hi) = (order[a], order[b]);
+                let span = (sorted[b] - sorted[a]).rem_euclid(360.0);
                 let w = if span > 0.0 {
                     (loads[hi] - loads[lo]) / span
                 } else {
