@@ -361,8 +361,8 @@ struct Smoother {
 impl Smoother {
     /// The smoother of a card's samples, or `None` for a card too sparse
     /// for any window to hold [`MIN_WINDOW_SAMPLES`].
-    fn new(card: &Card, half_window_deg: f64) -> Option<Self> {
-        let (order, sorted) = by_crank_angle(card);
+    fn new(by_angle: &ByCrankAngle, half_window_deg: f64) -> Option<Self> {
+        let ByCrankAngle { order, sorted } = by_angle;
         let h = half_window_deg;
         let range =
             |lo: f64, hi: f64| sorted.partition_point(|v| *v < lo)..sorted.partition_point(|v| *v <= hi);
@@ -481,9 +481,11 @@ impl Smoother {
         Some(Vertex {
             angle_deg: (centre + z * h).rem_euclid(360.0),
             weights,
-            residuals,
-            window,
-            inverse: inv,
+            fit: WindowFit {
+                residuals,
+                window,
+                inverse: inv,
+            },
         })
     }
 
@@ -510,6 +512,12 @@ struct Vertex {
     angle_deg: f64,
     /// The weights `c_j` of its value `sum c_j T_j`.
     weights: Vec<(usize, f64)>,
+    /// How well the quadratic fits.
+    fit: WindowFit,
+}
+
+/// A window's quadratic against its samples.
+struct WindowFit {
     /// The residuals' sum of squares (N m)^2.
     residuals: f64,
     /// The window's samples and their scaled offsets.
@@ -518,7 +526,7 @@ struct Vertex {
     inverse: Matrix3<f64>,
 }
 
-impl Vertex {
+impl WindowFit {
     /// The root-mean-square misfit (N m) of a quadratic that does not fit
     /// the window's samples as well as their noise allows: the residuals
     /// beyond three standard deviations of their chi-square expectation
@@ -543,14 +551,23 @@ impl Vertex {
     }
 }
 
-/// The card's samples in order of crank angle, and their angles (deg, in
-/// [0, 360)).
-fn by_crank_angle(card: &Card) -> (Vec<usize>, Vec<f64>) {
-    let angles = card.crank_angle_deg();
-    let mut order: Vec<usize> = (0..angles.len()).collect();
-    order.sort_by(|a, b| angles[*a].total_cmp(&angles[*b]));
-    let sorted = order.iter().map(|i| angles[*i]).collect();
-    (order, sorted)
+/// A card's samples in order of crank angle, sorted once for the
+/// smoothing and the load's slope.
+struct ByCrankAngle {
+    /// The samples' indices in order.
+    order: Vec<usize>,
+    /// Their angles (deg, in [0, 360)).
+    sorted: Vec<f64>,
+}
+
+impl ByCrankAngle {
+    fn of(card: &Card) -> Self {
+        let angles = card.crank_angle_deg();
+        let mut order: Vec<usize> = (0..angles.len()).collect();
+        order.sort_by(|a, b| angles[*a].total_cmp(&angles[*b]));
+        let sorted = order.iter().map(|i| angles[*i]).collect();
+        ByCrankAngle { order, sorted }
+    }
 }
 
 /// Every sample's own torque variance (N m)^2: the load channel's noise
@@ -558,14 +575,19 @@ fn by_crank_angle(card: &Card) -> (Vec<usize>, Vec<f64>) {
 /// the torque factor. The load's slope is the chord between the samples
 /// [`SLOPE_SPAN`] of the card away in crank angle on either side, long
 /// enough that the load's noise hardly adds to it.
-fn sample_variances(card: &Card, samples: &[TorqueSample], uncertainty: &TorqueUncertainty) -> Vec<f64> {
+fn sample_variances(
+    card: &Card,
+    by_angle: &ByCrankAngle,
+    samples: &[TorqueSample],
+    uncertainty: &TorqueUncertainty,
+) -> Vec<f64> {
     let load = uncertainty.load_noise_n.powi(2);
     let slope = uncertainty
         .crank_angle_noise
         .filter(|n| n.std_dev_deg > 0.0 && samples.len() >= 3)
         .map(|n| {
             let loads = card.load_n();
-            let (order, sorted) = by_crank_angle(card);
+            let ByCrankAngle { order, sorted } = by_angle;
             let count = order.len();
             let m = ((count as f64 * SLOPE_SPAN).round() as usize).clamp(1, (count - 1) / 2);
             let mut out = vec![0.0; count];
@@ -659,7 +681,8 @@ pub fn extremes(
     // the quadratic that measures them, so that where a bump is measured
     // hardly depends on the noise it is measured in: a window placed where
     // the noise happens to be high would lift the estimate.
-    let smoother = Smoother::new(card, LOCATE_HALF_WINDOW_DEG);
+    let by_angle = ByCrankAngle::of(card);
+    let smoother = Smoother::new(&by_angle, LOCATE_HALF_WINDOW_DEG);
     let observed = match &smoother {
         Some(s) => s.smooth(&torque),
         None => torque.clone(),
@@ -667,17 +690,17 @@ pub fn extremes(
     let gradients = uncertainty
         .geometry
         .map(|_| torque_factor_gradients(unit, card.crank_angle_deg()));
-    let variances = sample_variances(card, samples, uncertainty);
+    let variances = sample_variances(card, &by_angle, samples, uncertainty);
     // A bump's estimate: the vertex of the narrow window's quadratic about
     // the smoothed curve's top.
     let bump = |at: usize, sign: f64| {
-        let (angle, weights, misfit) = match &smoother {
+        let (angle, weights, fit) = match &smoother {
             Some(s) => match s.vertex(&torque, s.angles[at], sign, PEAK_HALF_WINDOW_DEG) {
-                Some(v) => {
-                    let value: f64 = v.weights.iter().map(|(j, c)| c * torque[*j]).sum();
-                    let misfit = v.misfit(&variances, value.abs());
-                    (v.angle_deg, v.weights, misfit)
-                }
+                Some(Vertex {
+                    angle_deg,
+                    weights,
+                    fit,
+                }) => (angle_deg, weights, Some(fit)),
                 None => (s.angles[at], s.weights(at).collect(), None),
             },
             None => (samples[at].crank_angle_deg, vec![(at, 1.0)], None),
@@ -691,6 +714,7 @@ pub fn extremes(
             uncertainty,
         );
         let value: f64 = weights.iter().map(|(j, c)| c * torque[*j]).sum();
+        let misfit = fit.and_then(|f| f.misfit(&variances, value.abs()));
         (
             Bump {
                 crank_angle_deg: angle,
@@ -1128,7 +1152,7 @@ mod tests {
             }),
             ..quiet()
         };
-        let variances = sample_variances(&card, &samples, &with);
+        let variances = sample_variances(&card, &ByCrankAngle::of(&card), &samples, &with);
         for (v, s) in variances.iter().zip(&samples) {
             // dW/dtheta of the smooth card, per degree.
             let h = 1e-4;

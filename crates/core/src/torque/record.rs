@@ -520,28 +520,24 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
                         a.loading.loading_percent, a.loading.probability_exceeds
                     ),
                 );
-            } else if let Some(e) = [&a.peak, &a.minimum].into_iter().find(|e| {
+            } else if let Some((e, angle)) = [&a.peak, &a.minimum].into_iter().find_map(|e| {
                 // The sample's own noise, which lifts the extreme sample of
                 // a card, is allowed for at two standard deviations.
-                let noise = a
-                    .samples
-                    .get(e.sample_index)
-                    .map_or(0.0, |s| (s.torque_factor_m * a.load_noise_n).abs());
-                e.misfit_n_m.is_some() && e.sample_net_torque_n_m.abs() - 2.0 * noise > a.loading.rating_n_m
+                let sample = a.samples.get(e.sample_index);
+                let noise = sample.map_or(0.0, |s| (s.torque_factor_m * a.load_noise_n).abs());
+                let above = e.sample_net_torque_n_m.abs() - 2.0 * noise > a.loading.rating_n_m;
+                (e.misfit_n_m.is_some() && above)
+                    .then(|| (e, sample.map_or(e.crank_angle_deg, |s| s.crank_angle_deg)))
             }) {
                 // The smoothed extreme rounds a corner off: below the rating
                 // it does not clear a card whose corner lies above it.
                 quality.flag(
                     Verdict::Questionable,
                     format!(
-                        "The net torque turns a corner at {:.0} deg that its smoothed estimate rounds off, and the \
-                         card's sample there, {:.0} N m, exceeds the gear reducer's rating ({:.0} N m): the reducer \
-                         may be overloaded at the corner.",
-                        a.samples
-                            .get(e.sample_index)
-                            .map_or(e.crank_angle_deg, |s| s.crank_angle_deg),
-                        e.sample_net_torque_n_m,
-                        a.loading.rating_n_m
+                        "The net torque turns a corner at {angle:.0} deg that its smoothed estimate rounds off, and \
+                         the card's sample there, {:.0} N m, exceeds the gear reducer's rating ({:.0} N m): the \
+                         reducer may be overloaded at the corner.",
+                        e.sample_net_torque_n_m, a.loading.rating_n_m
                     ),
                 );
             }
