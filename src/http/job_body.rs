@@ -229,7 +229,9 @@ pub(crate) fn set(object: &mut Map<String, Value>, place: Place, value: Value) {
             &option
         }
     };
-    let (last, parents) = path.split_last().expect("a query field has a path");
+    let Some((last, parents)) = path.split_last() else {
+        return;
+    };
     let mut at = object;
     for p in parents {
         let entry = at
@@ -239,12 +241,12 @@ pub(crate) fn set(object: &mut Map<String, Value>, place: Place, value: Value) {
         if entry.is_null() {
             *entry = Value::Object(Map::new());
         }
-        if !entry.is_object() {
-            // A body whose `options` is not an object: the typed pass names
-            // it; the query value has nowhere to go.
+        // A body whose `options` is not an object: the typed pass names
+        // it; the query value has nowhere to go.
+        let Some(object) = entry.as_object_mut() else {
             return;
-        }
-        at = entry.as_object_mut().expect("checked to be an object");
+        };
+        at = object;
     }
     at.insert(last.to_string(), value);
 }

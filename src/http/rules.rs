@@ -440,7 +440,9 @@ fn whole_numbers(lo: u64, hi: u64) -> String {
         let Some((&a0, a_rest)) = a.split_first() else {
             return vec![String::new()];
         };
-        let (&b0, b_rest) = b.split_first().expect("of the same length");
+        let Some((&b0, b_rest)) = b.split_first() else {
+            return vec![String::new()];
+        };
         let n = a_rest.len();
         let prefixed = |d: u8, rest: Vec<String>| {
             rest.into_iter()

@@ -679,6 +679,7 @@ pub fn failure(e: &IdentifyError) -> JobFailure {
         IdentifyError::DegenerateScale(_) => JobErrorCode::DegenerateScale,
         IdentifyError::Config(_) | IdentifyError::TooMuchWork(_) => JobErrorCode::InvalidSettings,
         IdentifyError::Cancelled => JobErrorCode::Shutdown,
+        IdentifyError::Internal(_) => JobErrorCode::Internal,
     };
     JobFailure::new(code, e.to_string())
 }

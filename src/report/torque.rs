@@ -227,13 +227,11 @@ fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis) -> Result<(), Plo
 /// (a jump of more than half a turn), so that no line is drawn across the
 /// panel from 360 deg back to 0.
 fn turns_of(points: impl Iterator<Item = (f64, f64)>) -> Vec<Vec<(f64, f64)>> {
-    let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
     for p in points.filter(|p| p.0.is_finite() && p.1.is_finite()) {
-        let current = out.last_mut().expect("one path at least");
-        if current.last().is_some_and(|q| (p.0 - q.0).abs() > 180.0) {
-            out.push(vec![p]);
-        } else {
-            current.push(p);
+        match out.last_mut() {
+            Some(current) if current.last().is_none_or(|q| (p.0 - q.0).abs() <= 180.0) => current.push(p),
+            _ => out.push(vec![p]),
         }
     }
     out.retain(|p| p.len() > 1);

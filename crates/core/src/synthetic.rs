@@ -259,11 +259,13 @@ impl Synthetic {
         let k = self.check()?;
         let n = self.samples;
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let normal = |sd: f64| Normal::new(0.0, sd).expect("sd checked finite and >= 0");
+        let normal = |field: &'static str, sd: f64| {
+            Normal::new(0.0, sd).map_err(|_| InputError::new(field, "must be a finite number of at least 0"))
+        };
         let (nt, np, ns) = (
-            normal(self.noise.beam_angle_deg),
-            normal(self.noise.crank_angle_deg),
-            normal(self.noise.displacement_m),
+            normal("noise.beam_angle_deg", self.noise.beam_angle_deg)?,
+            normal("noise.crank_angle_deg", self.noise.crank_angle_deg)?,
+            normal("noise.displacement_m", self.noise.displacement_m)?,
         );
         let motion = self.motion(k);
         let tilt = self.tilt.beam_sign(self.class);

@@ -341,10 +341,7 @@ fn why_cell_count(
         }
     }
     let counts = separators_outside_quotes(raw.as_bytes());
-    let own = Separator::ALL
-        .iter()
-        .position(|s| *s == separator)
-        .expect("one of ALL");
+    let own = Separator::ALL.iter().position(|s| *s == separator)?;
     if counts[own] == 0 {
         let other = Separator::ALL
             .into_iter()

@@ -86,6 +86,8 @@ struct Reading {
     beam_sign: f64,
     rotation: Rotation,
     bdc0: f64,
+    /// Index of this sign's [`Signed`] among those fitted.
+    signed: usize,
 }
 
 /// Everything about one sign of the tilt that the readings of that sign
@@ -173,29 +175,37 @@ pub(super) fn run(
         .is_none()
         .then(|| field_defaults::SHIFT_LIMIT_DEG.to_radians());
     let sub = spread_in_phase(reading, config.subsample());
+    // Each reading points at its sign's shared fit by index, so that a
+    // record whose declarations leave one sign only (a Class I unit
+    // declared with the horsehead's side known from displacement, say)
+    // never asks for the other.
     let mut signed: Vec<(f64, Signed)> = Vec::new();
-    for (sign, _) in &candidates_of_reading {
-        if signed.iter().all(|(s, _)| s != sign) {
-            let one = Signed::new(*sign, tilt, reading, &sub).ok_or(IdentifyError::StrokeDetection)?;
-            signed.push((*sign, one));
-        }
-    }
-    let of_sign = |sign: f64| -> &Signed { &signed.iter().find(|(s, _)| *s == sign).expect("fitted").1 };
-    let readings: Vec<Reading> = candidates_of_reading
-        .iter()
-        .map(|(sign, rotation)| Reading {
+    let mut readings: Vec<Reading> = Vec::with_capacity(candidates_of_reading.len());
+    for (sign, rotation) in &candidates_of_reading {
+        let index = match signed.iter().position(|(s, _)| s == sign) {
+            Some(i) => i,
+            None => {
+                let one = Signed::new(*sign, tilt, reading, &sub).ok_or(IdentifyError::StrokeDetection)?;
+                signed.push((*sign, one));
+                signed.len() - 1
+            }
+        };
+        readings.push(Reading {
             beam_sign: *sign,
             rotation: *rotation,
-            bdc0: fixed_bdc.unwrap_or(of_sign(*sign).harmonic.bdc_reading_deg()),
-        })
-        .collect();
+            bdc0: fixed_bdc.unwrap_or(signed[index].1.harmonic.bdc_reading_deg()),
+            signed: index,
+        });
+    }
+    let signed: Vec<Signed> = signed.into_iter().map(|(_, one)| one).collect();
+    let of = |r: &Reading| -> &Signed { &signed[r.signed] };
     let solver = config.algorithm().solver();
 
     // A linkage that fits must follow the data as closely as a smooth curve
     // does; a run of the global stage that ends in another basin does not,
     // and is run again from a fresh stream.
-    let fits = |c: &Candidate, sign: f64| {
-        let reference = of_sign(sign).harmonic.residual_scale_deg();
+    let fits = |c: &Candidate, r: &Reading| {
+        let reference = of(r).harmonic.residual_scale_deg();
         c.pre
             .as_ref()
             .is_some_and(|f| f.residual_scale_deg() <= FIT_FACTOR * reference + FIT_FLOOR_DEG)
@@ -209,20 +219,23 @@ pub(super) fn run(
     // that puts its sharper extreme on top is fitted first, and a reading
     // of the other sign can be given up early once one of this sign fits.
     // The order only saves time: each reading keeps its own stream.
-    let likelier = {
-        let (top, bottom) = of_sign(1.0).harmonic.extreme_curvatures();
-        if top >= bottom {
-            1.0
-        } else {
-            -1.0
+    let likelier = match readings.iter().find(|r| r.beam_sign > 0.0) {
+        Some(r) => {
+            let (top, bottom) = of(r).harmonic.extreme_curvatures();
+            if top >= bottom {
+                1.0
+            } else {
+                -1.0
+            }
         }
+        None => -1.0,
     };
     let mut order: Vec<usize> = (0..readings.len()).collect();
     order.sort_by_key(|&k| readings[k].beam_sign != likelier);
     for attempt in 0..config.max_runs() {
         for &k in &order {
             let r = &readings[k];
-            if candidates[k].as_ref().is_some_and(|c| fits(c, r.beam_sign)) {
+            if candidates[k].as_ref().is_some_and(|c| fits(c, r)) {
                 continue;
             }
             // A reading of another sign that fits: its convergence is what
@@ -231,11 +244,11 @@ pub(super) fn run(
                 .iter()
                 .zip(&readings)
                 .filter(|(c, other)| {
-                    other.beam_sign != r.beam_sign && c.as_ref().is_some_and(|c| fits(c, other.beam_sign))
+                    other.beam_sign != r.beam_sign && c.as_ref().is_some_and(|c| fits(c, other))
                 })
                 .filter_map(|(c, _)| c.as_ref().map(|c| c.global.history.clone()))
                 .next();
-            let sd = of_sign(r.beam_sign);
+            let sd = of(r);
             let frame0 = CrankFrame::new(r.bdc0, r.rotation);
             let phi_sub: Vec<f64> = sub.iter().map(|&i| frame0.to_paper(reading[i])).collect();
             let objective: Box<dyn ShiftedObjective> = match config.global_objective() {
@@ -332,7 +345,7 @@ pub(super) fn run(
         if candidates
             .iter()
             .zip(&readings)
-            .any(|(c, r)| c.as_ref().is_some_and(|c| fits(c, r.beam_sign)))
+            .any(|(c, r)| c.as_ref().is_some_and(|c| fits(c, r)))
         {
             break;
         }
@@ -343,7 +356,7 @@ pub(super) fn run(
         .filter_map(|(r, c)| c.map(|c| (r, c)))
         .collect();
     let finish = |r: &Reading, c: &Candidate| -> Option<BeamFit> {
-        let beam_data = &of_sign(r.beam_sign).beam_data;
+        let beam_data = &of(r).beam_data;
         match (&c.pre, config.refine()) {
             (Some(pre), true) => beam_fit::fit(beam_data, &pre.as_start()),
             (_, true) => beam_fit::fit(
@@ -360,6 +373,9 @@ pub(super) fn run(
     // Rank by the subsample fits; fit the leader on every sample, and each
     // other reading too unless the subsample already puts it far behind.
     ranked.sort_by(|a, b| nll(&a.1.pre).total_cmp(&nll(&b.1.pre)));
+    if ranked.is_empty() {
+        return Err(IdentifyError::Internal("no reading of the record was fitted by the global stage"));
+    }
     let scale_up = n as f64 / sub.len() as f64;
     let lead_pre = nll(&ranked[0].1.pre);
     ranked[0].1.fit = finish(&ranked[0].0, &ranked[0].1);
@@ -394,7 +410,7 @@ pub(super) fn run(
     let rotation_margin = margin_over(&|r| r.beam_sign == lead_sign && r.rotation != lead_rotation);
     let sign_margin = margin_over(&|r| r.beam_sign != lead_sign);
     let (chosen_reading, mut chosen) = ranked.swap_remove(0);
-    let sd = of_sign(chosen_reading.beam_sign);
+    let sd = of(&chosen_reading);
     let beam = &sd.beam;
     let (mut linkage, mut frame) = match &chosen.fit {
         Some(f) => (f.linkage, f.frame),

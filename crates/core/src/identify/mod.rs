@@ -172,6 +172,10 @@ pub enum IdentifyError {
     /// The settings allow too many model evaluations on this record.
     #[error("{0}")]
     TooMuchWork(#[from] TooMuchWork),
+    /// A state the procedure holds impossible was reached: named, so that
+    /// it is reported (and can be fixed) rather than panicking a worker.
+    #[error("internal inconsistency of the identification: {0}")]
+    Internal(&'static str),
 }
 
 /// Runs the procedure of `config`'s preset on one record. The observer sees

@@ -120,7 +120,9 @@ pub(super) fn run(
             break;
         }
     }
-    let (_, report) = best.expect("at least one run is made");
+    let Some((_, report)) = best else {
+        return Err(IdentifyError::Internal("no run of the global stage was made"));
+    };
     let x = &report.best_position;
     let raw = Linkage::from_vector([x[0], x[1], x[2], x[3], x[4]]);
     if raw.crank_radius.is_nan() || raw.crank_radius <= 1e-9 {

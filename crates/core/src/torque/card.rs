@@ -311,7 +311,7 @@ impl Card {
     /// step's rate where the first sample closes it.
     pub fn path_end_time_s(&self) -> Option<f64> {
         let t = self.time_s.as_ref()?;
-        let end = self.path.last().expect("a path has two points at least");
+        let end = self.path.last()?;
         if !self.closed {
             return Some(self.at(end, t));
         }

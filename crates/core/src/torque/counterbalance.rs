@@ -376,7 +376,9 @@ fn active(samples: &[TorqueSample], counterbalance: &Counterbalance, m: f64, rig
                 }
             }
         })
-        .expect("a card has samples")
+        // A card has samples; an empty one would have no line, and the
+        // flat zero line is its maximum.
+        .unwrap_or((0.0, 0.0))
 }
 
 /// The ideal counterbalance.

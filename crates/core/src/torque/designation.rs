@@ -252,7 +252,7 @@ impl fmt::Display for Designation {
             .iter()
             .find(|(_, t)| *t == self.unit_type)
             .map(|(l, _)| *l)
-            .expect("every designated type has a letter");
+            .ok_or(fmt::Error)?;
         write!(
             f,
             "{letter}-{}{}-{}-{}",

@@ -730,9 +730,15 @@ pub fn extremes(
         let sign = kind.sign();
         let g = observed.len();
         let value = |i: usize| sign * observed[i % g];
-        let index = (0..torque.len())
-            .max_by(|a, b| (sign * torque[*a]).total_cmp(&(sign * torque[*b])))
-            .expect("a card has samples");
+        // The last of the largest samples (a card has at least
+        // MIN_CARD_SAMPLES, so there is one).
+        let index = (0..torque.len()).fold(0, |best, i| {
+            if (sign * torque[i]).total_cmp(&(sign * torque[best])).is_ge() {
+                i
+            } else {
+                best
+            }
+        });
         // The bumps: local extremes of the smoothed curve around the
         // circle; on a card too sparse to smooth, the extreme sample alone.
         let mut tops: Vec<usize> = match &smoother {
