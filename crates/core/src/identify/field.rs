@@ -374,7 +374,9 @@ pub(super) fn run(
     // other reading too unless the subsample already puts it far behind.
     ranked.sort_by(|a, b| nll(&a.1.pre).total_cmp(&nll(&b.1.pre)));
     if ranked.is_empty() {
-        return Err(IdentifyError::Internal("no reading of the record was fitted by the global stage"));
+        return Err(IdentifyError::Internal(
+            "no reading of the record was fitted by the global stage",
+        ));
     }
     let scale_up = n as f64 / sub.len() as f64;
     let lead_pre = nll(&ranked[0].1.pre);
@@ -454,30 +456,12 @@ pub(super) fn run(
     }
 
     // A declared reading at the bottom not yet used as the offset is held
-    // to now: the offset that puts the bottom at the declared reading,
-    // with the lengths refitted, until the bottom stops moving.
+    // to now (see `hold_bottom`).
     if let (Some(declared), None) = (spec.bdc_reading_deg, fixed_bdc) {
-        for _ in 0..3 {
-            let bottom = Kinematics::new(linkage).map_or(0.0, |k| bottom_crank_angle(&k, class));
-            let offset = declared - frame.rotation.sign() * bottom.to_degrees();
-            let start = FitStart {
-                linkage,
-                frame: CrankFrame::new(offset, frame.rotation),
-                offset_free: false,
-            };
-            let refit = if config.refine() {
-                beam_fit::fit(&sd.beam_data, &start)
-            } else {
-                beam_fit::assess(&sd.beam_data, &linkage, &start.frame)
-            };
-            let Some(refit) = refit else { break };
-            let moved = reading_distance(refit.frame.bdc_reading_deg, frame.bdc_reading_deg);
-            linkage = refit.linkage;
-            frame = refit.frame;
-            chosen.fit = Some(refit);
-            if moved < 1e-9 {
-                break;
-            }
+        if let Some(held) = hold_bottom(&sd.beam_data, config.refine(), declared, class, (linkage, frame)) {
+            linkage = held.linkage;
+            frame = held.frame;
+            chosen.fit = Some(held);
         }
     }
 
@@ -569,6 +553,78 @@ pub(super) fn run(
         strokes_detected: data.stroke().is_none(),
         turns: data.turns(),
     })
+}
+
+/// Most refits made to hold a declared bottom reading.
+const HOLD_STEPS: usize = 12;
+
+/// The signed difference `a - b` of two readings (deg), in [-180, 180).
+fn reading_difference(a: f64, b: f64) -> f64 {
+    (a - b + 180.0).rem_euclid(360.0) - 180.0
+}
+
+/// The fit whose offset puts the horsehead's bottom at the `declared`
+/// reading, the lengths refitted at that offset (`refine`, else only
+/// assessed), from the free fit `(linkage, frame)`: a root of
+/// `g(o) = declared - s bottom(L(o)) - o`, L(o) the lengths fitted at the
+/// offset o, by the secant method. The bottom is the four-bar's phi = 0
+/// on a Class I unit, so one step lands on it; on a Class III unit it is
+/// the four-bar's top dead centre, which moves with the lengths faster
+/// than a refit moves them back, so that the plain iteration
+/// `o <- declared - s bottom(L(o))` runs away from the root. `None` when
+/// no refit assembles.
+fn hold_bottom(
+    data: &BeamData,
+    refine: bool,
+    declared: f64,
+    class: LeverClass,
+    (linkage, frame): (Linkage, CrankFrame),
+) -> Option<BeamFit> {
+    let rotation = frame.rotation;
+    let gap = |l: &Linkage, offset: f64| {
+        let bottom = Kinematics::new(*l).map_or(0.0, |k| bottom_crank_angle(&k, class));
+        reading_difference(declared - rotation.sign() * bottom.to_degrees(), offset)
+    };
+    let mut before = (frame.bdc_reading_deg, gap(&linkage, frame.bdc_reading_deg));
+    let mut at = before;
+    let mut current = linkage;
+    let mut best: Option<(f64, BeamFit)> = None;
+    for step in 0..HOLD_STEPS {
+        let slope = (at.1 - before.1) / reading_difference(at.0, before.0);
+        let offset = if step > 0 && slope.is_finite() && slope.abs() > 1e-12 && at.1 != 0.0 {
+            // The secant's root of g.
+            at.0 - at.1 / slope
+        } else {
+            at.0 + at.1
+        }
+        .rem_euclid(360.0);
+        let start = CrankFrame::new(offset, rotation);
+        let refit = if refine {
+            beam_fit::fit(
+                data,
+                &FitStart {
+                    linkage: current,
+                    frame: start,
+                    offset_free: false,
+                },
+            )
+        } else {
+            beam_fit::assess(data, &current, &start)
+        };
+        let Some(refit) = refit else { break };
+        let moved = reading_distance(offset, at.0);
+        let g = gap(&refit.linkage, offset);
+        current = refit.linkage;
+        before = at;
+        at = (offset, g);
+        if best.as_ref().is_none_or(|(b, _)| g.abs() <= *b) {
+            best = Some((g.abs(), refit));
+        }
+        if moved < 1e-9 {
+            break;
+        }
+    }
+    best.map(|(_, fit)| fit)
 }
 
 /// L_A from displacement by `method` (eq 14 read forwards): S against the

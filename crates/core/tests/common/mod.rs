@@ -3,6 +3,7 @@
 
 #![allow(dead_code)]
 
+pub mod declarations;
 pub mod fleet;
 
 use bpu_ssp_core::identify::Identification;
