@@ -176,3 +176,37 @@ async fn the_kinematics_of_a_mark_ii_rise_on_its_long_upstroke_with_a_positive_t
     assert_error(r, 422, "invalid_field", Some("unit_class")).await;
     app.stop().await;
 }
+
+/// The record a user met: a Class I unit declared `conventional`, its tilt
+/// sent horsehead-up and undeclared, with displacement, one turn, the
+/// readings decreasing (the sensor counts clockwise). The declarations and
+/// the displacement leave one sign of the tilt: the job succeeds with it.
+#[tokio::test]
+async fn a_conventional_unit_declared_so_and_read_horsehead_up_with_displacement_succeeds() {
+    let app = spawn_app().await;
+    let mut body = app
+        .simulate(json!({
+            "ssp": table1(), "beam_angle_positive": "horsehead_up", "samples": 511,
+            "crank_angle_at_bdc_deg": 40, "rotation": "clockwise",
+            "noise": {"beam_angle_deg": 0.05, "crank_angle_deg": 0.2, "displacement_m": 0.005}, "seed": 4
+        }))
+        .await;
+    // The sensor counts against the rotation: its readings decrease.
+    let readings: Vec<f64> = body["cycle"]["crank_angle_deg"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| (360.0 - c.as_f64().unwrap()).rem_euclid(360.0))
+        .collect();
+    assert!((readings[1] - readings[0]).rem_euclid(360.0) > 180.0, "readings decrease");
+    body["cycle"]["crank_angle_deg"] = json!(readings);
+    body["unit_class"] = json!("conventional");
+    let r = identified(&app, &body).await;
+    assert_eq!(r["lever_class"], "I", "{r}");
+    assert_eq!(r["lever_class_source"], "declared");
+    assert_eq!(r["beam_angle_positive"], "horsehead_up");
+    assert_eq!(r["quality"], "good", "{}", r["warnings"]);
+    let l = r["ssp"]["link_length_m"].as_f64().unwrap();
+    assert!((l - 3.4).abs() / 3.4 < 0.01, "{l}");
+    app.stop().await;
+}
