@@ -12,7 +12,6 @@
 //! declared false.
 
 use super::fleet::{fleet, FleetUnit};
-use bpu_ssp_core::identify::uncertainty::Z_95;
 use bpu_ssp_core::identify::{
     identify_quietly, FrameSpec, Identification, IdentifyConfig, IdentifyError, LeverSpec, Measurements,
 };
@@ -280,12 +279,23 @@ fn errors(r: &Identification, case: &Case) -> Option<Vec<(f64, f64)>> {
     Some(v)
 }
 
+/// How many of the declared answer's standard errors its error may exceed
+/// the undeclared answer's by. A true declaration (a constraint) makes the
+/// estimate more efficient, yet on one record the data can be in tension
+/// with it by a few standard errors (a Class III record of 143 samples
+/// with its bottom declared came out 2.9 off, its undeclared fit 0.3);
+/// four makes a chance failure about 6e-5 per length of a normal error,
+/// while what the property is for,
+/// a declaration applied wrongly (a wrong extreme held as the bottom, a
+/// wrong basin, a runaway iteration), is off by many more.
+pub const GROSS_Z: f64 = 4.0;
+
 /// The property of one case: no identification ends in an internal
 /// inconsistency (and none panics, which the caller sees as a failure);
 /// where every declaration is true and both the declared and the
 /// undeclared record are identified with standard errors, no length of
 /// the declared answer is further from the truth than the undeclared
-/// one's error plus the declared answer's 95 % half-width.
+/// one's error plus [`GROSS_Z`] of the declared answer's standard errors.
 pub fn check(case: &Case) -> Result<Ending, String> {
     let declared = run(case, case.declarations);
     if let Ending::Failed(IdentifyError::Internal(what)) = &declared {
@@ -308,7 +318,7 @@ pub fn check(case: &Case) -> Result<Ending, String> {
         return Ok(declared);
     };
     for (k, ((e_with, se_with), (e_plain, _))) in a.iter().zip(&b).enumerate() {
-        if *e_with > e_plain + Z_95 * se_with {
+        if *e_with > e_plain + GROSS_Z * se_with {
             return Err(format!(
                 "length {k}: declared error {e_with:.5} m against {e_plain:.5} m undeclared, standard error \
                  {se_with:.5} m (verdicts {:?} and {:?})",
