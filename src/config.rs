@@ -37,6 +37,11 @@ pub const DEFAULT_LEASE: &str = "15s";
 /// stalled client holds a connection this long at most before it has
 /// asked anything.
 pub const DEFAULT_HEADER_READ_TIMEOUT_SECS: u64 = 10;
+/// Default time a client has to send a request's body once its headers
+/// are in (s): a 4 MiB body (the default --max-body-bytes) arrives in that
+/// time at 1.2 Mbit/s, and a client that trickles its body is shed after
+/// as long.
+pub const DEFAULT_BODY_READ_TIMEOUT_SECS: u64 = 30;
 /// Default most open connections: far more than the clients of a SCADA
 /// platform keep open, and few enough that a flood of idle connections
 /// cannot exhaust the process's open files (each is one).
@@ -190,6 +195,13 @@ pub struct ServeArgs {
     #[arg(long, env = "BPU_SSP_HEADER_READ_TIMEOUT_SECS", default_value_t = DEFAULT_HEADER_READ_TIMEOUT_SECS,
           value_parser = clap::value_parser!(u64).range(1..=3600), global = true)]
     pub header_read_timeout_secs: u64,
+    /// Seconds a client has to send a request's whole body, from the moment
+    /// its headers have arrived; then the request is answered 408
+    /// `request_timeout` (nothing is stored) and the connection is closed.
+    /// Sheds clients that send their headers and then trickle the body.
+    #[arg(long, env = "BPU_SSP_BODY_READ_TIMEOUT_SECS", default_value_t = DEFAULT_BODY_READ_TIMEOUT_SECS,
+          value_parser = clap::value_parser!(u64).range(1..=3600), global = true)]
+    pub body_read_timeout_secs: u64,
     /// Most connections open at once; a connection beyond it is answered
     /// 503 `too_many_connections` and closed. Keep it under the process's
     /// open-file limit (`ulimit -n`).
@@ -250,6 +262,8 @@ pub struct ServiceConfig {
     pub cors_allow_origins: Vec<CorsOrigin>,
     /// Time a client has to send a request's headers.
     pub header_read_timeout: Duration,
+    /// Time a client has to send a request's body after its headers.
+    pub body_read_timeout: Duration,
     /// Most connections open at once.
     pub max_connections: usize,
     /// The secret callbacks are signed with; none: jobs with a callback are
@@ -275,6 +289,7 @@ impl Default for ServiceConfig {
             admin_api_keys: Vec::new(),
             cors_allow_origins: Vec::new(),
             header_read_timeout: Duration::from_secs(DEFAULT_HEADER_READ_TIMEOUT_SECS),
+            body_read_timeout: Duration::from_secs(DEFAULT_BODY_READ_TIMEOUT_SECS),
             max_connections: DEFAULT_MAX_CONNECTIONS,
             callback_secret: None,
             allow_private_callbacks: false,
@@ -306,6 +321,7 @@ impl From<&ServeArgs> for ServiceConfig {
             admin_api_keys: a.admin_api_keys.clone(),
             cors_allow_origins: a.cors_allow_origins.clone(),
             header_read_timeout: Duration::from_secs(a.header_read_timeout_secs),
+            body_read_timeout: Duration::from_secs(a.body_read_timeout_secs),
             max_connections: a.max_connections,
             callback_secret: a.callback_secret.clone(),
             allow_private_callbacks: a.allow_private_callbacks,
@@ -468,6 +484,23 @@ mod tests {
             assert!(
                 Cli::try_parse_from(["bpu-ssp", bad[0], bad[1]]).is_err(),
                 "{bad:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_body_timeout_defaults_to_30_s_and_takes_1_to_3600_s() {
+        let c = ServiceConfig::from(&Cli::try_parse_from(["bpu-ssp"]).unwrap().serve);
+        assert_eq!(c.body_read_timeout, Duration::from_secs(30));
+        let cli = Cli::try_parse_from(["bpu-ssp", "--body-read-timeout-secs", "2"]).unwrap();
+        assert_eq!(
+            ServiceConfig::from(&cli.serve).body_read_timeout,
+            Duration::from_secs(2)
+        );
+        for bad in ["0", "3601", "1.5"] {
+            assert!(
+                Cli::try_parse_from(["bpu-ssp", "--body-read-timeout-secs", bad]).is_err(),
+                "{bad}"
             );
         }
     }

@@ -78,6 +78,7 @@ async fn main() -> ExitCode {
         api_keys = config.api_keys.len(),
         cors_allow_origins = config.cors_allow_origins.len(),
         header_read_timeout_s = config.header_read_timeout.as_secs(),
+        body_read_timeout_s = config.body_read_timeout.as_secs(),
         max_connections = config.max_connections,
         "bpu-ssp listening; API docs at /docs/"
     );

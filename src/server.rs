@@ -5,7 +5,9 @@
 //! Connections are served by hyper's HTTP/1 server directly rather than by
 //! `axum::serve`, which offers neither of the two limits that shed slow
 //! clients: a time to send a request's headers (`--header-read-timeout-secs`)
-//! and a most connections open at once (`--max-connections`).
+//! and a most connections open at once (`--max-connections`). The third,
+//! a time to send a request's body (`--body-read-timeout-secs`), is the
+//! router's (see [`crate::http::body_timeout`]), since it answers 408.
 
 use std::future::Future;
 use std::pin::pin;
@@ -128,9 +130,11 @@ pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppStat
             "unfinished jobs from the last run are queued again"
         );
     }
-    Ok(AppState::new(runner, config.max_body_bytes, api_keys)
-        .with_cors_origins(config.cors_allow_origins.clone())
-        .with_callbacks(policy, deliverer))
+    Ok(
+        AppState::new(runner, config.max_body_bytes, config.body_read_timeout, api_keys)
+            .with_cors_origins(config.cors_allow_origins.clone())
+            .with_callbacks(policy, deliverer),
+    )
 }
 
 /// How [`serve`] treats connections and finished jobs.

@@ -71,6 +71,7 @@ error_codes! {
     JobFinished = "job_finished", "409: the job has finished and cannot be cancelled";
     JobNotSucceeded = "job_not_succeeded", "409: the job has not succeeded, so it has no fit to plot";
     JobHasNoTorque = "job_has_no_torque", "409: the job's record has no load channel, or its torque could not be computed";
+    RequestTimeout = "request_timeout", "408: the body did not all arrive within --body-read-timeout-secs; nothing was stored and the connection is closed";
     PayloadTooLarge = "payload_too_large", "413: the body is larger than --max-body-bytes";
     UnsupportedMediaType = "unsupported_media_type", "415: the body is not declared as JSON (or CSV for POST /v1/jobs)";
     InvalidField = "invalid_field", "422: a field breaks a rule; `field` is its path";
@@ -122,6 +123,14 @@ pub enum ApiError {
     PayloadTooLarge {
         /// The limit (bytes).
         limit: usize,
+    },
+    /// 408 `request_timeout`, with `Connection: close`: the request's body
+    /// had not all arrived `limit` after its headers
+    /// (`--body-read-timeout-secs`); the handler never saw it whole, so
+    /// nothing was stored (see [`super::body_timeout`]).
+    BodyReadTimeout {
+        /// The limit.
+        limit: std::time::Duration,
     },
     /// 400 `invalid_job_id`: the path segment is not a UUID.
     InvalidJobId(String),
@@ -199,8 +208,8 @@ pub enum ApiError {
     /// 503 `store_unavailable` with `Retry-After`: the job store cannot be
     /// reached or refused the write; nothing was stored. The log says why.
     StoreUnavailable(String),
-    /// Any other status that a layer produced without a body of ours (e.g.
-    /// 408); code `http_error`, the status saying what.
+    /// Any other status that a layer produced without a body of ours (none
+    /// is known to); code `http_error`, the status saying what.
     Http(StatusCode),
     /// 500 `internal`: a bug or a failed store. The message goes to the log
     /// only.
@@ -253,6 +262,7 @@ impl ApiError {
             ApiError::InvalidField { .. } | ApiError::JobTooLarge(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::UnsupportedMediaType { .. } => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::PayloadTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::BodyReadTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
             ApiError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             ApiError::JobNotFound(_) | ApiError::RouteNotFound => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
@@ -279,6 +289,7 @@ impl ApiError {
             ApiError::UnsupportedMediaType { .. } => ErrorCode::UnsupportedMediaType,
             ApiError::MalformedCsv { .. } => ErrorCode::MalformedCsv,
             ApiError::PayloadTooLarge { .. } => ErrorCode::PayloadTooLarge,
+            ApiError::BodyReadTimeout { .. } => ErrorCode::RequestTimeout,
             ApiError::InvalidJobId(_) => ErrorCode::InvalidJobId,
             ApiError::InvalidQuery { .. } => ErrorCode::InvalidQuery,
             ApiError::Unauthorized(_) => ErrorCode::Unauthorized,
@@ -353,6 +364,14 @@ impl ApiError {
             ApiError::MalformedCsv { field, message } => (message.clone(), field.clone()),
             ApiError::PayloadTooLarge { limit } => (
                 format!("the body is larger than the limit of {limit} bytes"),
+                None,
+            ),
+            ApiError::BodyReadTimeout { limit } => (
+                format!(
+                    "the request body did not arrive whole within the limit of {} s after its headers \
+                     (--body-read-timeout-secs); nothing was stored",
+                    limit.as_secs_f64()
+                ),
                 None,
             ),
             ApiError::InvalidJobId(s) => (format!("the job id must be a UUID, got {s:?}"), Some("id".into())),
@@ -431,6 +450,13 @@ impl IntoResponse for ApiError {
             response
                 .headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from(secs));
+        }
+        // The rest of the body was never read, so the connection cannot
+        // carry another request: hyper closes it after this answer.
+        if let ApiError::BodyReadTimeout { .. } = self {
+            response
+                .headers_mut()
+                .insert(header::CONNECTION, HeaderValue::from_static("close"));
         }
         if let ApiError::Unauthorized(failure) = self {
             response.headers_mut().insert(

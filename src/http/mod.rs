@@ -1,7 +1,8 @@
 //! The HTTP edge: wire types ([`wire`]), their conversion into the job
 //! model and the core ([`convert`]), extractors and the one error type
 //! ([`extract`], [`error`]), the handlers ([`routes`]), the state they share
-//! ([`state`]), the router and its layers ([`router`]), API keys ([`auth`]),
+//! ([`state`]), the router and its layers ([`router`]), the body-read
+//! timeout ([`body_timeout`]), API keys ([`auth`]),
 //! cross-origin requests ([`cors`]) and the OpenAPI document ([`openapi`]).
 //!
 //! ```text
@@ -12,6 +13,7 @@
 //! ```
 
 pub mod auth;
+pub mod body_timeout;
 pub mod convert;
 pub mod cors;
 pub mod error;

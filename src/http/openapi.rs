@@ -4,7 +4,8 @@
 //! (`tests/openapi.rs` fails when the two differ).
 //!
 //! The answers that every JSON-body endpoint can give before its handler
-//! runs (400, 413, 415 and 422 from the body extractor) and the 500 that any
+//! runs (400, 413, 415 and 422 from the body extractor, 408 from the
+//! body-read timeout) and the 500 that any
 //! endpoint can give are added to each operation by [`CommonResponses`]
 //! rather than repeated on every handler. [`ApiKeySecurity`] declares the
 //! bearer scheme of the API keys and puts it, with its 401 answer, on every
@@ -27,7 +28,7 @@ use utoipa::openapi::server::ServerBuilder;
 use utoipa::openapi::{ContentBuilder, Ref, RefOr, Required, Response, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
-use super::error::ErrorCode;
+use super::error::{ApiError, ErrorCode};
 use super::examples;
 use super::routes;
 use super::rules::Rules;
@@ -156,6 +157,19 @@ impl Modify for CommonResponses {
                 ),
             ),
             (
+                "RequestTimeout",
+                "The body did not all arrive within --body-read-timeout-secs (default 30 s) of the headers; nothing \
+was stored, and the connection is closed (`Connection: close`).",
+                examples::error(
+                    "request_timeout",
+                    &ApiError::BodyReadTimeout {
+                        limit: std::time::Duration::from_secs(30),
+                    }
+                    .message(),
+                    None,
+                ),
+            ),
+            (
                 "UnsupportedMediaType",
                 "The body is not declared as JSON (Content-Type: application/json).",
                 examples::error(
@@ -186,6 +200,7 @@ impl Modify for CommonResponses {
                 if op.request_body.is_some() {
                     shared.extend([
                         ("400", "MalformedJson"),
+                        ("408", "RequestTimeout"),
                         ("413", "PayloadTooLarge"),
                         ("415", "UnsupportedMediaType"),
                         // Handlers document their own 422 (with rule-specific

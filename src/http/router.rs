@@ -1,6 +1,6 @@
 //! The router: every route, and the layers around them (request metrics,
-//! request id, tracing, CORS, gzip, panic guard, body limit, uniform
-//! errors).
+//! request id, tracing, CORS, gzip, panic guard, body-read timeout, body
+//! limit, uniform errors).
 
 use axum::extract::DefaultBodyLimit;
 use axum::http::{header, HeaderName, Request};
@@ -17,6 +17,7 @@ use tracing::Level;
 use utoipa::OpenApi;
 use utoipa_swagger_ui::SwaggerUi;
 
+use super::body_timeout::{self, BodyReadTimeout};
 use super::error::ApiError;
 use super::state::AppState;
 use super::{auth, cors, openapi, routes};
@@ -56,9 +57,10 @@ fn panic_response(_: Box<dyn std::any::Any + Send + 'static>) -> Response {
 /// The whole HTTP application: API routes (the `/v1` ones behind the API
 /// keys, if any), `/metrics`, `/openapi.json`, `/docs`, and the layers
 /// (request metrics, request id, tracing, CORS for the allowed origins,
-/// gzip, panic guard, body limit, uniform errors).
+/// gzip, panic guard, body-read timeout, body limit, uniform errors).
 pub fn app(state: AppState) -> Router {
     let max_body = state.max_body_bytes();
+    let body_read_timeout = BodyReadTimeout(state.body_read_timeout());
     let cors = cors::layer(state.cors_origins());
     metrics::handle();
     let v1 = Router::new()
@@ -117,6 +119,13 @@ pub fn app(state: AppState) -> Router {
                 .layer(CompressionLayer::new())
                 .layer(CatchPanicLayer::custom(panic_response))
                 .layer(middleware::map_response(uniform_errors))
+                // Every route's body, read by whichever extractor, arrives
+                // within the limit or the request is answered 408; inside
+                // the request id and the trace, so that the 408 has both.
+                .layer(middleware::from_fn_with_state(
+                    body_read_timeout,
+                    body_timeout::shed_slow_bodies,
+                ))
                 .layer(DefaultBodyLimit::max(max_body)),
         )
         .layer(middleware::from_fn(metrics::track_requests))

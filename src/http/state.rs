@@ -1,5 +1,7 @@
 //! What the handlers share.
 
+use std::time::Duration;
+
 use super::auth;
 use super::cors::CorsOrigin;
 use crate::callbacks::Deliverer;
@@ -11,6 +13,7 @@ use crate::jobs::Runner;
 pub struct AppState {
     runner: Runner,
     max_body_bytes: usize,
+    body_read_timeout: Duration,
     api_keys: auth::ApiKeys,
     cors_origins: Vec<CorsOrigin>,
     callbacks: CallbackPolicy,
@@ -18,12 +21,20 @@ pub struct AppState {
 }
 
 impl AppState {
-    /// The state of an app over `runner`, without callbacks (jobs with a
-    /// callback_url are refused) until [`AppState::with_callbacks`].
-    pub fn new(runner: Runner, max_body_bytes: usize, api_keys: auth::ApiKeys) -> Self {
+    /// The state of an app over `runner`, taking request bodies of at most
+    /// `max_body_bytes` that arrive within `body_read_timeout` of their
+    /// headers, without callbacks (jobs with a callback_url are refused)
+    /// until [`AppState::with_callbacks`].
+    pub fn new(
+        runner: Runner,
+        max_body_bytes: usize,
+        body_read_timeout: Duration,
+        api_keys: auth::ApiKeys,
+    ) -> Self {
         AppState {
             runner,
             max_body_bytes,
+            body_read_timeout,
             api_keys,
             cors_origins: Vec::new(),
             callbacks: CallbackPolicy::default(),
@@ -54,6 +65,11 @@ impl AppState {
     /// The request body limit (bytes).
     pub fn max_body_bytes(&self) -> usize {
         self.max_body_bytes
+    }
+
+    /// The time a request's body has to arrive after its headers.
+    pub fn body_read_timeout(&self) -> Duration {
+        self.body_read_timeout
     }
 
     /// The API keys the `/v1` routes require.

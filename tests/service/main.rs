@@ -24,6 +24,7 @@ mod openapi;
 mod plot;
 mod robustness;
 mod simulate_load;
+mod slow_clients;
 mod stores;
 mod tenants;
 mod torque;
