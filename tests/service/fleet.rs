@@ -198,7 +198,10 @@ async fn a_conventional_unit_declared_so_and_read_horsehead_up_with_displacement
         .iter()
         .map(|c| (360.0 - c.as_f64().unwrap()).rem_euclid(360.0))
         .collect();
-    assert!((readings[1] - readings[0]).rem_euclid(360.0) > 180.0, "readings decrease");
+    assert!(
+        (readings[1] - readings[0]).rem_euclid(360.0) > 180.0,
+        "readings decrease"
+    );
     body["cycle"]["crank_angle_deg"] = json!(readings);
     body["unit_class"] = json!("conventional");
     let r = identified(&app, &body).await;
