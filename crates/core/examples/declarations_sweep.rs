@@ -1,7 +1,7 @@
 //! The declarations property of `tests/declarations.rs` over many more
 //! cases: every combination of `unit_class`, `cycle.beam_angle_positive`,
 //! `rotation`, `crank_angle_at_bdc_deg` (absent, true or false), stroke
-//! flags and displacement, on records of both lever classes with noise,
+//! flags, displacement and the load channels, on records of both lever classes with noise,
 //! spikes, dropouts and short records. Prints how many cases ran and how
 //! they ended; exits non-zero at the first case that breaks the property
 //! (after shrinking it).
@@ -41,7 +41,15 @@ fn main() {
         let key = match ending {
             Ending::Refused(_) => "refused by name".to_string(),
             Ending::Failed(e) => format!("typed error: {}", e.to_string().split(':').next().unwrap_or("")),
-            Ending::Identified(r) => format!("identified, {}", r.quality.verdict.as_str()),
+            Ending::Identified(r, torque) => format!(
+                "identified, {}{}",
+                r.quality.verdict.as_str(),
+                match torque {
+                    None => "",
+                    Some(Ok(())) => ", torque analysed",
+                    Some(Err(_)) => ", no torque (a typed reason)",
+                }
+            ),
         };
         *tally.borrow_mut().entry(key).or_default() += 1;
         Ok(())

@@ -1,8 +1,10 @@
 //! Every combination of what a job may declare (`unit_class`,
 //! `cycle.beam_angle_positive`, `rotation`, `crank_angle_at_bdc_deg`,
 //! stroke flags, displacement), true or false, over records of both lever
-//! classes with noise, spikes, dropouts and few samples: an identification
-//! ends in a result or a typed error, never a panic; and a declaration
+//! classes with noise, spikes, dropouts and few samples, with or without
+//! the load channels: an identification (and the torque analysis of a
+//! record with a load) ends in a result or a typed error, never a panic;
+//! and a declaration
 //! that is true never makes the answer worse (see
 //! `common/declarations.rs`). `examples/declarations_sweep.rs` runs many
 //! more cases and prints how they ended.
@@ -62,13 +64,14 @@ fn a_class_i_record_declared_conventional_with_its_tilt_read_horsehead_up_is_ide
         },
         displacement: true,
         strokes: false,
+        load: None,
         declarations: Declarations {
             unit_class: Declared::True,
             ..Declarations::NONE
         },
     };
     match run(&case, case.declarations) {
-        Ending::Identified(r) => {
+        Ending::Identified(r, _) => {
             let worst = common::errors_percent(&r, &PumpingUnit::TABLE1)
                 .into_iter()
                 .fold(0.0_f64, |m, (_, e)| m.max(e));

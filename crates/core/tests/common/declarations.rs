@@ -6,7 +6,9 @@
 //! A case draws a unit of the mixed fleet (both lever classes), the
 //! sensor's zero, rotation and tilt convention, the start phase, 0.9 to 3
 //! turns of 40 to 700 samples, noise or none, spikes, a dropout, with or
-//! without displacement and stroke flags; then, for each of `unit_class`,
+//! without displacement and stroke flags, with or without the load
+//! channels (the polished-rod load, with or without time stamps and motor
+//! power, a gearbox rating or none); then, for each of `unit_class`,
 //! `cycle.beam_angle_positive` (the tilt convention), `rotation` and
 //! `crank_angle_at_bdc_deg`, whether it is left out, declared true or
 //! declared false.
@@ -17,7 +19,10 @@ use bpu_ssp_core::identify::{
 };
 use bpu_ssp_core::model::lever::bottom_crank_angle;
 use bpu_ssp_core::model::{CrankFrame, Kinematics, LeverClass, Rotation, TiltConvention, UnitType};
-use bpu_ssp_core::synthetic::{Imperfections, Noise, Spikes, Synthetic};
+use bpu_ssp_core::synthetic::{Imperfections, Noise, Spikes, Synthetic, SyntheticCycle};
+use bpu_ssp_core::torque::{
+    analyse_record, load_channels, LoadChannelsRecord, LoadModel, RecordTorque, UnitData,
+};
 use proptest::prelude::*;
 
 /// How a case states one property of the unit or its sensor.
@@ -77,6 +82,19 @@ impl Declarations {
     }
 }
 
+/// The load channels a case sends beside the motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LoadSet {
+    /// Time stamps.
+    pub time: bool,
+    /// Motor power (which needs the time stamps to estimate the
+    /// counterbalance; sent without them, it is refused by name).
+    pub motor_power: bool,
+    /// A gearbox rating (without one, nor a designation, the record is
+    /// refused by name).
+    pub rating: bool,
+}
+
 /// One drawn record and its declarations.
 #[derive(Debug, Clone)]
 pub struct Case {
@@ -88,6 +106,8 @@ pub struct Case {
     pub displacement: bool,
     /// Whether the record carries stroke flags.
     pub strokes: bool,
+    /// The load channels, if any.
+    pub load: Option<LoadSet>,
     /// What the case declares.
     pub declarations: Declarations,
 }
@@ -131,11 +151,20 @@ pub fn case() -> impl Strategy<Value = Case> {
             rotation,
             bdc_reading,
         });
-    (record, any::<bool>(), any::<bool>(), declarations).prop_map(
+    let load = prop::option::weighted(
+        0.3,
+        (any::<bool>(), any::<bool>(), any::<bool>()).prop_map(|(time, motor_power, rating)| LoadSet {
+            time,
+            motor_power,
+            rating,
+        }),
+    );
+    (record, any::<bool>(), any::<bool>(), load, declarations).prop_map(
         |(
             (unit, tilt, (zero, rotation), start, turns, samples, noisy, (spikes, dropout), speed, seed),
             displacement,
             strokes,
+            load,
             declarations,
         )| {
             let FleetUnit { unit: u, class, .. } = fleet()[unit];
@@ -164,6 +193,7 @@ pub fn case() -> impl Strategy<Value = Case> {
                 synthetic,
                 displacement,
                 strokes,
+                load,
                 declarations,
             }
         },
@@ -195,9 +225,13 @@ fn pick<T>(d: Declared, truth: T, falsehood: T) -> Option<T> {
 
 /// The record of `case` with `declarations` (the case's own or others),
 /// or the typed error its generation or validation gives.
-pub fn measurements(case: &Case, declarations: Declarations) -> Result<Measurements, String> {
+pub fn measurements(
+    case: &Case,
+    declarations: Declarations,
+) -> Result<(Measurements, SyntheticCycle), String> {
     let s = &case.synthetic;
     let c = s.generate().map_err(|e| e.to_string())?;
+    let cycle = c.clone();
     let lever = LeverSpec {
         unit_type: pick(
             declarations.unit_class,
@@ -232,7 +266,36 @@ pub fn measurements(case: &Case, declarations: Declarations) -> Result<Measureme
     .map_err(|e| e.to_string())?
     .with_lever(lever)
     .with_frame(frame)
+    .map(|m| (m, cycle))
     .map_err(|e| e.to_string())
+}
+
+/// The record's load channels checked as a job's are, or the typed error
+/// that names what is wrong.
+fn torque_record(
+    case: &Case,
+    cycle: &SyntheticCycle,
+    samples: usize,
+) -> Option<Result<RecordTorque, String>> {
+    let set = case.load?;
+    let model = match LoadModel::example(45_000.0, 0.0) {
+        Ok(m) => m,
+        Err(e) => return Some(Err(e.to_string())),
+    };
+    let l = match load_channels(cycle, &model, case.synthetic.seed) {
+        Ok(l) => l,
+        Err(e) => return Some(Err(e.to_string())),
+    };
+    let channels = LoadChannelsRecord {
+        polished_rod_load_n: l.polished_rod_load_n,
+        time_s: set.time.then_some(l.time_s),
+        motor_power_w: set.motor_power.then_some(l.motor_power_w),
+    };
+    let data = UnitData {
+        gearbox_rating_n_m: set.rating.then_some(40_000.0),
+        ..UnitData::default()
+    };
+    Some(RecordTorque::new(samples, channels, data).map_err(|e| e.to_string()))
 }
 
 /// How one identification of a case ended.
@@ -242,8 +305,9 @@ pub enum Ending {
     Refused(String),
     /// The identification ended with a typed error.
     Failed(IdentifyError),
-    /// It ended with a result.
-    Identified(Box<Identification>),
+    /// It ended with a result; with load channels, the torque analysis
+    /// ended too, with its analysis or a typed reason there is none.
+    Identified(Box<Identification>, Option<Result<(), String>>),
 }
 
 /// The settings a case is identified with (seeded by the record's seed).
@@ -254,12 +318,25 @@ pub fn config(case: &Case) -> IdentifyConfig {
 /// Identifies `case` with `declarations`. A panic propagates: that is
 /// what the property forbids.
 pub fn run(case: &Case, declarations: Declarations) -> Ending {
-    match measurements(case, declarations) {
-        Err(e) => Ending::Refused(e),
-        Ok(m) => match identify_quietly(&m, &config(case)) {
-            Ok(r) => Ending::Identified(Box::new(r)),
-            Err(e) => Ending::Failed(e),
-        },
+    let (m, cycle) = match measurements(case, declarations) {
+        Err(e) => return Ending::Refused(e),
+        Ok(pair) => pair,
+    };
+    let torque = match torque_record(case, &cycle, m.len()) {
+        Some(Err(e)) => return Ending::Refused(e),
+        Some(Ok(t)) => Some(t),
+        None => None,
+    };
+    match identify_quietly(&m, &config(case)) {
+        Ok(r) => {
+            let analysed = torque.map(|t| {
+                analyse_record(&r, m.crank_angle_deg(), &t)
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            });
+            Ending::Identified(Box::new(r), analysed)
+        }
+        Err(e) => Ending::Failed(e),
     }
 }
 
@@ -304,14 +381,14 @@ pub fn check(case: &Case) -> Result<Ending, String> {
     if !(case.declarations.any() && case.declarations.all_true()) {
         return Ok(declared);
     }
-    let Ending::Identified(with) = &declared else {
+    let Ending::Identified(with, _) = &declared else {
         return Ok(declared);
     };
     let without = run(case, Declarations::NONE);
     if let Ending::Failed(IdentifyError::Internal(what)) = &without {
         return Err(format!("internal inconsistency without declarations: {what}"));
     }
-    let Ending::Identified(plain) = &without else {
+    let Ending::Identified(plain, _) = &without else {
         return Ok(declared);
     };
     let (Some(a), Some(b)) = (errors(with, case), errors(plain, case)) else {
