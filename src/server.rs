@@ -27,6 +27,7 @@ use crate::jobs::callback::{Backoff, CallbackPolicy};
 use crate::jobs::store::JobStore;
 use crate::jobs::{Runner, RunnerConfig};
 use crate::storage::memory::MemoryStore;
+use crate::storage::observed::Observed;
 use crate::storage::postgres::PostgresStore;
 use crate::storage::redb_store::RedbStore;
 
@@ -93,6 +94,9 @@ pub async fn open_store_async(config: &ServiceConfig) -> Result<Arc<dyn JobStore
 /// on a thread of a tokio runtime's blocking pool, where the callback worker
 /// starts.
 pub fn start(config: &ServiceConfig, store: Arc<dyn JobStore>) -> Result<AppState, StartError> {
+    // Every store call of the service, the workers' and the callbacks'
+    // included, goes through the one wrapper that counts its failures.
+    let store: Arc<dyn JobStore> = Arc::new(Observed::new(store));
     let api_keys = auth::ApiKeys::new(&config.api_keys, &config.admin_api_keys)?;
     let instance = instance_name();
     let (runner, requeued) = Runner::start(

@@ -57,6 +57,10 @@ pub const LOCAL_POLL_INTERVAL: Duration = Duration::from_secs(5);
 pub const RETRY_AFTER_SECS: u64 = 5;
 /// How long a worker retries recording an outcome the store refused.
 const FINISH_RETRY: Duration = Duration::from_secs(30);
+/// Longest wait for the store's answer to a health probe: well within the
+/// 3 s that `bpu-ssp healthcheck` gives `/healthz`, so that a database that
+/// hangs makes the probe say `down` rather than time out.
+pub const STORE_PROBE_WAIT: Duration = Duration::from_secs(1);
 
 /// What the runner needs to know.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -321,7 +325,13 @@ impl Runner {
         blocking(move || store.purge_finished(cutoff)).await
     }
 
-    /// Counts for `/readyz` and `/metrics`.
+    /// Jobs in the store by status.
+    pub async fn counts(&self) -> Result<StatusCounts, StoreError> {
+        let store = self.inner.store.clone();
+        blocking(move || store.counts()).await
+    }
+
+    /// Counts for `/readyz`.
     pub async fn stats(&self) -> Result<RunnerStats, StoreError> {
         let store = self.inner.store.clone();
         let counts = blocking(move || store.counts()).await?;
@@ -332,6 +342,32 @@ impl Runner {
             workers: self.inner.config.workers,
             shutting_down: self.inner.shutting_down.load(Ordering::SeqCst),
         })
+    }
+
+    /// Whether the store answers a probe within [`STORE_PROBE_WAIT`]. A
+    /// store that does not answer in time counts as down: the probe must
+    /// answer quickly even when the database hangs rather than refuses.
+    pub async fn store_up(&self) -> bool {
+        let store = self.inner.store.clone();
+        matches!(
+            tokio::time::timeout(STORE_PROBE_WAIT, blocking(move || store.ping())).await,
+            Ok(Ok(()))
+        )
+    }
+
+    /// Most jobs that may wait.
+    pub fn queue_capacity(&self) -> usize {
+        self.inner.config.queue_capacity
+    }
+
+    /// Jobs this instance runs now.
+    pub fn running_here(&self) -> usize {
+        lock(&self.inner.running).len()
+    }
+
+    /// Threads of the worker pool.
+    pub fn workers(&self) -> usize {
+        self.inner.config.workers
     }
 
     /// Whether shutdown has begun.

@@ -280,6 +280,13 @@ pub trait JobStore: Send + Sync + 'static {
     /// Jobs by status.
     fn counts(&self) -> Result<StatusCounts, StoreError>;
 
+    /// Whether the store answers now, at the least cost it can tell
+    /// (`GET /healthz` asks). By default a count of the jobs, which the
+    /// embedded stores keep in memory.
+    fn ping(&self) -> Result<(), StoreError> {
+        self.counts().map(|_| ())
+    }
+
     /// Whether jobs outlive the process (a graceful shutdown then leaves the
     /// jobs it interrupts queued for the next start).
     fn is_durable(&self) -> bool;

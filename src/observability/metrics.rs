@@ -23,6 +23,8 @@
 //! | `bpu_ssp_http_requests_total` | counter | `method`, `route`, `status` | Answered requests |
 //! | `bpu_ssp_http_request_duration_seconds` | histogram | `method`, `route` | Time to answer |
 //! | `bpu_ssp_callback_attempts_total` | counter | `outcome` | Callback attempts made here: `delivered` or `failed` |
+//! | `bpu_ssp_store_errors_total` | counter | `operation`, `error` | Store calls that failed, by the call (`insert`, `get`, `list`, `claim`, `heartbeat`, `finish`, `ping`, ...) and the failure (`unavailable`, `corrupt`, `panicked`) |
+//! | `bpu_ssp_store_up` | gauge | | 1 if the store answered the scrape, 0 if not |
 //!
 //! `route` is the route's template (`/v1/jobs/{id}`), never the raw path,
 //! or `unmatched`, so that its values are bounded; `method` is one of the
@@ -56,6 +58,10 @@ pub const HTTP_REQUESTS: &str = "bpu_ssp_http_requests_total";
 pub const HTTP_DURATION: &str = "bpu_ssp_http_request_duration_seconds";
 /// Callback attempts this instance made (counter, label `outcome`).
 pub const CALLBACK_ATTEMPTS: &str = "bpu_ssp_callback_attempts_total";
+/// Store calls that failed (counter, labels `operation`, `error`).
+pub const STORE_ERRORS: &str = "bpu_ssp_store_errors_total";
+/// Whether the store answered the scrape (gauge, 1 or 0).
+pub const STORE_UP: &str = "bpu_ssp_store_up";
 
 /// Buckets of [`HTTP_DURATION`] (s): from 1 ms (a poll, a probe) to 10 s;
 /// a 2 MiB job body parses in tens of milliseconds, and a simulation or
@@ -114,6 +120,10 @@ pub fn handle() -> &'static PrometheusHandle {
             CALLBACK_ATTEMPTS,
             "Callback attempts made by this instance, by outcome (delivered: a 2xx answer; failed: any other)."
         );
+        describe_counter!(
+            STORE_ERRORS,
+            "Job store calls that failed, by operation and by error (unavailable: the store could not be reached or refused the write; corrupt: a record could not be read; panicked: a bug)."
+        );
         let upkeep = handle.clone();
         let spawned = std::thread::Builder::new()
             .name("bpu-ssp-metrics".into())
@@ -137,6 +147,13 @@ pub fn record_job_duration(outcome: &'static str, elapsed: Duration) {
 /// Counts a callback attempt by its outcome (`delivered` or `failed`).
 pub fn record_callback_attempt(outcome: &'static str) {
     counter!(CALLBACK_ATTEMPTS, "outcome" => outcome).increment(1);
+}
+
+/// Counts a store call that failed: `operation` is the call (`insert`,
+/// `claim`, ...), `error` the failure (`unavailable`, `corrupt`,
+/// `panicked`).
+pub fn record_store_error(operation: &'static str, error: &'static str) {
+    counter!(STORE_ERRORS, "operation" => operation, "error" => error).increment(1);
 }
 
 fn method_label(method: &Method) -> &'static str {
@@ -171,13 +188,23 @@ pub async fn track_requests(request: Request, next: Next) -> Response {
     response
 }
 
-/// The state of one app at scrape time.
+/// What the store said at scrape time: jobs by status name, and how many
+/// wait for a worker.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Gauges {
+pub struct StoreGauges {
     /// Jobs in the store by status name.
     pub jobs: Vec<(&'static str, usize)>,
     /// Jobs waiting for a worker.
     pub queue_depth: usize,
+}
+
+/// The state of one app at scrape time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gauges {
+    /// The store's gauges; `None` if it did not answer, so that a scrape
+    /// during an outage still has the counters (the store's failures among
+    /// them) and the instance's own gauges, rather than nothing.
+    pub store: Option<StoreGauges>,
     /// Most jobs that may wait.
     pub queue_capacity: usize,
     /// Jobs this instance runs now.
@@ -202,10 +229,14 @@ fn render_gauges(g: &Gauges) -> String {
             WORKERS,
             "Threads of the worker pool, the most jobs this instance runs at once."
         );
-        for (status, n) in &g.jobs {
-            gauge!(JOBS, "status" => *status).set(*n as f64);
+        describe_gauge!(STORE_UP, "1 if the job store answered this scrape, 0 if not.");
+        gauge!(STORE_UP).set(if g.store.is_some() { 1.0 } else { 0.0 });
+        if let Some(store) = &g.store {
+            for (status, n) in &store.jobs {
+                gauge!(JOBS, "status" => *status).set(*n as f64);
+            }
+            gauge!(QUEUE_DEPTH).set(store.queue_depth as f64);
         }
-        gauge!(QUEUE_DEPTH).set(g.queue_depth as f64);
         gauge!(QUEUE_CAPACITY).set(g.queue_capacity as f64);
         gauge!(JOBS_RUNNING).set(g.running as f64);
         gauge!(WORKERS).set(g.workers as f64);

@@ -777,6 +777,17 @@ impl JobStore for PostgresStore {
         })
     }
 
+    fn ping(&self) -> Result<(), StoreError> {
+        // A round trip on a pooled connection, not the count's scan of the
+        // table: a probe must stay cheap however many jobs there are.
+        let pool = self.pool.clone();
+        self.run(async move {
+            let client = pool.get().await.map_err(unavailable)?;
+            client.simple_query("SELECT 1").await.map_err(unavailable)?;
+            Ok(())
+        })
+    }
+
     fn is_durable(&self) -> bool {
         true
     }

@@ -1,6 +1,7 @@
 //! A store that fails: every request that needs it answers 503
 //! `store_unavailable` in the one error shape, with `Retry-After`, nothing
-//! half-done is kept, and the service recovers when the store does. A store
+//! half-done is kept, `/healthz` says the store is down (still 200) and
+//! `/metrics` still answers, and the service recovers when the store does. A store
 //! call that panics is a bug, answered 500 `internal` without Retry-After.
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -168,9 +169,28 @@ async fn a_failing_store_gets_503s_of_one_shape_and_loses_nothing_it_accepted() 
     )
     .await;
     assert_eq!(app.get("/readyz").await.status(), 503);
-    assert_eq!(app.get("/healthz").await.status(), 200, "alive all the same");
+    let r = app.get("/healthz").await;
+    assert_eq!(r.status(), 200, "alive all the same");
+    let health: Value = r.json().await.unwrap();
+    assert_eq!(health["store"], "down", "{health}");
+    let r = app.get("/metrics").await;
+    assert_eq!(r.status(), 200, "the metrics are served without the store");
+    let text = r.text().await.unwrap();
+    assert!(text.contains("bpu_ssp_store_up 0"), "{text}");
+    assert!(
+        !text.contains("bpu_ssp_queue_depth "),
+        "no gauge of the store is made up: {text}"
+    );
+    assert!(
+        text.lines().any(|l| l.starts_with("bpu_ssp_store_errors_total{")
+            && l.contains("operation=\"insert\"")
+            && l.contains("error=\"unavailable\"")),
+        "{text}"
+    );
 
     down.store(false, Ordering::SeqCst);
+    let health: Value = app.get("/healthz").await.json().await.unwrap();
+    assert_eq!(health["store"], "up", "{health}");
     let job = app.job(&accepted).await;
     assert_eq!(job["status"], "succeeded", "the accepted job is intact: {job}");
     let list: Value = app.get("/v1/jobs").await.json().await.unwrap();

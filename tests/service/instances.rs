@@ -5,14 +5,13 @@
 //! from `BPU_SSP_TEST_DATABASE_URL` and say they were skipped without it.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::str::FromStr;
 use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 
 use crate::common::binary::{args, computed, free_port, start, start_fails, Server};
 use crate::common::pg::TestDatabase;
-use crate::common::proxy::Proxy;
+use crate::common::proxy::in_front_of;
 
 async fn instance(url: &str, lease: &str) -> Server {
     start(&args([
@@ -184,24 +183,9 @@ async fn a_database_lost_and_back_gets_503s_meanwhile_and_loses_no_accepted_job(
     let Some(db) = TestDatabase::create("a_database_lost_and_back") else {
         return;
     };
-    let config = tokio_postgres::Config::from_str(&db.url).unwrap();
-    let host = match config.get_hosts().first() {
-        Some(tokio_postgres::config::Host::Tcp(h)) => h.clone(),
-        _ => {
-            println!("skipped a_database_lost_and_back: the test server is not reached over TCP");
-            return;
-        }
+    let Some((proxy, url)) = in_front_of(&db, "a_database_lost_and_back").await else {
+        return;
     };
-    let port = config.get_ports().first().copied().unwrap_or(5432);
-    let target = tokio::net::lookup_host((host.as_str(), port))
-        .await
-        .unwrap()
-        .next()
-        .unwrap();
-    let proxy = Proxy::start(target).await;
-    let dbname = config.get_dbname().unwrap();
-    let user = config.get_user().unwrap_or("postgres");
-    let url = format!("host=127.0.0.1 port={} user={user} dbname={dbname}", proxy.port);
     let a = instance(&url, "3s").await;
     let record = a.record(128, 5).await;
     let first = a.submit(&with_options(record.clone(), json!({"seed": 1}))).await;

@@ -21,6 +21,7 @@ mod layout;
 mod load;
 mod metrics;
 mod openapi;
+mod outage;
 mod plot;
 mod robustness;
 mod simulate_load;

@@ -148,6 +148,8 @@ fn the_openapi_document_describes_the_metrics_endpoint_as_text() {
         "bpu_ssp_job_duration_seconds",
         "bpu_ssp_http_requests_total",
         "bpu_ssp_http_request_duration_seconds",
+        "bpu_ssp_store_up",
+        "bpu_ssp_store_errors_total",
     ] {
         assert!(description.contains(name), "{name}: {description}");
     }

@@ -5,21 +5,36 @@ use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
-use crate::http::error::ApiError;
-use crate::http::wire::{Health, Readiness};
+use crate::http::wire::{Health, Readiness, StoreState};
 use crate::http::AppState;
 use crate::jobs::JobStatus;
-use crate::observability::metrics::{self, Gauges};
+use crate::observability::metrics::{self, Gauges, StoreGauges};
 
-/// Liveness: the process answers.
+/// Liveness: the process answers, and says whether its job store does.
+///
+/// Always 200 while the process runs, the store down or not: a liveness
+/// check that failed with the database would have every instance
+/// restarted at once during an outage, and an instance refuses to start
+/// without its database, so the restarts would outlast the outage. The
+/// store's state is in the body (`store`); `/readyz` answers 503 while it
+/// is down, which takes the instance out of a load balancer instead.
 #[utoipa::path(
     get,
     path = "/healthz",
     tag = "operations",
-    responses((status = 200, description = "Alive.", body = Health))
+    responses((status = 200, description = "Alive; `store` says whether the job store answers.", body = Health,
+               example = json!({"status": "ok", "store": "up"})))
 )]
-pub async fn healthz() -> Json<Health> {
-    Json(Health { status: "ok".into() })
+pub async fn healthz(State(state): State<AppState>) -> Json<Health> {
+    let store = if state.runner().store_up().await {
+        StoreState::Up
+    } else {
+        StoreState::Down
+    };
+    Json(Health {
+        status: "ok".into(),
+        store,
+    })
 }
 
 /// Readiness, with the queue depth and the worker count.
@@ -80,6 +95,13 @@ pub async fn readyz(State(state): State<AppState>) -> (StatusCode, Json<Readines
 ///   running, succeeded, failed, cancelled), read at scrape time.
 /// - `bpu_ssp_queue_depth`, `bpu_ssp_queue_capacity` (gauges): jobs waiting
 ///   for a worker; most that may wait.
+/// - `bpu_ssp_store_up` (gauge): 1 if the store answered the scrape, 0 if
+///   not; then `bpu_ssp_jobs` and `bpu_ssp_queue_depth` are left out and
+///   the rest is served all the same.
+/// - `bpu_ssp_store_errors_total{operation,error}` (counter): store calls
+///   that failed, by call (`insert`, `get`, `list`, `claim`, `heartbeat`,
+///   `finish`, `ping`, ...) and failure (`unavailable`, `corrupt`,
+///   `panicked`).
 /// - `bpu_ssp_jobs_running`, `bpu_ssp_workers` (gauges): jobs this instance
 ///   runs now; its worker threads.
 /// - `bpu_ssp_job_duration_seconds{outcome}` (histogram): start to end of
@@ -99,21 +121,30 @@ pub async fn readyz(State(state): State<AppState>) -> (StatusCode, Json<Readines
         (status = 200, description = "The metrics, in the Prometheus text exposition format 0.0.4.",
          body = String, content_type = "text/plain; version=0.0.4",
          example = json!("# TYPE bpu_ssp_jobs gauge\nbpu_ssp_jobs{status=\"succeeded\"} 12\n")),
-        (status = 503, description = "The store is unavailable.", body = crate::http::wire::ErrorBody,
-         headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
-pub async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError> {
-    let s = state.runner().stats().await?;
+pub async fn metrics(State(state): State<AppState>) -> Response {
+    let runner = state.runner();
+    // A scrape during a store outage still answers, without the store's
+    // gauges: the counters of the failures are what an operator needs then.
+    let store = match runner.counts().await {
+        Ok(counts) => Some(StoreGauges {
+            jobs: JobStatus::ALL
+                .iter()
+                .map(|st| (st.as_str(), counts[st.index()]))
+                .collect(),
+            queue_depth: counts[JobStatus::Queued.index()],
+        }),
+        Err(e) => {
+            tracing::warn!(error = %e, "metrics: the store is unavailable; its gauges are left out");
+            None
+        }
+    };
     let body = metrics::render(&Gauges {
-        jobs: JobStatus::ALL
-            .iter()
-            .map(|st| (st.as_str(), s.counts[st.index()]))
-            .collect(),
-        queue_depth: s.counts[JobStatus::Queued.index()],
-        queue_capacity: s.queue_capacity,
-        running: s.running_here,
-        workers: s.workers,
+        store,
+        queue_capacity: runner.queue_capacity(),
+        running: runner.running_here(),
+        workers: runner.workers(),
     });
-    Ok(([(header::CONTENT_TYPE, metrics::CONTENT_TYPE)], body).into_response())
+    ([(header::CONTENT_TYPE, metrics::CONTENT_TYPE)], body).into_response()
 }

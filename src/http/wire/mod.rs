@@ -254,12 +254,27 @@ pub struct ErrorDetail {
     pub field: Option<String>,
 }
 
+/// Whether the job store answers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum StoreState {
+    /// It answered the probe.
+    Up,
+    /// It did not, within 1 s (a database down or unreachable, say).
+    Down,
+}
+
 /// Answer of `GET /healthz`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Health {
-    /// Always `ok`.
+    /// Always `ok`: the process answers.
     #[schema(example = "ok")]
     pub status: String,
+    /// Whether the job store answered a probe made for this request. While
+    /// it is `down`, requests that need the store answer 503
+    /// `store_unavailable` and `/readyz` answers 503; the process itself
+    /// stays alive and recovers by itself when the store does.
+    pub store: StoreState,
 }
 
 /// Answer of `GET /readyz`.
