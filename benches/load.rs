@@ -1,8 +1,8 @@
 //! Throughput and latency of the whole service under load: 1,000 small jobs
 //! from 25 concurrent clients on 127.0.0.1, two workers an instance,
 //! (a) one instance on the embedded redb store, (b) two instances on one
-//! PostgreSQL database (from `BPU_SSP_TEST_DATABASE_URL`; skipped without
-//! it), the clients spread over both. Prints submissions per second, the
+//! PostgreSQL database (from `BPU_SSP_TEST_DATABASE_URL`, else the local
+//! server; skipped without one), the clients spread over both. Prints submissions per second, the
 //! POST latency (median and 99th percentile) and jobs per second end to
 //! end, and checks that no job was lost or duplicated. Bounded (5 minutes
 //! a run at most).

@@ -1,8 +1,8 @@
 //! Configuration: command-line flags, each also settable by an environment
 //! variable (`BPU_SSP_*`), with defaults that work out of the box. Every
 //! default is a constant here, used by the flags and by
-//! [`ServiceConfig::default`] alike (the README's table is tested against
-//! the flags).
+//! [`ServiceConfig::default`] alike (the table of docs/operations.md is
+//! tested against the flags).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;

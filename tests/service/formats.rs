@@ -34,8 +34,8 @@ fn as_csv(body: &Value) -> String {
     csv
 }
 
-/// The README's CSV example: its file and its query.
-const README_QUERY: &str = "crank_radius_m=1.12&well_id=W-17&seed=7";
+/// The manual's CSV example: its file and its query.
+const MANUAL_QUERY: &str = "crank_radius_m=1.12&well_id=W-17&seed=7";
 
 fn repository_file(path: &str) -> String {
     std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap()
@@ -331,17 +331,21 @@ async fn a_length_plausibly_in_the_wrong_unit_is_named_as_such() {
 }
 
 #[tokio::test]
-async fn the_readme_csv_example_is_accepted_and_identifies_the_table_1_unit_with_a_good_verdict() {
-    let readme = repository_file("README.md");
-    let command = format!(
-        "curl -s -X POST 'http://127.0.0.1:8080/v1/jobs?{README_QUERY}' -H 'Content-Type: text/csv' --data-binary @examples/w17.csv"
-    );
-    assert!(readme.contains(&command), "the README runs {command}");
+async fn the_manual_csv_example_is_accepted_and_identifies_the_table_1_unit_with_a_good_verdict() {
+    // The manual's script (run as it is by `examples.rs`) posts this file
+    // with this query.
+    let manual = repository_file("docs/api.md");
+    for shown in [
+        format!("/v1/jobs?{MANUAL_QUERY}\""),
+        "--data-binary @examples/w17.csv".to_string(),
+    ] {
+        assert!(manual.contains(&shown), "the manual's CSV example has {shown}");
+    }
 
     let app = spawn_app().await;
     let csv = repository_file("examples/w17.csv");
     assert!(csv.lines().count() > 300, "a few hundred samples");
-    let (separator, result) = csv_job(&app, README_QUERY, csv.as_bytes()).await;
+    let (separator, result) = csv_job(&app, MANUAL_QUERY, csv.as_bytes()).await;
     assert_eq!(separator, "comma");
     assert_eq!(result["quality"], "good", "{}", result["warnings"]);
     for (name, truth) in table1().as_object().unwrap() {
@@ -420,12 +424,12 @@ fn european(csv: &str) -> String {
 #[tokio::test]
 async fn every_csv_error_says_which_separator_it_was_read_with() {
     let app = spawn_app().await;
-    // The README's example file with a decimal comma, quoted, in it.
+    // The manual's example file with a decimal comma, quoted, in it.
     let csv = w17_with(14, |l| {
         let cells: Vec<&str> = l.split(',').collect();
         format!("{},\"12,5\",{},{}", cells[0], cells[2], cells[3])
     });
-    let r = post_csv(&app, README_QUERY, &csv).await;
+    let r = post_csv(&app, MANUAL_QUERY, &csv).await;
     let e = assert_error(r, 400, "malformed_csv", Some("crank_angle_deg")).await;
     assert_eq!(
         error_message(&e),
@@ -439,7 +443,7 @@ async fn every_csv_error_says_which_separator_it_was_read_with() {
         let cells: Vec<&str> = l.split(',').collect();
         format!("{},12.5x,{},{}", cells[0], cells[2], cells[3])
     }));
-    let r = post_csv(&app, README_QUERY, &csv).await;
+    let r = post_csv(&app, MANUAL_QUERY, &csv).await;
     let e = assert_error(r, 400, "malformed_csv", Some("crank_angle_deg")).await;
     assert_eq!(
         error_message(&e),
@@ -448,7 +452,7 @@ async fn every_csv_error_says_which_separator_it_was_read_with() {
 
     // With tabs, a line short of a cell.
     let csv = w17_with(20, |l| l.replacen(',', "", 1)).replace(',', "\t");
-    let r = post_csv(&app, README_QUERY, &csv).await;
+    let r = post_csv(&app, MANUAL_QUERY, &csv).await;
     let e = assert_error(r, 400, "malformed_csv", None).await;
     assert_eq!(
         error_message(&e),
@@ -463,7 +467,7 @@ async fn a_file_whose_separator_is_ambiguous_is_refused_naming_what_was_seen() {
     let app = spawn_app().await;
     // A ';' export whose time column's name has a comma, unquoted.
     let csv = european(&repository_file("examples/w17.csv")).replacen("time", "time, UTC", 1);
-    let r = post_csv(&app, README_QUERY, &csv).await;
+    let r = post_csv(&app, MANUAL_QUERY, &csv).await;
     let e = assert_error(r, 400, "malformed_csv", None).await;
     assert_eq!(
         error_message(&e),
@@ -473,14 +477,14 @@ async fn a_file_whose_separator_is_ambiguous_is_refused_naming_what_was_seen() {
     );
     // Quoted, the name is read as it is.
     let csv = csv.replacen("time, UTC", "\"time, UTC\"", 1);
-    let r = post_csv(&app, README_QUERY, &csv).await;
+    let r = post_csv(&app, MANUAL_QUERY, &csv).await;
     assert_eq!(r.status(), 202, "{}", r.text().await.unwrap());
 
     // Decimal commas in a ','-separated file split every number in two.
     let csv = repository_file("examples/w17.csv");
     let (header, rows) = csv.split_once('\n').unwrap();
     let csv = format!("{header}\n{}", rows.replace('.', ","));
-    let r = post_csv(&app, README_QUERY, &csv).await;
+    let r = post_csv(&app, MANUAL_QUERY, &csv).await;
     let e = assert_error(r, 400, "malformed_csv", None).await;
     assert_eq!(
         error_message(&e),

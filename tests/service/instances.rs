@@ -2,7 +2,8 @@
 //! shared queue that survives the loss of an instance, idempotency and
 //! cancel across instances, a database that goes away and comes back, and
 //! one that is not there at start-up. The tests that need a server take it
-//! from `BPU_SSP_TEST_DATABASE_URL` and say they were skipped without it.
+//! from `common::pg` (`BPU_SSP_TEST_DATABASE_URL`, else the local server)
+//! and are reported skipped without one.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::str::FromStr;

@@ -1,12 +1,9 @@
 //! The repository holds to its own rules: no import cycles between sibling
-//! modules of either crate, and the README's configuration table is the
-//! flags' own (names, variables, defaults).
+//! modules of either crate. (The manual's tables are checked against their
+//! declarations in `manual.rs`.)
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-
-use bpu_ssp::config::Cli;
-use clap::CommandFactory;
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
@@ -148,58 +145,4 @@ fn no_two_sibling_modules_of_the_service_or_the_core_import_each_other() {
         "storage implements the jobs layer's trait"
     );
     assert!(!edges.contains(&(vec![], "jobs".into(), "storage".into())));
-}
-
-#[test]
-fn the_readme_configuration_table_is_the_flags_own() {
-    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
-    let table = readme
-        .split("## Configuration")
-        .nth(1)
-        .unwrap()
-        .split("\n## ")
-        .next()
-        .unwrap();
-    let mut rows: BTreeMap<String, (String, String)> = BTreeMap::new();
-    for line in table.lines().filter(|l| l.starts_with("| `--")) {
-        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
-        let flag = cells[1]
-            .trim_matches('`')
-            .split_whitespace()
-            .next()
-            .unwrap()
-            .trim_start_matches("--");
-        let env = cells[2].trim_matches('`').to_string();
-        let default = cells[3].split('`').nth(1).unwrap_or("").to_string();
-        rows.insert(flag.to_string(), (env, default));
-    }
-    let cli = Cli::command();
-    let mut flags = BTreeSet::new();
-    for arg in cli.get_arguments() {
-        let Some(long) = arg.get_long() else { continue };
-        if matches!(long, "help" | "version") {
-            continue;
-        }
-        flags.insert(long.to_string());
-        let (env, default) = rows
-            .get(long)
-            .unwrap_or_else(|| panic!("--{long} is missing from the README's table"));
-        let want_env = arg
-            .get_env()
-            .map(|e| e.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        assert_eq!(env, &want_env, "--{long}: the variable");
-        let want_default: Vec<String> = arg
-            .get_default_values()
-            .iter()
-            .map(|v| v.to_string_lossy().into_owned())
-            .collect();
-        match want_default.as_slice() {
-            [] => assert_eq!(default, "", "--{long} has no default"),
-            [d] => assert_eq!(default, d, "--{long}: the default"),
-            _ => panic!("--{long}: several defaults"),
-        }
-    }
-    let documented: BTreeSet<String> = rows.keys().cloned().collect();
-    assert_eq!(documented, flags, "the README documents exactly the flags");
 }

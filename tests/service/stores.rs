@@ -1,6 +1,6 @@
 //! The store conformance suite: every behaviour the runner relies on,
 //! checked on every store (memory, the embedded redb database, and
-//! PostgreSQL when `BPU_SSP_TEST_DATABASE_URL` is set).
+//! PostgreSQL when a server answers: see `common::pg`).
 
 use std::sync::Arc;
 use std::time::Duration;

@@ -366,8 +366,8 @@ pub struct JobResult {
     pub beam_angle_positive: BeamAnglePositiveName,
     /// Whether the sign was declared or estimated.
     pub beam_angle_positive_source: Source,
-    /// The verdict: `good`, `questionable` or `poor`, by the rules in the
-    /// README; every reason is a sentence in `warnings`.
+    /// The verdict: `good`, `questionable` or `poor`, by the rules in
+    /// docs/api.md; every reason is a sentence in `warnings`.
     pub quality: QualityName,
     /// Things to know about the result, the verdict's reasons first.
     pub warnings: Vec<String>,

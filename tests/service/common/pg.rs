@@ -1,11 +1,101 @@
-//! A PostgreSQL database of its own for a test, from the server named by
-//! `BPU_SSP_TEST_DATABASE_URL`, dropped when the test ends. Without the
-//! variable the tests that need one say they were skipped and pass.
+//! A PostgreSQL database of its own for a test, dropped when the test ends,
+//! on the server named by `BPU_SSP_TEST_DATABASE_URL` or, without the
+//! variable, on the machine's local server ([`LOCAL_SERVER`]) when one
+//! answers there, so that `cargo test --release` runs them wherever a
+//! PostgreSQL is installed.
+//!
+//! When neither is there, the tests that need one pass without running. A
+//! passing test's output is hidden by cargo, so a skip is also recorded,
+//! and the test binary prints the skipped tests at its exit, after cargo's
+//! result line, where whoever ran the suite sees it. (A test cannot report
+//! "skipped" to cargo's harness, and a summary test of its own would run
+//! before the others had finished.)
 
+use std::io::Write;
 use std::str::FromStr;
+use std::sync::{Mutex, OnceLock};
+use std::time::Duration;
 
 /// The variable naming the test server.
 pub const TEST_DATABASE_URL: &str = "BPU_SSP_TEST_DATABASE_URL";
+
+/// The server tried without the variable: the machine's own, as the
+/// packages of most systems install it (trust authentication on loopback).
+pub const LOCAL_SERVER: &str = "postgres://postgres@127.0.0.1:5432/postgres";
+
+/// The tests skipped so far, for the report at exit.
+static SKIPPED: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+/// The server, once found: its URL, or why there is none.
+static SERVER: OnceLock<Result<String, String>> = OnceLock::new();
+
+/// The server the tests make their databases on, or why there is none.
+/// A server named by the variable must answer (the tests fail otherwise);
+/// the local one is used only when it does.
+pub fn server() -> Result<String, String> {
+    SERVER
+        .get_or_init(|| {
+            if let Ok(url) = std::env::var(TEST_DATABASE_URL) {
+                return Ok(url);
+            }
+            let answered = run(async {
+                let connect = tokio_postgres::connect(LOCAL_SERVER, tokio_postgres::NoTls);
+                match tokio::time::timeout(Duration::from_secs(3), connect).await {
+                    Ok(Ok((client, connection))) => {
+                        drop(client);
+                        let _ = connection.await;
+                        Ok(())
+                    }
+                    Ok(Err(e)) => Err(match std::error::Error::source(&e) {
+                        Some(cause) => format!("{e}: {cause}"),
+                        None => e.to_string(),
+                    }),
+                    Err(_) => Err("no answer within 3 s".to_string()),
+                }
+            });
+            answered.map(|()| LOCAL_SERVER.to_string()).map_err(|e| {
+                format!(
+                    "{TEST_DATABASE_URL} is not set and no server answered at {LOCAL_SERVER} ({e}); \
+                     set {TEST_DATABASE_URL} to a server the tests may create databases on"
+                )
+            })
+        })
+        .clone()
+}
+
+/// Records `test` as skipped, and on the first skip has the report printed
+/// at exit.
+pub fn skipped(test: &str, why: &str) {
+    println!("skipped {test}: {why}");
+    let mut skipped = SKIPPED.lock().unwrap_or_else(|e| e.into_inner());
+    if skipped.is_empty() {
+        extern "C" {
+            fn atexit(callback: extern "C" fn()) -> std::ffi::c_int;
+        }
+        // SAFETY: `atexit` is the C library's, always linked on the
+        // platforms the tests run on; the callback is a plain function
+        // that only takes a lock and writes to stderr.
+        unsafe {
+            atexit(report_skipped);
+        }
+    }
+    skipped.push(test.to_string());
+}
+
+extern "C" fn report_skipped() {
+    let skipped = SKIPPED.lock().unwrap_or_else(|e| e.into_inner());
+    let why = match SERVER.get() {
+        Some(Err(why)) => why.clone(),
+        _ => format!("{TEST_DATABASE_URL} is not set"),
+    };
+    // Straight to stderr: cargo's harness captures only what the print
+    // macros write, and this must be seen.
+    let mut report = format!("skipped {} PostgreSQL tests: {why}:\n", skipped.len());
+    for test in skipped.iter() {
+        report.push_str(&format!("  {test}\n"));
+    }
+    let _ = std::io::stderr().write_all(report.as_bytes());
+}
 
 /// A fresh database, dropped on drop.
 pub struct TestDatabase {
@@ -58,11 +148,14 @@ fn with_database(url: &str, name: &str) -> String {
 }
 
 impl TestDatabase {
-    /// A new database, or `None` (saying so) without the variable.
+    /// A new database, or `None` (recording the skip) without a server.
     pub fn create(test: &str) -> Option<TestDatabase> {
-        let Ok(admin) = std::env::var(TEST_DATABASE_URL) else {
-            println!("skipped {test}: {TEST_DATABASE_URL} is not set");
-            return None;
+        let admin = match server() {
+            Ok(url) => url,
+            Err(why) => {
+                skipped(test, &why);
+                return None;
+            }
         };
         tokio_postgres::Config::from_str(&admin)
             .unwrap_or_else(|e| panic!("{TEST_DATABASE_URL} does not parse: {e}"));
