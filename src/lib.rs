@@ -14,6 +14,7 @@
 //! - [`config`]: flags and defaults; [`server`]: putting it together.
 
 pub mod callbacks;
+pub mod channels;
 pub mod config;
 pub mod http;
 pub mod jobs;

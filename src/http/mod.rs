@@ -12,6 +12,7 @@
 //! ```
 
 pub mod auth;
+pub mod channels;
 pub mod convert;
 pub mod cors;
 pub mod error;

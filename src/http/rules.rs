@@ -15,16 +15,15 @@ use bpu_ssp_core::model::linkage::{MAX_CRANK_RADIUS_M, MAX_LENGTH_M, MIN_LENGTH_
 use bpu_ssp_core::synthetic::{MAX_NOISE, MAX_SPEED_VARIATION, MAX_SPIKE_DEG, MAX_TURNS, MIN_TURNS};
 use bpu_ssp_core::torque::analysis::{MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NOISE_N, MAX_RATING};
 use bpu_ssp_core::torque::card::{
-    MAX_CARD_SAMPLES, MAX_CRANK_READING_DEG as MAX_CARD_READING_DEG, MAX_LOAD_N, MAX_TIME_S, MIN_CARD_SAMPLES,
+    MAX_CARD_SAMPLES, MAX_CRANK_READING_DEG as MAX_CARD_READING_DEG, MAX_LOAD_N, MIN_CARD_SAMPLES,
 };
 use bpu_ssp_core::torque::channels::MAX_POWER_NOISE_FRACTION;
-use bpu_ssp_core::torque::counterbalance::{MAX_COUNTERWEIGHT_SIZES, MAX_POWER_W, MIN_MOTOR_EFFICIENCY};
+use bpu_ssp_core::torque::counterbalance::{MAX_COUNTERWEIGHT_SIZES, MIN_MOTOR_EFFICIENCY};
 use bpu_ssp_core::torque::net::MAX_MOMENT_N_M;
 use bpu_ssp_core::torque::rod_string::{
     FLUID_DENSITY_RANGE_KG_M3, MAX_DAMPING_PER_S, MAX_HEAD_PRESSURE_PA, MAX_SECTIONS, MAX_STRING_LENGTH_M,
     MIN_SECTION_LENGTH_M, PLUNGER_DIAMETER_RANGE_M, ROD_DIAMETER_RANGE_M,
 };
-use bpu_ssp_core::torque::units::pounds;
 use utoipa::openapi::schema::{ArrayItems, Object, ObjectBuilder, Schema, SchemaType, Type};
 use utoipa::openapi::{OpenApi, RefOr};
 use utoipa::Modify;
@@ -252,10 +251,6 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
             },
         ),
         ("TorqueCycle", "crank_angle_deg", card(MAX_CARD_READING_DEG)),
-        ("TorqueCycle", "polished_rod_load_n", card(MAX_LOAD_N)),
-        ("TorqueCycle", "polished_rod_load_lbf", card(pounds(MAX_LOAD_N))),
-        ("TorqueCycle", "time_s", card(MAX_TIME_S)),
-        ("TorqueCycle", "motor_power_w", card(MAX_POWER_W)),
     ];
     // The unit's data for the torque analysis, on both requests that
     // declare it (`wire::torque::with_unit_data`).
@@ -274,24 +269,8 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
             (schema, "load_noise_n", range(0.0, MAX_LOAD_NOISE_N)),
         ]);
     }
-    // A record's load channels: a card's bounds, a record's length.
-    for (property, max) in [
-        ("polished_rod_load_n", MAX_LOAD_N),
-        ("polished_rod_load_lbf", pounds(MAX_LOAD_N)),
-        ("time_s", MAX_TIME_S),
-        ("motor_power_w", MAX_POWER_W),
-    ] {
-        all.push((
-            "Cycle",
-            property,
-            Rule::Items {
-                min: MIN_SAMPLES.max(MIN_CARD_SAMPLES),
-                max: MAX_SAMPLES,
-                each: Some((-max, max)),
-                contains: &[],
-            },
-        ));
-    }
+    // A record's channels, by their declarations.
+    all.extend(super::channels::rules());
     // The rod-string model of a simulated record's load.
     let (rod_lo, rod_hi) = ROD_DIAMETER_RANGE_M;
     let (plunger_lo, plunger_hi) = PLUNGER_DIAMETER_RANGE_M;
@@ -673,6 +652,7 @@ fn combinations() -> Vec<(&'static str, serde_json::Value)> {
 /// Writes [`rules`] into the components' schemas and the operations'
 /// parameters; answers the rules whose property the document lacks.
 pub fn apply_all(openapi: &mut OpenApi) -> Vec<String> {
+    super::channels::add_properties(openapi);
     let mut missing = Vec::new();
     if let Some(components) = openapi.components.as_mut() {
         for (name, property, rule) in rules() {

@@ -32,9 +32,9 @@ use crate::jobs::store::{RecordError, StoreError};
 
 use super::samples;
 use super::torque_record::TorqueRecord;
+use crate::channels::{load_channels, spec, Channels};
 use bpu_ssp_core::torque::{
-    Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, LoadChannelsRecord,
-    RecordTorque, UnitData,
+    Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, RecordTorque, UnitData,
 };
 
 /// The version of the records written. Version 3 names every value of a
@@ -583,16 +583,11 @@ pub struct InputRecord {
     /// Declared tilt convention; absent from records of builds before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub beam_angle_positive: Option<String>,
-    /// The load channel (N); absent from records without one and from
-    /// those of builds before it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub polished_rod_load_n: Option<Vec<f64>>,
-    /// Times (s), kept with a load channel.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_s: Option<Vec<f64>>,
-    /// Motor power (W), kept with a load channel.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub motor_power_w: Option<Vec<f64>>,
+    /// The channels beyond the angles, by name (`crate::channels`); none
+    /// in the records of version 2, whose builds had none, and kept in
+    /// version 3's binary form only.
+    #[serde(skip)]
+    pub channels: Channels,
     /// The unit's data for the torque analysis, with a load channel.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub unit_data: Option<UnitDataRecord>,
@@ -1029,12 +1024,11 @@ impl From<&JobInput> for InputRecord {
             rotation: m.frame().rotation.map(|r| r.as_str().to_string()),
             unit_class: m.lever().unit_type.map(|t| t.as_str().to_string()),
             beam_angle_positive: m.lever().tilt.map(|t| t.as_str().to_string()),
-            polished_rod_load_n: i
+            channels: i
                 .torque
                 .as_ref()
-                .map(|t| t.channels().polished_rod_load_n.clone()),
-            time_s: i.torque.as_ref().and_then(|t| t.channels().time_s.clone()),
-            motor_power_w: i.torque.as_ref().and_then(|t| t.channels().motor_power_w.clone()),
+                .map(|t| Channels::from_load(t.channels()))
+                .unwrap_or_default(),
             unit_data: i.torque.as_ref().map(|t| UnitDataRecord::from(t.data())),
         }
     }
@@ -1091,18 +1085,10 @@ impl InputRecord {
                 None => None,
             };
         let measurements = measurements.with_lever(LeverSpec { unit_type, tilt });
-        let torque = match (&self.polished_rod_load_n, &self.unit_data) {
+        let torque = match (load_channels(&self.channels), &self.unit_data) {
             (Some(load), Some(data)) => Some(
-                RecordTorque::new(
-                    measurements.len(),
-                    LoadChannelsRecord {
-                        polished_rod_load_n: load.clone(),
-                        time_s: self.time_s.clone(),
-                        motor_power_w: self.motor_power_w.clone(),
-                    },
-                    data.to_unit_data()?,
-                )
-                .map_err(RecordError::Measurements)?,
+                RecordTorque::new(measurements.len(), load, data.to_unit_data()?)
+                    .map_err(RecordError::Measurements)?,
             ),
             (None, None) => None,
             _ => {
@@ -1135,17 +1121,113 @@ struct InputHeader {
     beam_angle_positive: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     stroke_meaning: Option<String>,
-    /// With a load channel, whose samples follow the strokes'.
+    /// With a load channel, whose samples follow the strokes' in the
+    /// positional layout of the first builds with load channels (the load,
+    /// then a presence byte and the times, a presence byte and the motor's
+    /// power). Read, never written: a record of this build names its
+    /// channels in `channels` and keeps the unit's data under `unit`, so
+    /// that those builds, finding no `unit_data`, refuse it as corrupt
+    /// rather than read its channels in their order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     unit_data: Option<UnitDataRecord>,
+    /// The channels whose samples follow the strokes', in this order, each
+    /// by its name, its unit and its count of values: a channel added later
+    /// adds an entry, and a record without channels has none (its bytes
+    /// are what every build before the load channels wrote).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    channels: Option<Vec<StoredChannel>>,
+    /// The unit's data for the torque analysis, with named channels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    unit: Option<UnitDataRecord>,
+}
+
+/// A stored channel's entry in the input header.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct StoredChannel {
+    /// Its name in `crate::channels::CHANNELS`.
+    name: String,
+    /// Its unit, which the table must still give it.
+    unit: String,
+    /// Its count of values.
+    len: usize,
+}
+
+/// The channels of a record, named in the header, then their samples in
+/// that order.
+fn encode_channels(out: &mut Vec<u8>, channels: &Channels) -> Vec<StoredChannel> {
+    channels
+        .iter()
+        .map(|(name, values)| {
+            samples::encode_f64s(out, values);
+            StoredChannel {
+                name: name.to_string(),
+                unit: spec(name).map_or("", |s| s.unit).to_string(),
+                len: values.len(),
+            }
+        })
+        .collect()
+}
+
+/// The channels that `stored` names, read in order, each checked against
+/// its declaration.
+fn decode_channels(
+    r: &mut samples::Reader<'_>,
+    stored: &[StoredChannel],
+) -> Result<Channels, samples::DecodeError> {
+    let mut out = Channels::default();
+    for c in stored {
+        let Some(s) = spec(&c.name) else {
+            return Err(samples::DecodeError(format!(
+                "channel {:?} is unknown to this build",
+                c.name
+            )));
+        };
+        if s.unit != c.unit {
+            return Err(samples::DecodeError(format!(
+                "channel {} is kept in {:?}, this build keeps it in {:?}",
+                c.name, c.unit, s.unit
+            )));
+        }
+        let values = samples::decode_f64s(r)?;
+        if values.len() != c.len {
+            return Err(samples::DecodeError(format!(
+                "channel {} has {} values, its header says {}",
+                c.name,
+                values.len(),
+                c.len
+            )));
+        }
+        if out.has(s.name) {
+            return Err(samples::DecodeError(format!("channel {} is named twice", c.name)));
+        }
+        out.insert(s.name, values);
+    }
+    Ok(out)
+}
+
+/// The channels of the positional layout that `unit_data` marks: the load,
+/// then the times and the motor's power, each after a presence byte.
+fn decode_positional(r: &mut samples::Reader<'_>) -> Result<Channels, samples::DecodeError> {
+    let mut out = Channels::default();
+    out.insert("polished_rod_load_n", samples::decode_f64s(r)?);
+    for name in ["time_s", "motor_power_w"] {
+        if r.byte()? != 0 {
+            out.insert(name, samples::decode_f64s(r)?);
+        }
+    }
+    Ok(out)
 }
 
 impl InputRecord {
     /// The record in version 3's binary form: [`INPUT_MAGIC`], the length
     /// (u32, little-endian) and JSON of [`InputHeader`], then the beam
     /// angles, the crank angles, a presence byte and the displacements, a
-    /// presence byte and the strokes (see [`samples`]).
-    fn to_bytes(&self) -> Vec<u8> {
+    /// presence byte and the strokes (see [`samples`]), then the channels
+    /// the header names, in its order.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut channel_bytes = Vec::new();
+        let channels =
+            (!self.channels.is_empty()).then(|| encode_channels(&mut channel_bytes, &self.channels));
         let header = serde_json::to_vec(&InputHeader {
             crank_radius_m: self.crank_radius_m,
             crank_radius_std_m: self.crank_radius_std_m,
@@ -1154,7 +1236,9 @@ impl InputRecord {
             unit_class: self.unit_class.clone(),
             beam_angle_positive: self.beam_angle_positive.clone(),
             stroke_meaning: self.stroke_meaning.clone(),
-            unit_data: self.unit_data.clone(),
+            unit_data: None,
+            channels,
+            unit: self.unit_data.clone(),
         })
         .expect("an input header serialises");
         let n = self.beam_angle_deg.len();
@@ -1178,26 +1262,15 @@ impl InputRecord {
             }
             None => out.push(0),
         }
-        // The load channels, only with a load (so that a record without
-        // one is byte for byte what builds before them wrote).
-        if let Some(load) = &self.polished_rod_load_n {
-            samples::encode_f64s(&mut out, load);
-            for channel in [&self.time_s, &self.motor_power_w] {
-                match channel {
-                    Some(c) => {
-                        out.push(1);
-                        samples::encode_f64s(&mut out, c);
-                    }
-                    None => out.push(0),
-                }
-            }
-        }
+        // The channels, only with some (so that a record without is byte
+        // for byte what builds before them wrote).
+        out.extend_from_slice(&channel_bytes);
         out
     }
 
     /// A record of either version: version 3's binary form, or version 2's
     /// JSON.
-    fn from_bytes(bytes: &[u8]) -> Result<Self, RecordError> {
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, RecordError> {
         let Some(rest) = bytes.strip_prefix(&INPUT_MAGIC) else {
             let record: InputRecord =
                 serde_json::from_slice(bytes).map_err(|e| RecordError::malformed("input record", e))?;
@@ -1227,18 +1300,10 @@ impl InputRecord {
                 0 => None,
                 _ => Some(samples::decode_bools(r)?),
             };
-            let (polished_rod_load_n, time_s, motor_power_w) = if header.unit_data.is_some() {
-                let load = samples::decode_f64s(r)?;
-                let mut optional = || -> Result<Option<Vec<f64>>, samples::DecodeError> {
-                    Ok(match r.byte()? {
-                        0 => None,
-                        _ => Some(samples::decode_f64s(r)?),
-                    })
-                };
-                let time = optional()?;
-                (Some(load), time, optional()?)
-            } else {
-                (None, None, None)
+            let (channels, unit_data) = match (&header.unit_data, &header.channels) {
+                (Some(data), _) => (decode_positional(r)?, Some(data.clone())),
+                (None, Some(stored)) => (decode_channels(r, stored)?, header.unit.clone()),
+                (None, None) => (Channels::default(), None),
             };
             Ok(InputRecord {
                 version: RECORD_VERSION,
@@ -1253,10 +1318,8 @@ impl InputRecord {
                 unit_class: header.unit_class,
                 beam_angle_positive: header.beam_angle_positive,
                 stroke_meaning: header.stroke_meaning,
-                polished_rod_load_n,
-                time_s,
-                motor_power_w,
-                unit_data: header.unit_data,
+                channels,
+                unit_data,
             })
         };
         let record = read(&mut r).map_err(|e| RecordError::malformed("input record", e))?;
@@ -1298,6 +1361,7 @@ mod tests {
     use crate::jobs::model::JobTorque;
     use bpu_ssp_core::identify::identify_quietly;
     use bpu_ssp_core::synthetic::{Noise, Synthetic};
+    use bpu_ssp_core::torque::LoadChannelsRecord;
 
     #[test]
     fn a_finished_job_and_its_input_round_trip_through_their_records() {

@@ -13,7 +13,8 @@ use url::{Host, Url};
 
 use bpu_ssp_core::torque::RecordTorque;
 
-use super::record_torque::{load_newtons, record_torque as record_torque_of};
+use super::record_torque::record_torque as record_torque_of;
+use crate::channels;
 use crate::http::error::ApiError;
 use crate::http::wire::{Cycle, FrontArmMethodName, GlobalObjectiveName, JobOptions, JobRequest, PresetName};
 use crate::jobs::callback::{check_target, CallbackPolicy, MAX_CALLBACK_URL_LEN};
@@ -228,36 +229,28 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
 /// unit's data and motor power without a load are refused, as they would
 /// be silently unused; times alone are welcome (historians export them)
 /// and unused.
+/// The channel the gearbox torque cannot do without.
+const LOAD: &str = "polished_rod_load_n";
+
 pub fn record_torque(request: &JobRequest) -> Result<Option<RecordTorque>, ApiError> {
     let cycle = &request.cycle;
     let n = cycle.crank_angle_deg.len();
     let data = request.unit_data();
-    let Some(load) = load_newtons(
-        cycle.polished_rod_load_n.clone(),
-        cycle.polished_rod_load_lbf.clone(),
-        n,
-    )?
-    else {
-        if let Some(field) = data
-            .given()
-            .first()
-            .copied()
-            .or(cycle.motor_power_w.as_ref().map(|_| "cycle.motor_power_w"))
-        {
-            return Err(ApiError::invalid(
-                field,
-                "is for the gearbox torque, which needs the load channel: give cycle.polished_rod_load_n (or polished_rod_load_lbf) as well, or leave it out",
-            ));
+    let given = cycle.channels.resolve(n)?;
+    if let Some(c) = channels::spec(LOAD).filter(|_| !given.has(LOAD)) {
+        if let Some(field) = data.given().first() {
+            return Err(ApiError::invalid(*field, channels::unused_rule(c.used_by, c)));
+        }
+        if let Some(e) = channels::unused(&given) {
+            return Err(e.into());
         }
         return Ok(None);
-    };
-    if cycle.displacement_m.is_none() {
-        return Err(ApiError::invalid(
-            "cycle.displacement_m",
-            "is needed with cycle.polished_rod_load_n: the torque factor's scale is the front arm L_A, which only the displacement gives",
-        ));
     }
-    record_torque_of(n, load, cycle.time_s.clone(), cycle.motor_power_w.clone(), &data).map(Some)
+    if let Some(e) = channels::unused(&given).or_else(|| channels::missing_field(&given, |f| cycle.given(f)))
+    {
+        return Err(e.into());
+    }
+    record_torque_of(n, &given, &data)
 }
 
 /// A validated submission and the options it will run with.

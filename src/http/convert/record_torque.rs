@@ -1,59 +1,17 @@
 //! A record's load channels and the unit's data, as `POST /v1/jobs` and
 //! `POST /v1/torque` both send them, to the core's [`RecordTorque`]: the
-//! load in newtons from either unit, the designation read, the
+//! channels by their declarations, the designation read, the
 //! counterbalance checked, and [`RecordTorque::new`]'s rules.
 
 use bpu_ssp_core::identify::InputError;
-use bpu_ssp_core::torque::card::MAX_LOAD_N;
-use bpu_ssp_core::torque::units::{newtons, pounds};
 use bpu_ssp_core::torque::{
-    Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, LoadChannelsRecord,
-    RecordTorque, UnitData,
+    Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, RecordTorque, UnitData,
 };
+
+use crate::channels::{self, Channels};
 
 use crate::http::error::ApiError;
 use crate::http::wire::torque::UnitData as UnitDataFields;
-
-/// The load channel in newtons from a cycle's `polished_rod_load_n` or
-/// `polished_rod_load_lbf` (not both), each checked in the caller's unit,
-/// so that an error names the field and the value sent; none if neither
-/// is given.
-pub fn load_newtons(
-    n: Option<Vec<f64>>,
-    lbf: Option<Vec<f64>>,
-    samples: usize,
-) -> Result<Option<Vec<f64>>, ApiError> {
-    match (n, lbf) {
-        (n, None) => Ok(n),
-        (None, Some(lbf)) => {
-            if lbf.len() != samples {
-                return Err(ApiError::invalid(
-                    "cycle.polished_rod_load_lbf",
-                    format!(
-                        "must have one value per sample of cycle.crank_angle_deg ({samples}), got {}",
-                        lbf.len()
-                    ),
-                ));
-            }
-            let max = pounds(MAX_LOAD_N);
-            if let Some((i, v)) = lbf
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && v.abs() <= max))
-            {
-                return Err(ApiError::invalid(
-                    format!("cycle.polished_rod_load_lbf[{i}]"),
-                    format!("must be a finite number between -{max:.0} and {max:.0} lbf, got {v}"),
-                ));
-            }
-            Ok(Some(lbf.into_iter().map(newtons).collect()))
-        }
-        (Some(_), Some(_)) => Err(ApiError::invalid(
-            "cycle.polished_rod_load_lbf",
-            "give the load in newtons (polished_rod_load_n) or in pounds (polished_rod_load_lbf), not both",
-        )),
-    }
-}
 
 /// The unit's data of a request, its designation read and its
 /// counterbalance checked.
@@ -103,19 +61,17 @@ pub fn unit_data(w: &UnitDataFields) -> Result<UnitData, ApiError> {
     })
 }
 
-/// A record's channels and the unit's data, checked by
-/// [`RecordTorque::new`]'s rules.
+/// A record's channels and the unit's data, checked by their
+/// declarations' rules ([`channels::check`]) and [`RecordTorque::new`]'s;
+/// none without the load.
 pub fn record_torque(
     samples: usize,
-    load_n: Vec<f64>,
-    time_s: Option<Vec<f64>>,
-    motor_power_w: Option<Vec<f64>>,
+    channels: &Channels,
     data: &UnitDataFields,
-) -> Result<RecordTorque, ApiError> {
-    let channels = LoadChannelsRecord {
-        polished_rod_load_n: load_n,
-        time_s,
-        motor_power_w,
+) -> Result<Option<RecordTorque>, ApiError> {
+    channels::check(channels, samples)?;
+    let Some(load) = channels::load_channels(channels) else {
+        return Ok(None);
     };
-    Ok(RecordTorque::new(samples, channels, unit_data(data)?)?)
+    Ok(Some(RecordTorque::new(samples, load, unit_data(data)?)?))
 }

@@ -13,19 +13,22 @@ use bpu_ssp_core::synthetic::{Imperfections, Noise, Spikes, Synthetic, Synthetic
 use bpu_ssp_core::torque::analysis::{MAX_LOAD_NOISE_N, MAX_RATING};
 use bpu_ssp_core::torque::card::{MAX_LOAD_N, MIN_CARD_SAMPLES};
 use bpu_ssp_core::torque::channels::MAX_POWER_NOISE_FRACTION;
-use bpu_ssp_core::torque::counterbalance::{counterbalance_from_effect, MAX_POWER_W};
+use bpu_ssp_core::torque::counterbalance::counterbalance_from_effect;
 use bpu_ssp_core::torque::net::torque_at;
 use bpu_ssp_core::torque::rod_string::{
     FLUID_DENSITY_RANGE_KG_M3, MAX_DAMPING_PER_S, MAX_HEAD_PRESSURE_PA, MAX_SECTIONS, MAX_STRING_LENGTH_M,
     MIN_SECTION_LENGTH_M, PLUNGER_DIAMETER_RANGE_M, ROD_DIAMETER_RANGE_M,
 };
 use bpu_ssp_core::torque::units::newton_metres;
+use bpu_ssp_core::torque::LoadChannelsRecord;
 use bpu_ssp_core::torque::{
     load_channels, Counterbalance, Designation, LoadModel, RodSection, RodString, Simulation, TorqueUnit,
     Well,
 };
 
 use super::job_request::{check_seed, check_well_id};
+use crate::channels::Channels;
+use crate::http::channels::ChannelValues;
 use crate::http::error::ApiError;
 use crate::http::wire::torque::CounterbalanceSpec;
 use crate::http::wire::{
@@ -622,11 +625,15 @@ pub fn simulated_job(
         ));
     }
     let channels = load_channels(&c, &spec.model, load_seed(synthetic.seed))?;
-    // The job holds its channels to a card's ranges, so must the answer.
-    for (values, max) in [
-        (&channels.polished_rod_load_n, MAX_LOAD_N),
-        (&channels.motor_power_w, MAX_POWER_W),
-    ] {
+    // The job holds its channels to their declared bounds, so must the
+    // answer.
+    let record = Channels::from_load(&LoadChannelsRecord {
+        polished_rod_load_n: channels.polished_rod_load_n.clone(),
+        time_s: Some(channels.time_s),
+        motor_power_w: Some(channels.motor_power_w),
+    });
+    for (name, values) in record.iter() {
+        let max = crate::channels::spec(name).map_or(f64::INFINITY, |s| s.bound);
         if let Some(v) = values.iter().find(|v| !v.is_finite() || v.abs() > max) {
             return Err(ApiError::invalid(
                 "load",
@@ -650,9 +657,7 @@ pub fn simulated_job(
         max_moment_n_m: spec.model.counterbalance.max_moment_n_m(),
         offset_deg: spec.model.counterbalance.offset_deg(),
     });
-    job.cycle.polished_rod_load_n = Some(channels.polished_rod_load_n);
-    job.cycle.time_s = Some(channels.time_s);
-    job.cycle.motor_power_w = Some(channels.motor_power_w);
+    job.cycle.channels = ChannelValues::from(&record);
     Ok(job)
 }
 

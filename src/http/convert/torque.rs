@@ -7,8 +7,9 @@ use bpu_ssp_core::torque::{
     Card, Designation, Extreme, RecordAnalysis, RecordTorque, TorqueAnalysis, TorqueSample, TorqueUnit,
 };
 
-use super::record_torque::{load_newtons, record_torque, unit_data};
+use super::record_torque::{record_torque, unit_data};
 use super::tools::unit_of;
+use crate::channels;
 use crate::http::error::ApiError;
 use crate::http::wire::torque::{
     CounterbalanceSourceName, CounterbalanceUsed, EnvelopeReport, EnvelopeRow, GearboxReport,
@@ -46,13 +47,14 @@ impl TryFrom<TorqueRequest> for TorqueJob {
         let unit = TorqueUnit::new(pumping_unit, class, rotation, 0.0)?;
         let cycle = r.cycle;
         let n = cycle.crank_angle_deg.len();
-        let load =
-            load_newtons(cycle.polished_rod_load_n, cycle.polished_rod_load_lbf, n)?.ok_or_else(|| {
-                ApiError::invalid(
-                    "cycle.polished_rod_load_n",
-                    "is required: the load cell's reading per sample (or polished_rod_load_lbf)",
-                )
-            })?;
+        let given = cycle.channels.resolve(n)?;
+        let missing = || {
+            ApiError::invalid(
+                "cycle.polished_rod_load_n",
+                "is required: the load cell's reading per sample (or polished_rod_load_lbf)",
+            )
+        };
+        let card = channels::load_channels(&given).ok_or_else(missing)?;
         // Both references count in the direction of rotation, so a reading
         // from the bottom is the API angle less a constant.
         let crank_api_deg = match r.crank_angle_reference.unwrap_or(CrankAngleReferenceName::Api) {
@@ -70,8 +72,8 @@ impl TryFrom<TorqueRequest> for TorqueJob {
         };
         // The card's own rules (the sample count, the crank's path) first,
         // as they name the crank angles the caller sent.
-        Card::new(load.clone(), crank_api_deg.clone(), cycle.time_s.clone())?;
-        let record = record_torque(n, load, cycle.time_s, cycle.motor_power_w, &data)?;
+        Card::new(card.polished_rod_load_n, crank_api_deg.clone(), card.time_s)?;
+        let record = record_torque(n, &given, &data)?.ok_or_else(missing)?;
         Ok(TorqueJob {
             record,
             unit,

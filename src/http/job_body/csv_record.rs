@@ -7,19 +7,47 @@
 
 use serde_json::{Map, Number, Value};
 
+use crate::channels::{self, Csv};
 use crate::http::error::ApiError;
 
-/// The columns a CSV record may have.
-pub const CSV_COLUMNS: [&str; 8] = [
-    "beam_angle_deg",
-    "crank_angle_deg",
-    "displacement_m",
-    "stroke",
-    "polished_rod_load_n",
-    "polished_rod_load_lbf",
-    "time_s",
-    "motor_power_w",
-];
+/// The columns of the angles, the displacement and the strokes; the
+/// channels' follow from their declarations ([`csv_columns`]).
+const OWN_COLUMNS: [&str; 4] = ["beam_angle_deg", "crank_angle_deg", "displacement_m", "stroke"];
+
+/// The columns a CSV record may have: its own, then each channel's (its
+/// name and its alternative unit's, or the column of its marks).
+pub fn csv_columns() -> Vec<&'static str> {
+    let mut out = OWN_COLUMNS.to_vec();
+    for spec in channels::table() {
+        match spec.csv {
+            Csv::Values { .. } => {
+                out.push(spec.name);
+                out.extend(spec.alternative.map(|a| a.name));
+            }
+            Csv::Marks(column) => out.push(column),
+        }
+    }
+    out
+}
+
+/// "polished_rod_load_n or polished_rod_load_lbf, time_s and motor_power_w
+/// (optional)": the channels' columns, as the message of an unknown column
+/// lists them.
+fn channel_columns_said() -> String {
+    let names: Vec<String> = channels::table()
+        .iter()
+        .map(|spec| match (spec.csv, spec.alternative) {
+            (Csv::Values { .. }, Some(a)) => format!("{} or {}", spec.name, a.name),
+            (Csv::Values { .. }, None) => spec.name.to_string(),
+            (Csv::Marks(column), _) => column.to_string(),
+        })
+        .collect();
+    match names.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} and {last} (optional)", rest.join(", ")),
+        None => String::new(),
+    }
+}
 
 /// What separates the cells of a CSV record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -92,7 +120,7 @@ pub struct CsvError {
 enum Problem {
     #[error(
         "the CSV is empty; it needs a header row naming its columns ({}) and one sample per line",
-        CSV_COLUMNS.join(", ")
+        csv_columns().join(", ")
     )]
     Empty,
     #[error("the CSV is UTF-16 text; export it as UTF-8 (in a spreadsheet: CSV UTF-8)")]
@@ -107,9 +135,9 @@ enum Problem {
     AmbiguousSeparator(Vec<(Separator, usize)>),
     #[error(
         "unknown column; the columns are beam_angle_deg, crank_angle_deg, displacement_m (optional), \
-         stroke (optional), and for the gearbox torque polished_rod_load_n or polished_rod_load_lbf, time_s \
-         and motor_power_w (optional), in any order, and other time stamps (a name starting with \"time\", \
-         ignored){}",
+         stroke (optional), and for the gearbox torque {}, in any order, and other time stamps (a name \
+         starting with \"time\", ignored){}",
+        channel_columns_said(),
         if *.lone { "; the header row has no ',', ';' or tab between its names" } else { "" }
     )]
     UnknownColumn { lone: bool },
@@ -405,13 +433,14 @@ impl Header {
     /// The header row's columns, or the column at fault and why.
     fn read(record: &csv::StringRecord, separator: Separator) -> Result<Header, (Column, Problem)> {
         let names: Vec<String> = record.iter().map(str::to_string).collect();
+        let columns = csv_columns();
         let mut fields: Vec<Option<&'static str>> = Vec::with_capacity(names.len());
         for (i, name) in names.iter().enumerate() {
             let at = || Some((i + 1, Some(name.clone())));
             if name.is_empty() {
                 return Err((Some((i + 1, None)), Problem::UnnamedColumn));
             }
-            let known = CSV_COLUMNS.iter().find(|c| *c == name).copied();
+            let known = columns.iter().find(|c| *c == name).copied();
             if known.is_none() && !name.starts_with("time") {
                 // One name and no separator: the columns are separated by
                 // something else (spaces, `|`).
@@ -428,13 +457,26 @@ impl Header {
                 return Err((None, Problem::MissingColumn(required)));
             }
         }
-        // Times serve the load's torque only; without a load column a
-        // `time_s` column is a time stamp like any other, ignored (as every
-        // build before the load columns read it, whatever it holds).
-        if !fields.contains(&Some("polished_rod_load_n")) && !fields.contains(&Some("polished_rod_load_lbf"))
-        {
-            for f in fields.iter_mut().filter(|f| **f == Some("time_s")) {
-                *f = None;
+        // A channel read only beside another (times serve the load's
+        // torque) is, without that one's column, a time stamp like any
+        // other, ignored (as every build before the load columns read it,
+        // whatever it holds).
+        for spec in channels::table() {
+            let Csv::Values {
+                only_with: Some(other),
+            } = spec.csv
+            else {
+                continue;
+            };
+            let with = channels::spec(other).is_some_and(|o| {
+                std::iter::once(o.name)
+                    .chain(o.alternative.map(|a| a.name))
+                    .any(|n| fields.contains(&Some(n)))
+            });
+            if !with {
+                for f in fields.iter_mut().filter(|f| **f == Some(spec.name)) {
+                    *f = None;
+                }
             }
         }
         Ok(Header { names, fields })
@@ -570,6 +612,24 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
         if let Some(name) = column {
             cycle.insert(name.to_string(), Value::Array(v));
         }
+    }
+    // A channel of events written as marks is the times of the samples
+    // marked (any number but 0).
+    for spec in channels::table() {
+        let Csv::Marks(column) = spec.csv else { continue };
+        let Some(Value::Array(marks)) = cycle.remove(column) else {
+            continue;
+        };
+        let Some(Value::Array(times)) = cycle.get("time_s") else {
+            return Err(refused(Problem::MissingColumn("time_s")));
+        };
+        let fired = marks
+            .iter()
+            .zip(times)
+            .filter(|(m, _)| m.as_f64() != Some(0.0))
+            .map(|(_, t)| t.clone())
+            .collect();
+        cycle.insert(spec.name.to_string(), Value::Array(fired));
     }
     Ok(CsvRecord {
         cycle,

@@ -10,11 +10,12 @@ use super::{
     Api11eStdError, Api11eView, BeamAnglePositiveName, LeverClassName, RotationName, StrokeFlag,
     UnitClassName,
 };
+use crate::http::channels::{deserialize_cycle, ChannelValues};
 
 /// One record of measurements (paper section 2.3): samples in time order,
 /// starting anywhere, covering from about one turn to many (every turn adds
 /// information). All arrays have one entry per sample and the same length.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ToSchema)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Cycle {
     /// Beam tilt angle per sample (deg), positive above the horizontal on
@@ -67,32 +68,39 @@ pub struct Cycle {
     /// counterclockwise, -1 clockwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotation: Option<RotationName>,
-    /// The load cell's reading per sample (N), the dynamometer card's load
-    /// channel: with it the result carries the gearbox torque of the
-    /// identified unit (`result.torque`), which needs `displacement_m`
-    /// too (for the front arm), a gear reducer's rating (`api_designation`
-    /// or `gearbox_rating_n_m`) and a counterbalance (`counterbalance`, or
-    /// `motor_power_w` with `time_s`). Give this or
-    /// `polished_rod_load_lbf`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub polished_rod_load_n: Option<Vec<f64>>,
-    /// The load per sample in pounds-force, as field dynamometers record
-    /// it; give this or `polished_rod_load_n`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub polished_rod_load_lbf: Option<Vec<f64>>,
-    /// Time per sample (s), strictly increasing: for the crank's speed and
-    /// acceleration, the polished-rod power, the strokes per minute, the
-    /// articulating-inertia torque and motor power. The identification
-    /// does not use it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_s: Option<Vec<f64>>,
-    /// The motor's input power per sample (W), negative while it
-    /// generates: with `time_s` and without `counterbalance`, the
-    /// counterbalance is estimated from it (Rowlan, McCoy and Podio's
-    /// second method: net torque = power x efficiency / crank speed).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub motor_power_w: Option<Vec<f64>>,
+    /// The channels beyond the angles (the load, times, motor power...),
+    /// each a field of the cycle, as `crate::channels::CHANNELS` declares
+    /// them; their properties are added to the schema from the table.
+    #[serde(flatten)]
+    #[schema(ignore)]
+    pub channels: ChannelValues,
 }
+
+impl Cycle {
+    /// Whether the field `name` (not a channel) is given; none if the
+    /// cycle has no such field.
+    pub fn given(&self, name: &str) -> Option<bool> {
+        Some(match name {
+            "beam_angle_deg" | "crank_angle_deg" => true,
+            "beam_angle_positive" => self.beam_angle_positive.is_some(),
+            "displacement_m" => self.displacement_m.is_some(),
+            "stroke" => self.stroke.is_some(),
+            "crank_angle_at_bdc_deg" => self.crank_angle_at_bdc_deg.is_some(),
+            "rotation" => self.rotation.is_some(),
+            _ => return None,
+        })
+    }
+}
+
+deserialize_cycle!(Cycle {
+    beam_angle_deg: required,
+    beam_angle_positive: optional,
+    crank_angle_deg: required,
+    displacement_m: optional,
+    stroke: optional,
+    crank_angle_at_bdc_deg: optional,
+    rotation: optional,
+});
 
 /// The identification procedure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]

@@ -5,6 +5,8 @@
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
 
+use crate::http::channels::{deserialize_cycle, ChannelValues};
+
 use super::{Api11eIn, CrankAngleReferenceName, LeverClassName, RotationName, Ssp, UnitClassName};
 
 /// The cranks' counterbalance in API 11E's sign: `T_net = TF (W - SU) - M
@@ -82,31 +84,22 @@ pub struct CounterweightsSpec {
 
 /// The record of one or more turns: crank angle and polished-rod load per
 /// sample, optionally time and motor power.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TorqueCycle {
     /// Crank angle per sample (deg), counted from `crank_angle_reference`
     /// in the direction of rotation; it may run on over several turns.
     pub crank_angle_deg: Vec<f64>,
-    /// The load cell's reading per sample (N); give this or
-    /// `polished_rod_load_lbf`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub polished_rod_load_n: Option<Vec<f64>>,
-    /// The load per sample in pounds-force, as field dynamometers record
-    /// it; give this or `polished_rod_load_n`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub polished_rod_load_lbf: Option<Vec<f64>>,
-    /// Time per sample (s), for the crank's speed, the polished-rod power,
-    /// the strokes per minute, the inertia term and motor power.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time_s: Option<Vec<f64>>,
-    /// The motor's input power per sample (W), negative while it
-    /// generates: with `time_s`, the counterbalance is estimated from it
-    /// (Rowlan, McCoy and Podio's second method) unless `counterbalance`
-    /// is given.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub motor_power_w: Option<Vec<f64>>,
+    /// The channels (the load, times, motor power...), as
+    /// `crate::channels::CHANNELS` declares them.
+    #[serde(flatten)]
+    #[schema(ignore)]
+    pub channels: ChannelValues,
 }
+
+deserialize_cycle!(TorqueCycle {
+    crank_angle_deg: required,
+});
 
 /// The unit's data for the torque analysis, as plain values: what
 /// [`with_unit_data`] adds to a request, read back by its `unit_data()`.

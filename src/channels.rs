@@ -1,0 +1,545 @@
+//! The channels a record may carry beyond the beam and crank angles,
+//! declared once in [`CHANNELS`], as [`crate::options::OPTIONS`] declares
+//! the options: each entry's name, unit, alternative unit, bounds, whether
+//! it has a value per sample, its CSV column, what it needs and what uses
+//! it. From the table follow the cycle's JSON fields (`Cycle` of `POST
+//! /v1/jobs` and `/v1/simulate`'s answer, `TorqueCycle` of `POST
+//! /v1/torque`), the CSV columns, the OpenAPI document's properties with
+//! their bounds and descriptions, the rules checked here ([`check`]) and
+//! the stored record's named channels (`storage::record`). The numeric
+//! core takes its channels as [`LoadChannelsRecord`]; [`load_channels`]
+//! and [`Channels::from_load`] are the one place that maps names to it.
+//!
+//! See docs/channels.md for what a new channel touches.
+
+use std::cell::Cell;
+
+use bpu_ssp_core::torque::card::{MAX_LOAD_N, MAX_TIME_S};
+use bpu_ssp_core::torque::counterbalance::MAX_POWER_W;
+use bpu_ssp_core::torque::units::{newtons, pounds};
+use bpu_ssp_core::torque::LoadChannelsRecord;
+
+/// How a channel's values relate to the samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sampling {
+    /// One value per sample of the record.
+    PerSample,
+    /// Times of events (s, from the record's first time stamp), as many as
+    /// happened: a once-per-turn switch's firings. In CSV a 0/1 column
+    /// marks the samples where one happened ([`Csv::Marks`]).
+    Events,
+}
+
+/// How a channel is written in a CSV record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Csv {
+    /// A column of numbers under the channel's name (and one under its
+    /// alternative unit's). `only_with`: a channel whose column is read only
+    /// beside that channel's, and otherwise ignored as a time stamp of
+    /// another form (times serve the load's torque; historians export them
+    /// with every record).
+    Values { only_with: Option<&'static str> },
+    /// A 0/1 column of that name marking the samples at which an event
+    /// happened; the channel is the times (`time_s`) of the marked
+    /// samples, so the CSV needs a `time_s` column with it.
+    Marks(&'static str),
+}
+
+/// What a channel is unusable without.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Requires {
+    /// Another channel, without which this one would be silently unused:
+    /// refused, naming this one.
+    Channel(&'static str),
+    /// A field of the cycle its consumer cannot do without, where the
+    /// cycle has that field (a cycle without it takes the value from
+    /// elsewhere, as `/v1/torque` its front arm from the unit's
+    /// dimensions): its absence is refused, naming that field.
+    Field {
+        /// The field's name in the cycle.
+        name: &'static str,
+        /// Why, said after "is needed with cycle.<channel>: ".
+        why: &'static str,
+    },
+}
+
+/// A channel's second unit on the wire, converted into the channel's own
+/// once, at the edge: the rules are checked in the unit sent, so that an
+/// error names the field and the value the caller wrote.
+#[derive(Debug, Clone, Copy)]
+pub struct AltUnit {
+    /// The field and column (`polished_rod_load_lbf`).
+    pub name: &'static str,
+    /// The unit as messages write it (`lbf`).
+    pub unit: &'static str,
+    /// The quantity (`load`), this unit in words (`pounds`) and the
+    /// channel's own (`newtons`), for "give the load in newtons (...) or in
+    /// pounds (...), not both".
+    pub words: (&'static str, &'static str, &'static str),
+    /// A value in the channel's unit from one in this unit.
+    pub to_base: fn(f64) -> f64,
+    /// A value in this unit from one in the channel's: its bound.
+    pub from_base: fn(f64) -> f64,
+    /// Its description in the document.
+    pub doc: &'static str,
+}
+
+/// One channel.
+#[derive(Debug, Clone, Copy)]
+pub struct ChannelSpec {
+    /// Its field in `cycle`, its CSV column and its stored name.
+    pub name: &'static str,
+    /// Its unit, as messages and the stored record write it.
+    pub unit: &'static str,
+    /// Why the bound is where it is, said after the unit in the message
+    /// of a value beyond it (`2 MN, beyond any rod string`); may be empty.
+    pub bound_why: &'static str,
+    /// The largest |value| accepted, from the core's constants.
+    pub bound: f64,
+    /// What the channel is in a message of another channel that needs it
+    /// (`the load channel`).
+    pub called: &'static str,
+    /// The same quantity in another unit, if the wire takes one.
+    pub alternative: Option<AltUnit>,
+    /// One value per sample, or events.
+    pub sampling: Sampling,
+    /// Whether each value must exceed the one before.
+    pub increasing: bool,
+    /// Its CSV form.
+    pub csv: Csv,
+    /// What it is unusable without.
+    pub requires: &'static [Requires],
+    /// What uses it, said when it comes without what it requires.
+    pub used_by: &'static str,
+    /// Its description in the document, bounds and sample counts added
+    /// by the schema.
+    pub doc: &'static str,
+}
+
+/// The torque's displacement rule, shared by the load channel.
+const LOAD_NEEDS_DISPLACEMENT: Requires = Requires::Field {
+    name: "displacement_m",
+    why: "the torque factor's scale is the front arm L_A, which only the displacement gives",
+};
+
+/// Every channel, in the order of the cycle's fields, the CSV's columns
+/// and the stored record.
+pub const CHANNELS: &[ChannelSpec] = &[
+    ChannelSpec {
+        name: "polished_rod_load_n",
+        unit: "N",
+        bound_why: "2 MN, beyond any rod string",
+        bound: MAX_LOAD_N,
+        called: "the load channel",
+        alternative: Some(AltUnit {
+            name: "polished_rod_load_lbf",
+            unit: "lbf",
+            words: ("load", "pounds", "newtons"),
+            to_base: newtons,
+            from_base: pounds,
+            doc: "The load per sample in pounds-force, as field dynamometers record\n\
+                  it; give this or `polished_rod_load_n`.",
+        }),
+        sampling: Sampling::PerSample,
+        increasing: false,
+        csv: Csv::Values { only_with: None },
+        requires: &[LOAD_NEEDS_DISPLACEMENT],
+        used_by: "the gearbox torque",
+        doc: "The load cell's reading per sample (N), the dynamometer card's load\n\
+              channel: with it the answer carries the gearbox torque (a job's\n\
+              `result.torque`), which needs a gear reducer's rating\n\
+              (`api_designation` or `gearbox_rating_n_m`), a counterbalance\n\
+              (`counterbalance`, or `motor_power_w` with `time_s`) and, in a job,\n\
+              `displacement_m` too (for the front arm). Give this or\n\
+              `polished_rod_load_lbf`.",
+    },
+    ChannelSpec {
+        name: "time_s",
+        unit: "s",
+        bound_why: "",
+        bound: MAX_TIME_S,
+        called: "the times",
+        alternative: None,
+        sampling: Sampling::PerSample,
+        increasing: true,
+        csv: Csv::Values {
+            only_with: Some("polished_rod_load_n"),
+        },
+        requires: &[],
+        used_by: "the gearbox torque",
+        doc: "Time per sample (s), strictly increasing: for the crank's speed and\n\
+              acceleration, the polished-rod power, the strokes per minute, the\n\
+              articulating-inertia torque and motor power. The identification\n\
+              does not use it.",
+    },
+    ChannelSpec {
+        name: "motor_power_w",
+        unit: "W",
+        bound_why: "",
+        bound: MAX_POWER_W,
+        called: "the motor's power",
+        alternative: None,
+        sampling: Sampling::PerSample,
+        increasing: false,
+        csv: Csv::Values { only_with: None },
+        requires: &[Requires::Channel("polished_rod_load_n")],
+        used_by: "the gearbox torque",
+        doc: "The motor's input power per sample (W), negative while it\n\
+              generates: with `time_s` and without `counterbalance`, the\n\
+              counterbalance is estimated from it (Rowlan, McCoy and Podio's\n\
+              second method: net torque = power x efficiency / crank speed).",
+    },
+];
+
+thread_local! {
+    /// A table that replaces [`CHANNELS`] on this thread, for the tests
+    /// that add a channel by its declaration alone.
+    static TABLE: Cell<Option<&'static [ChannelSpec]>> = const { Cell::new(None) };
+}
+
+/// The table in force: [`CHANNELS`], or on a test's thread the table it
+/// set with [`with_table`].
+pub fn table() -> &'static [ChannelSpec] {
+    TABLE.with(Cell::get).unwrap_or(CHANNELS)
+}
+
+/// Runs `f` with `table` in force on this thread (a test's extension of
+/// [`CHANNELS`]).
+pub fn with_table<R>(table: &'static [ChannelSpec], f: impl FnOnce() -> R) -> R {
+    let before = TABLE.with(|t| t.replace(Some(table)));
+    let out = f();
+    TABLE.with(|t| t.set(before));
+    out
+}
+
+/// The channel called `name` in the table in force.
+pub fn spec(name: &str) -> Option<&'static ChannelSpec> {
+    table().iter().find(|s| s.name == name)
+}
+
+/// The channel a wire name belongs to, and whether the name is its
+/// alternative unit's.
+pub fn by_wire_name(name: &str) -> Option<(&'static ChannelSpec, bool)> {
+    table().iter().find_map(|s| {
+        if s.name == name {
+            Some((s, false))
+        } else if s.alternative.is_some_and(|a| a.name == name) {
+            Some((s, true))
+        } else {
+            None
+        }
+    })
+}
+
+/// The wire names of every channel, each with its alternative unit's after
+/// it, in the table's order.
+pub fn wire_names() -> impl Iterator<Item = &'static str> {
+    table()
+        .iter()
+        .flat_map(|s| std::iter::once(s.name).chain(s.alternative.map(|a| a.name)))
+}
+
+/// A record's channels in their own units, by name, in the table's order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Channels(Vec<(&'static str, Vec<f64>)>);
+
+impl Channels {
+    /// The channel `name`'s values, if given.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        self.0.iter().find(|(n, _)| *n == name).map(|(_, v)| v.as_slice())
+    }
+
+    /// Whether `name` is given.
+    pub fn has(&self, name: &str) -> bool {
+        self.get(name).is_some()
+    }
+
+    /// Sets the channel `name` (a name of the table in force).
+    pub fn insert(&mut self, name: &'static str, values: Vec<f64>) {
+        self.0.retain(|(n, _)| *n != name);
+        self.0.push((name, values));
+        let t = table();
+        self.0
+            .sort_by_key(|(n, _)| t.iter().position(|s| s.name == *n).unwrap_or(usize::MAX));
+    }
+
+    /// The channels given, in the table's order.
+    pub fn iter(&self) -> impl Iterator<Item = (&'static str, &[f64])> {
+        self.0.iter().map(|(n, v)| (*n, v.as_slice()))
+    }
+
+    /// Whether none is given.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The channels of the core's torque analysis, by name.
+    pub fn from_load(c: &LoadChannelsRecord) -> Self {
+        let mut out = Channels::default();
+        out.insert("polished_rod_load_n", c.polished_rod_load_n.clone());
+        if let Some(t) = &c.time_s {
+            out.insert("time_s", t.clone());
+        }
+        if let Some(p) = &c.motor_power_w {
+            out.insert("motor_power_w", p.clone());
+        }
+        out
+    }
+}
+
+/// The channels of the core's torque analysis, if the record has its load.
+pub fn load_channels(c: &Channels) -> Option<LoadChannelsRecord> {
+    let owned = |name: &str| c.get(name).map(<[f64]>::to_vec);
+    Some(LoadChannelsRecord {
+        polished_rod_load_n: owned("polished_rod_load_n")?,
+        time_s: owned("time_s"),
+        motor_power_w: owned("motor_power_w"),
+    })
+}
+
+/// A channel that breaks a rule of its declaration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ChannelError {
+    /// A per-sample channel of the wrong length.
+    #[error("must have one value per sample of cycle.crank_angle_deg ({samples}), got {got}")]
+    Length {
+        /// The field (a wire name).
+        field: &'static str,
+        /// The record's samples.
+        samples: usize,
+        /// The values given.
+        got: usize,
+    },
+    /// A value beyond the bound, or not finite.
+    #[error("must be a finite number between -{bound} and {bound} {unit}, got {value}")]
+    OutOfBounds {
+        /// The field (a wire name).
+        field: &'static str,
+        /// The sample.
+        index: usize,
+        /// The bound, as shown.
+        bound: String,
+        /// The unit, with why the bound is there.
+        unit: String,
+        /// The value.
+        value: f64,
+    },
+    /// A value not above the one before.
+    #[error("must increase strictly, got {value} after {previous}")]
+    NotIncreasing {
+        /// The field.
+        field: &'static str,
+        /// The sample.
+        index: usize,
+        /// The value.
+        value: f64,
+        /// The value before.
+        previous: f64,
+    },
+    /// Both units of one channel.
+    #[error("give the {quantity} in {base_words} ({base}) or in {alt_words} ({alt}), not both")]
+    BothUnits {
+        /// The alternative's name, the field.
+        alt: &'static str,
+        /// The channel's name.
+        base: &'static str,
+        /// What it is (`load`).
+        quantity: &'static str,
+        /// Its unit in words.
+        base_words: &'static str,
+        /// The alternative in words.
+        alt_words: &'static str,
+    },
+    /// A channel without the channel it needs.
+    #[error("{}", unused_rule(.used_by, .needs.0))]
+    Unused {
+        /// The channel given.
+        field: &'static str,
+        /// What uses it.
+        used_by: &'static str,
+        /// The channel it needs.
+        needs: Needed,
+    },
+    /// A channel without the cycle's field it needs.
+    #[error("is needed with cycle.{channel}: {why}")]
+    Needs {
+        /// The field missing.
+        field: &'static str,
+        /// The channel given.
+        channel: &'static str,
+        /// Why.
+        why: &'static str,
+    },
+}
+
+/// The channel another needs, compared by name.
+#[derive(Debug, Clone, Copy)]
+pub struct Needed(pub &'static ChannelSpec);
+
+impl PartialEq for Needed {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.name == other.0.name
+    }
+}
+
+/// "is for the gearbox torque, which needs the load channel: give
+/// cycle.polished_rod_load_n (or polished_rod_load_lbf) as well, or leave
+/// it out": the rule of a value that only `needs` makes usable.
+pub fn unused_rule(used_by: &str, needs: &ChannelSpec) -> String {
+    let alt = needs
+        .alternative
+        .map(|a| format!(" (or {})", a.name))
+        .unwrap_or_default();
+    format!(
+        "is for {used_by}, which needs {}: give cycle.{}{alt} as well, or leave it out",
+        needs.called, needs.name
+    )
+}
+
+impl ChannelError {
+    /// The field at fault, as the API names it (`cycle.time_s[9]`).
+    pub fn field(&self) -> String {
+        match self {
+            ChannelError::Length { field, .. } | ChannelError::Unused { field, .. } => {
+                format!("cycle.{field}")
+            }
+            ChannelError::OutOfBounds { field, index, .. }
+            | ChannelError::NotIncreasing { field, index, .. } => {
+                format!("cycle.{field}[{index}]")
+            }
+            ChannelError::BothUnits { alt, .. } => format!("cycle.{alt}"),
+            ChannelError::Needs { field, .. } => format!("cycle.{field}"),
+        }
+    }
+}
+
+/// Checks the values of `field` (sent in `unit`, bounded by `bound`) by
+/// `spec`'s rules of length and bounds.
+fn check_values(
+    spec: &ChannelSpec,
+    field: &'static str,
+    values: &[f64],
+    samples: usize,
+    (bound, shown, unit): (f64, String, String),
+) -> Result<(), ChannelError> {
+    if spec.sampling == Sampling::PerSample && values.len() != samples {
+        return Err(ChannelError::Length {
+            field,
+            samples,
+            got: values.len(),
+        });
+    }
+    match values.iter().position(|v| !(v.is_finite() && v.abs() <= bound)) {
+        Some(index) => Err(ChannelError::OutOfBounds {
+            field,
+            index,
+            bound: shown,
+            unit,
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The channels as the wire sent them, each in its own unit or its
+/// alternative's, into their own units: a value in the alternative unit is
+/// checked there (so that the error is in the caller's words) and
+/// converted; both units of one channel are refused.
+pub fn resolve(sent: Vec<(&'static str, Vec<f64>)>, samples: usize) -> Result<Channels, ChannelError> {
+    let mut out = Channels::default();
+    for spec in table() {
+        let base = sent.iter().find(|(n, _)| *n == spec.name);
+        let alt = spec
+            .alternative
+            .and_then(|a| sent.iter().find(|(n, _)| *n == a.name).map(|x| (a, x)));
+        match (base, alt) {
+            (Some(_), Some((a, _))) => {
+                return Err(ChannelError::BothUnits {
+                    alt: a.name,
+                    base: spec.name,
+                    quantity: a.words.0,
+                    base_words: a.words.2,
+                    alt_words: a.words.1,
+                })
+            }
+            (Some((_, v)), None) => out.insert(spec.name, v.clone()),
+            (None, Some((a, (_, v)))) => {
+                let bound = (a.from_base)(spec.bound);
+                check_values(
+                    spec,
+                    a.name,
+                    v,
+                    samples,
+                    (bound, format!("{bound:.0}"), a.unit.to_string()),
+                )?;
+                out.insert(spec.name, v.iter().map(|x| (a.to_base)(*x)).collect());
+            }
+            (None, None) => {}
+        }
+    }
+    Ok(out)
+}
+
+/// Checks every channel of a record of `samples` samples by its
+/// declaration: one value per sample (or events), within its bounds,
+/// increasing where it must.
+pub fn check(channels: &Channels, samples: usize) -> Result<(), ChannelError> {
+    for spec in table() {
+        let Some(values) = channels.get(spec.name) else {
+            continue;
+        };
+        let unit = if spec.bound_why.is_empty() {
+            spec.unit.to_string()
+        } else {
+            format!("{} ({})", spec.unit, spec.bound_why)
+        };
+        check_values(
+            spec,
+            spec.name,
+            values,
+            samples,
+            (spec.bound, spec.bound.to_string(), unit),
+        )?;
+        if spec.increasing {
+            if let Some(index) = (1..values.len()).find(|&i| values[i] <= values[i - 1]) {
+                return Err(ChannelError::NotIncreasing {
+                    field: spec.name,
+                    index,
+                    value: values[index],
+                    previous: values[index - 1],
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The first channel given without a channel it requires.
+pub fn unused(channels: &Channels) -> Option<ChannelError> {
+    table().iter().filter(|s| channels.has(s.name)).find_map(|s| {
+        s.requires.iter().find_map(|r| match r {
+            Requires::Channel(c) if !channels.has(c) => Some(ChannelError::Unused {
+                field: s.name,
+                used_by: s.used_by,
+                needs: Needed(spec(c)?),
+            }),
+            _ => None,
+        })
+    })
+}
+
+/// The first field of the cycle a given channel needs and the cycle lacks;
+/// `given(name)` says whether the cycle has its field `name` given, none
+/// when the cycle has no such field.
+pub fn missing_field(channels: &Channels, given: impl Fn(&str) -> Option<bool>) -> Option<ChannelError> {
+    table().iter().filter(|s| channels.has(s.name)).find_map(|s| {
+        s.requires.iter().find_map(|r| match r {
+            Requires::Field { name, why } if given(name) == Some(false) => Some(ChannelError::Needs {
+                field: name,
+                channel: s.name,
+                why,
+            }),
+            _ => None,
+        })
+    })
+}

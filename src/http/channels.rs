@@ -1,0 +1,232 @@
+//! The HTTP side of the channels declared in [`crate::channels`]: the
+//! cycle's channel fields read from JSON by the table (so that a cycle type
+//! declares only its own fields and takes every channel), written back in
+//! the table's order, their properties in the OpenAPI document, and their
+//! errors as 422s.
+
+use serde::de::{self, MapAccess};
+use serde::ser::SerializeMap;
+use serde::{Serialize, Serializer};
+use utoipa::openapi::schema::{
+    ArrayBuilder, KnownFormat, ObjectBuilder, Schema, SchemaFormat, SchemaType, Type,
+};
+use utoipa::openapi::{OpenApi, RefOr};
+
+use bpu_ssp_core::identify::input::{MAX_SAMPLES, MIN_SAMPLES};
+use bpu_ssp_core::torque::card::{MAX_CARD_SAMPLES, MIN_CARD_SAMPLES};
+
+use super::error::ApiError;
+use crate::channels::{self, ChannelError, Channels, Sampling};
+
+/// The cycle types that carry the channels, and the samples each takes:
+/// a job's record (the identification's and a card's fewest), and a card
+/// of `POST /v1/torque`.
+pub const CYCLES: &[(&str, usize, usize)] = &[
+    (
+        "Cycle",
+        if MIN_SAMPLES > MIN_CARD_SAMPLES {
+            MIN_SAMPLES
+        } else {
+            MIN_CARD_SAMPLES
+        },
+        MAX_SAMPLES,
+    ),
+    ("TorqueCycle", MIN_CARD_SAMPLES, MAX_CARD_SAMPLES),
+];
+
+/// A cycle's channels as the wire has them: by wire name (a channel's or
+/// its alternative unit's), in the table's order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ChannelValues(pub Vec<(&'static str, Vec<f64>)>);
+
+impl ChannelValues {
+    /// The values of the wire name `name`, if sent.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        self.0.iter().find(|(n, _)| *n == name).map(|(_, v)| v.as_slice())
+    }
+
+    /// Whether `name` was sent.
+    pub fn has(&self, name: &str) -> bool {
+        self.get(name).is_some()
+    }
+
+    /// The channels in their own units, by [`channels::resolve`].
+    pub fn resolve(&self, samples: usize) -> Result<Channels, ApiError> {
+        Ok(channels::resolve(self.0.clone(), samples)?)
+    }
+
+    fn sort(&mut self) {
+        let order: Vec<&str> = channels::wire_names().collect();
+        self.0
+            .sort_by_key(|(n, _)| order.iter().position(|o| o == n).unwrap_or(usize::MAX));
+    }
+}
+
+impl From<&Channels> for ChannelValues {
+    /// Each channel under its own name, in its own unit.
+    fn from(c: &Channels) -> Self {
+        ChannelValues(c.iter().map(|(n, v)| (n, v.to_vec())).collect())
+    }
+}
+
+impl Serialize for ChannelValues {
+    /// As the fields of the cycle they are flattened into.
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(self.0.len()))?;
+        for (name, values) in &self.0 {
+            map.serialize_entry(name, values)?;
+        }
+        map.end()
+    }
+}
+
+/// serde's words for an unknown field, which the error wording knows.
+fn unknown_field(name: &str, base: &[&str]) -> String {
+    let names: Vec<String> = base
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .chain(channels::wire_names().map(|n| format!("`{n}`")))
+        .collect();
+    format!("unknown field `{name}`, expected one of {}", names.join(", "))
+}
+
+/// Reads the value of key `name` of a cycle as a channel, if the table has
+/// it; null is absent, as for every optional field.
+pub fn read_channel<'de, A: MapAccess<'de>>(
+    map: &mut A,
+    out: &mut ChannelValues,
+    name: &str,
+    base: &[&str],
+) -> Result<(), A::Error> {
+    let Some(wire) = channels::wire_names().find(|n| *n == name) else {
+        return Err(de::Error::custom(unknown_field(name, base)));
+    };
+    if out.has(wire) {
+        return Err(de::Error::custom(format_args!("duplicate field `{wire}`")));
+    }
+    if let Some(v) = map.next_value::<Option<Vec<f64>>>()? {
+        out.0.push((wire, v));
+        out.sort();
+    }
+    Ok(())
+}
+
+/// A required field of a cycle.
+pub fn required<T, E: de::Error>(v: Option<T>, name: &'static str) -> Result<T, E> {
+    v.ok_or_else(|| E::missing_field(name))
+}
+
+/// An optional field of a cycle: absent and null alike are none.
+pub fn optional<T, E>(v: Option<Option<T>>, _name: &'static str) -> Result<Option<T>, E> {
+    Ok(v.flatten())
+}
+
+/// Writes a cycle type's `Deserialize`: its own fields, each `required` or
+/// `optional`, and every channel of the table into its `channels`, as
+/// serde's derive reads a struct (unknown and duplicate fields refused
+/// with serde's words).
+macro_rules! deserialize_cycle {
+    ($ty:ident { $($field:ident: $kind:ident),* $(,)? }) => {
+        impl<'de> serde::Deserialize<'de> for $ty {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                const FIELDS: &[&str] = &[$(stringify!($field)),*];
+                struct CycleVisitor;
+                impl<'de> serde::de::Visitor<'de> for CycleVisitor {
+                    type Value = $ty;
+
+                    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                        f.write_str(concat!("struct ", stringify!($ty)))
+                    }
+
+                    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<$ty, A::Error> {
+                        $(let mut $field = None;)*
+                        let mut channels = $crate::http::channels::ChannelValues::default();
+                        while let Some(key) = map.next_key::<String>()? {
+                            match key.as_str() {
+                                $(stringify!($field) => {
+                                    if $field.is_some() {
+                                        return Err(serde::de::Error::duplicate_field(stringify!($field)));
+                                    }
+                                    $field = Some(map.next_value()?);
+                                })*
+                                other => $crate::http::channels::read_channel(&mut map, &mut channels, other, FIELDS)?,
+                            }
+                        }
+                        Ok($ty {
+                            $($field: $crate::http::channels::$kind($field, stringify!($field))?,)*
+                            channels,
+                        })
+                    }
+                }
+                d.deserialize_struct(stringify!($ty), FIELDS, CycleVisitor)
+            }
+        }
+    };
+}
+pub(crate) use deserialize_cycle;
+
+/// A channel's property in a cycle's schema: a nullable array of numbers,
+/// its description from the table (the bounds are [`rules`]').
+fn property(doc: &str) -> Schema {
+    let item = ObjectBuilder::new()
+        .schema_type(SchemaType::Type(Type::Number))
+        .format(Some(SchemaFormat::KnownFormat(KnownFormat::Double)));
+    Schema::Array(
+        ArrayBuilder::new()
+            .schema_type(SchemaType::from_iter([Type::Array, Type::Null]))
+            .items(item)
+            .description(Some(doc))
+            .build(),
+    )
+}
+
+/// Adds every channel's property (and its alternative unit's) to the
+/// schemas of [`CYCLES`].
+pub fn add_properties(openapi: &mut OpenApi) {
+    let Some(components) = openapi.components.as_mut() else {
+        return;
+    };
+    for (name, _, _) in CYCLES {
+        if let Some(RefOr::T(Schema::Object(o))) = components.schemas.get_mut(*name) {
+            for spec in channels::table() {
+                o.properties
+                    .insert(spec.name.to_string(), RefOr::T(property(spec.doc)));
+                if let Some(a) = spec.alternative {
+                    o.properties.insert(a.name.to_string(), RefOr::T(property(a.doc)));
+                }
+            }
+        }
+    }
+}
+
+/// The rules of every channel on every cycle: the cycle's samples (or up
+/// to its most, for events), each value within the channel's bound in the
+/// unit of the field.
+pub fn rules() -> Vec<(&'static str, &'static str, super::rules::Rule)> {
+    let mut out = Vec::new();
+    for &(schema, min, max) in CYCLES {
+        for spec in channels::table() {
+            let min = match spec.sampling {
+                Sampling::PerSample => min,
+                Sampling::Events => 0,
+            };
+            let each = |bound: f64| super::rules::Rule::Items {
+                min,
+                max,
+                each: Some((-bound, bound)),
+                contains: &[],
+            };
+            out.push((schema, spec.name, each(spec.bound)));
+            if let Some(a) = spec.alternative {
+                out.push((schema, a.name, each((a.from_base)(spec.bound))));
+            }
+        }
+    }
+    out
+}
+
+impl From<ChannelError> for ApiError {
+    fn from(e: ChannelError) -> Self {
+        ApiError::invalid(e.field(), e.to_string())
+    }
+}
