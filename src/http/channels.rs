@@ -230,3 +230,165 @@ impl From<ChannelError> for ApiError {
         ApiError::invalid(e.field(), e.to_string())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use bpu_ssp_core::synthetic::Synthetic;
+    use bpu_ssp_core::torque::{load_channels, LoadModel};
+    use serde_json::{json, Value};
+    use utoipa::OpenApi as _;
+
+    use crate::channels::{with_table, ChannelSpec, Csv, Requires, Sampling, CHANNELS};
+    use crate::http::convert::job_request::record_torque;
+    use crate::http::extract::parse_json;
+    use crate::http::job_body::csv_record;
+    use crate::http::openapi::ApiDoc;
+    use crate::http::wire::{Cycle, JobRequest};
+    use crate::storage::record::InputRecord;
+
+    /// A channel the service does not have, declared as a new one would be.
+    const MOTOR_CURRENT: ChannelSpec = ChannelSpec {
+        name: "motor_current_a",
+        unit: "A",
+        bound_why: "",
+        bound: 5000.0,
+        called: "the motor's current",
+        alternative: None,
+        sampling: Sampling::PerSample,
+        increasing: false,
+        csv: Csv::Values { only_with: None },
+        requires: &[Requires::Channel("polished_rod_load_n")],
+        used_by: "the gearbox torque",
+        doc: "The motor's current per sample (A).",
+    };
+
+    /// [`CHANNELS`] and the new channel: its declaration is all that is
+    /// added.
+    fn extended() -> &'static [ChannelSpec] {
+        let mut t = CHANNELS.to_vec();
+        t.push(MOTOR_CURRENT);
+        Box::leak(t.into_boxed_slice())
+    }
+
+    /// A job's body with a load channel and the unit's data, and the
+    /// current `current` per sample.
+    fn body(current: impl Fn(usize) -> f64) -> Value {
+        let c = Synthetic::table1().generate().unwrap();
+        let l = load_channels(&c, &LoadModel::example(60_000.0, 3.0).unwrap(), 4).unwrap();
+        let current: Vec<f64> = (0..c.crank_angle_deg.len()).map(current).collect();
+        json!({
+            "crank_radius_m": c.linkage().crank_radius,
+            "gearbox_rating_n_m": 400_000.0,
+            "counterbalance": {"max_moment_n_m": 60_000.0, "offset_deg": 3.0},
+            "cycle": {
+                "beam_angle_deg": c.beam_angle_deg,
+                "crank_angle_deg": c.crank_angle_deg,
+                "displacement_m": c.displacement_m,
+                "polished_rod_load_n": l.polished_rod_load_n,
+                "motor_current_a": current,
+            }
+        })
+    }
+
+    #[test]
+    fn a_channel_added_by_its_declaration_alone_is_read_bounded_documented_and_stored() {
+        with_table(extended(), || {
+            // Read from JSON, under its name.
+            let sent = body(|i| 40.0 + i as f64 / 10.0);
+            let request: JobRequest = parse_json(sent.to_string().as_bytes()).unwrap();
+            let current = request.cycle.channels.get("motor_current_a").unwrap().to_vec();
+            assert_eq!(current.len(), request.cycle.crank_angle_deg.len());
+            assert_eq!(current[10], 41.0);
+            assert!(record_torque(&request).unwrap().is_some());
+            // Written back in the table's order, after the load.
+            let back = serde_json::to_value(&request.cycle).unwrap();
+            assert_eq!(back["motor_current_a"], sent["cycle"]["motor_current_a"]);
+
+            // Read from a CSV column of its name.
+            let csv = "beam_angle_deg,crank_angle_deg,motor_current_a\n1.5,10,42.5\n1.25,20,43\n";
+            let record = csv_record::read(csv.as_bytes()).unwrap();
+            let cycle: Cycle = serde_json::from_value(Value::Object(record.cycle)).unwrap();
+            assert_eq!(cycle.channels.get("motor_current_a"), Some(&[42.5, 43.0][..]));
+
+            // Bounded: a value beyond its bound is a 422 naming the sample.
+            let request: JobRequest = parse_json(
+                body(|i| if i == 7 { 6000.0 } else { 40.0 })
+                    .to_string()
+                    .as_bytes(),
+            )
+            .unwrap();
+            let e = record_torque(&request).unwrap_err();
+            assert_eq!(e.status().as_u16(), 422);
+            assert_eq!(
+                e.message(),
+                "cycle.motor_current_a[7]: must be a finite number between -5000 and 5000 A, got 6000"
+            );
+            // Required: without the load it would be unused, so is refused.
+            let mut alone = body(|_| 40.0);
+            alone["cycle"]
+                .as_object_mut()
+                .unwrap()
+                .remove("polished_rod_load_n");
+            for k in ["gearbox_rating_n_m", "counterbalance"] {
+                alone.as_object_mut().unwrap().remove(k);
+            }
+            let request: JobRequest = parse_json(alone.to_string().as_bytes()).unwrap();
+            let e = record_torque(&request).unwrap_err();
+            assert!(
+                e.message().starts_with(
+                    "cycle.motor_current_a: is for the gearbox torque, which needs the load channel"
+                ),
+                "{}",
+                e.message()
+            );
+            // An unknown field's message lists it among the cycle's fields.
+            let e = parse_json::<Cycle>(
+                br#"{"beam_angle_deg": [], "crank_angle_deg": [], "motor_curent_a": []}"#,
+            )
+            .unwrap_err();
+            assert!(
+                e.message().contains("motor_power_w, motor_current_a"),
+                "{}",
+                e.message()
+            );
+
+            // Documented in both cycles, with its bounds and description.
+            let doc = serde_json::to_value(ApiDoc::openapi()).unwrap();
+            for (schema, min, max) in super::CYCLES {
+                let p = &doc["components"]["schemas"][schema]["properties"]["motor_current_a"];
+                assert_eq!(
+                    p["description"], "The motor's current per sample (A).",
+                    "{schema}"
+                );
+                assert_eq!(p["items"]["maximum"], 5000.0, "{schema}");
+                assert_eq!(p["items"]["minimum"], -5000.0, "{schema}");
+                assert_eq!(p["minItems"], *min, "{schema}");
+                assert_eq!(p["maxItems"], *max, "{schema}");
+            }
+
+            // Stored by name in the input record and read back.
+            let request: JobRequest = parse_json(sent.to_string().as_bytes()).unwrap();
+            let submission = crate::http::convert::job_request::submission(
+                &request,
+                None,
+                crate::jobs::callback::CallbackPolicy::default(),
+            )
+            .unwrap();
+            let mut stored = InputRecord::from(&submission.new.input);
+            let channels = request.cycle.channels.resolve(current.len()).unwrap();
+            stored.channels = channels.clone();
+            let bytes = stored.to_bytes();
+            assert!(
+                String::from_utf8_lossy(&bytes).contains(r#"{"name":"motor_current_a","unit":"A","len":"#)
+            );
+            let read = InputRecord::from_bytes(&bytes).unwrap();
+            assert_eq!(read.channels.get("motor_current_a"), Some(&current[..]));
+            assert_eq!(read, stored);
+        });
+        // Outside the test's table the channel is unknown again.
+        assert!(parse_json::<Cycle>(
+            br#"{"beam_angle_deg": [], "crank_angle_deg": [], "motor_current_a": []}"#
+        )
+        .is_err());
+    }
+}

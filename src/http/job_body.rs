@@ -13,7 +13,7 @@ use super::wire::JobRequest;
 use super::AppState;
 use crate::options::{self, OptionSpec, OPTIONS};
 
-mod csv_record;
+pub(crate) mod csv_record;
 
 pub use csv_record::Separator;
 

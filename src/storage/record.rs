@@ -1484,6 +1484,123 @@ mod tests {
         assert_eq!(decode_job(&encode_job(&job)).unwrap().0, job);
     }
 
+    /// An input with a load channel and its times, no motor power.
+    fn input_with_load() -> JobInput {
+        use bpu_ssp_core::torque::{load_channels, LoadModel};
+        let c = Synthetic::table1().generate().unwrap();
+        let l = load_channels(&c, &LoadModel::example(60_000.0, 3.0).unwrap(), 4).unwrap();
+        let measurements = c.measurements(false).unwrap();
+        let torque = RecordTorque::new(
+            measurements.len(),
+            LoadChannelsRecord {
+                polished_rod_load_n: l.polished_rod_load_n,
+                time_s: Some(l.time_s),
+                motor_power_w: None,
+            },
+            UnitData {
+                gearbox_rating_n_m: Some(400_000.0),
+                counterbalance: Some(Counterbalance::new(60_000.0, 3.0).unwrap()),
+                ..UnitData::default()
+            },
+        )
+        .unwrap();
+        JobInput {
+            measurements,
+            torque: Some(torque),
+        }
+    }
+
+    #[test]
+    fn a_record_of_the_first_builds_with_load_channels_reads_its_channels_in_their_positional_layout() {
+        let input = input_with_load();
+        let record = InputRecord::from(&input);
+        // As those builds wrote it: `unit_data` in the header, then the
+        // load, a presence byte and the times, a presence byte and no power.
+        let header = serde_json::to_vec(&InputHeader {
+            crank_radius_m: record.crank_radius_m,
+            crank_radius_std_m: record.crank_radius_std_m,
+            bdc_reading_deg: record.bdc_reading_deg,
+            rotation: record.rotation.clone(),
+            unit_class: record.unit_class.clone(),
+            beam_angle_positive: record.beam_angle_positive.clone(),
+            stroke_meaning: record.stroke_meaning.clone(),
+            unit_data: record.unit_data.clone(),
+            channels: None,
+            unit: None,
+        })
+        .unwrap();
+        let mut bytes = INPUT_MAGIC.to_vec();
+        bytes.extend_from_slice(&(header.len() as u32).to_le_bytes());
+        bytes.extend_from_slice(&header);
+        samples::encode_f64s(&mut bytes, &record.beam_angle_deg);
+        samples::encode_f64s(&mut bytes, &record.crank_angle_deg);
+        match &record.displacement_m {
+            Some(d) => {
+                bytes.push(1);
+                samples::encode_f64s(&mut bytes, d);
+            }
+            None => bytes.push(0),
+        }
+        assert!(record.up_stroke.is_none());
+        bytes.push(0);
+        samples::encode_f64s(&mut bytes, record.channels.get("polished_rod_load_n").unwrap());
+        bytes.push(1);
+        samples::encode_f64s(&mut bytes, record.channels.get("time_s").unwrap());
+        bytes.push(0);
+        assert_eq!(decode_input(&bytes).unwrap(), input);
+        // A byte too many is refused as before.
+        bytes.push(0);
+        assert!(decode_input(&bytes)
+            .unwrap_err()
+            .to_string()
+            .contains("bytes after the last channel"));
+    }
+
+    #[test]
+    fn a_record_of_this_build_names_each_channel_so_that_earlier_builds_refuse_it_and_a_foreign_one_is_refused(
+    ) {
+        let input = input_with_load();
+        let bytes = encode_input(&input);
+        let len = u32::from_le_bytes(bytes[4..8].try_into().unwrap()) as usize;
+        let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + len]).unwrap();
+        let n = input.measurements.len();
+        assert_eq!(
+            header["channels"],
+            json!([
+                {"name": "polished_rod_load_n", "unit": "N", "len": n},
+                {"name": "time_s", "unit": "s", "len": n},
+            ])
+        );
+        // No `unit_data`: the builds of the positional layout read no load
+        // and find bytes after the strokes, which they refuse as corrupt.
+        assert!(header.get("unit_data").is_none() && header.get("unit").is_some());
+        assert_eq!(decode_input(&bytes).unwrap(), input);
+        // A channel this build does not know, or in another unit, is
+        // refused rather than dropped.
+        for (from, to, says) in [
+            (
+                "\"time_s\",\"unit\":\"s\"",
+                "\"time_z\",\"unit\":\"s\"",
+                "unknown to this build",
+            ),
+            (
+                "\"time_s\",\"unit\":\"s\"",
+                "\"time_s\",\"unit\":\"h\"",
+                "this build keeps it in \"s\"",
+            ),
+        ] {
+            let text = String::from_utf8(bytes[8..8 + len].to_vec())
+                .unwrap()
+                .replace(from, to);
+            let mut foreign = bytes[..4].to_vec();
+            foreign.extend_from_slice(&(text.len() as u32).to_le_bytes());
+            foreign.extend_from_slice(text.as_bytes());
+            foreign.extend_from_slice(&bytes[8 + len..]);
+            let e = decode_input(&foreign).unwrap_err().to_string();
+            assert!(e.contains(says), "{e}");
+        }
+    }
+
     /// A succeeded job of the Table 1 unit's clean record (seed 9).
     fn succeeded_table1_job(fingerprint: u8) -> Job {
         let c = Synthetic::table1().generate().unwrap();
