@@ -23,3 +23,4 @@ pub mod options;
 pub mod report;
 pub mod server;
 pub mod storage;
+pub mod unit_data;

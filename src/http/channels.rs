@@ -1,8 +1,8 @@
 //! The HTTP side of the channels declared in [`crate::channels`]: the
 //! cycle's channel fields read from JSON by the table (so that a cycle type
 //! declares only its own fields and takes every channel), written back in
-//! the table's order, their properties in the OpenAPI document, and their
-//! errors as 422s.
+//! the table's order, and their properties in the OpenAPI document (their
+//! bounds are `http::rules`', their errors 422s by `http::error`).
 
 use serde::de::{self, MapAccess};
 use serde::ser::SerializeMap;
@@ -15,8 +15,7 @@ use utoipa::openapi::{OpenApi, RefOr};
 use bpu_ssp_core::identify::input::{MAX_SAMPLES, MIN_SAMPLES};
 use bpu_ssp_core::torque::card::{MAX_CARD_SAMPLES, MIN_CARD_SAMPLES};
 
-use super::error::ApiError;
-use crate::channels::{self, ChannelError, Channels, Sampling};
+use crate::channels::{self, ChannelError, Channels};
 
 /// The cycle types that carry the channels, and the samples each takes:
 /// a job's record (the identification's and a card's fewest), and a card
@@ -51,8 +50,8 @@ impl ChannelValues {
     }
 
     /// The channels in their own units, by [`channels::resolve`].
-    pub fn resolve(&self, samples: usize) -> Result<Channels, ApiError> {
-        Ok(channels::resolve(self.0.clone(), samples)?)
+    pub fn resolve(&self, samples: usize) -> Result<Channels, ChannelError> {
+        channels::resolve(self.0.clone(), samples)
     }
 
     fn sort(&mut self) {
@@ -166,7 +165,7 @@ macro_rules! deserialize_cycle {
 pub(crate) use deserialize_cycle;
 
 /// A channel's property in a cycle's schema: a nullable array of numbers,
-/// its description from the table (the bounds are [`rules`]').
+/// its description from the table (the bounds are `http::rules`').
 fn property(doc: &str) -> Schema {
     let item = ObjectBuilder::new()
         .schema_type(SchemaType::Type(Type::Number))
@@ -196,38 +195,6 @@ pub fn add_properties(openapi: &mut OpenApi) {
                 }
             }
         }
-    }
-}
-
-/// The rules of every channel on every cycle: the cycle's samples (or up
-/// to its most, for events), each value within the channel's bound in the
-/// unit of the field.
-pub fn rules() -> Vec<(&'static str, &'static str, super::rules::Rule)> {
-    let mut out = Vec::new();
-    for &(schema, min, max) in CYCLES {
-        for spec in channels::table() {
-            let min = match spec.sampling {
-                Sampling::PerSample => min,
-                Sampling::Events => 0,
-            };
-            let each = |bound: f64| super::rules::Rule::Items {
-                min,
-                max,
-                each: Some((-bound, bound)),
-                contains: &[],
-            };
-            out.push((schema, spec.name, each(spec.bound)));
-            if let Some(a) = spec.alternative {
-                out.push((schema, a.name, each((a.from_base)(spec.bound))));
-            }
-        }
-    }
-    out
-}
-
-impl From<ChannelError> for ApiError {
-    fn from(e: ChannelError) -> Self {
-        ApiError::invalid(e.field(), e.to_string())
     }
 }
 

@@ -5,6 +5,7 @@
 //! 5xx answers say little ("internal error"); the log line, which carries the
 //! request id that the `x-request-id` header echoes, says the rest.
 
+use crate::channels::ChannelError;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
@@ -439,6 +440,12 @@ impl IntoResponse for ApiError {
             );
         }
         response
+    }
+}
+
+impl From<ChannelError> for ApiError {
+    fn from(e: ChannelError) -> Self {
+        ApiError::invalid(e.field(), e.to_string())
     }
 }
 

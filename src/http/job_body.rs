@@ -12,6 +12,7 @@ use super::extract::{body_bytes, from_value, is_json, media_type, parse_json, sy
 use super::wire::JobRequest;
 use super::AppState;
 use crate::options::{self, OptionSpec, OPTIONS};
+use crate::unit_data::{UnitField, UNIT_FIELDS};
 
 pub(crate) mod csv_record;
 
@@ -70,33 +71,6 @@ const RECORD_FIELDS: &[(&str, &[&str], Kind)] = &[
         &["cycle", "beam_angle_positive"],
         Kind::Text,
     ),
-    // The unit's data for the torque analysis (`wire::torque::with_unit_data`).
-    ("api_designation", &["api_designation"], Kind::Text),
-    ("gearbox_rating_n_m", &["gearbox_rating_n_m"], Kind::Number),
-    ("structure_rating_n", &["structure_rating_n"], Kind::Number),
-    (
-        "structural_unbalance_n",
-        &["structural_unbalance_n"],
-        Kind::Number,
-    ),
-    (
-        "counterbalance_max_moment_n_m",
-        &["counterbalance", "max_moment_n_m"],
-        Kind::Number,
-    ),
-    (
-        "counterbalance_offset_deg",
-        &["counterbalance", "offset_deg"],
-        Kind::Number,
-    ),
-    ("motor_efficiency", &["motor_efficiency"], Kind::Number),
-    (
-        "articulating_inertia_kg_m2",
-        &["articulating_inertia_kg_m2"],
-        Kind::Number,
-    ),
-    ("strokes_per_minute", &["strokes_per_minute"], Kind::Number),
-    ("load_noise_n", &["load_noise_n"], Kind::Number),
     ("callback_url", &["callback_url"], Kind::Text),
 ];
 
@@ -126,9 +100,24 @@ fn query_params(specs: &'static [OptionSpec]) -> impl Iterator<Item = (&'static 
     let field = |(name, path, kind): &(&'static str, &'static [&'static str], Kind)| {
         (*name, Place::Field(path), *kind)
     };
+    // The unit's data for the torque analysis, by its declaration: a
+    // number under its name, a structured field by its parameters.
+    let unit_data = UNIT_FIELDS.iter().flat_map(|f| match f {
+        UnitField::Number(spec) => vec![(
+            spec.name,
+            Place::Field(std::slice::from_ref(&spec.name)),
+            Kind::Number,
+        )],
+        UnitField::Text(name) => vec![(*name, Place::Field(std::slice::from_ref(name)), Kind::Text)],
+        UnitField::Structured(_, params) => params
+            .iter()
+            .map(|(n, path)| (*n, Place::Field(path), Kind::Number))
+            .collect(),
+    });
     record
         .iter()
         .map(field)
+        .chain(unit_data)
         .chain(
             specs
                 .iter()

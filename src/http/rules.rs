@@ -13,7 +13,7 @@ use bpu_ssp_core::identify::input::{
 use bpu_ssp_core::model::api11e::inches;
 use bpu_ssp_core::model::linkage::{MAX_CRANK_RADIUS_M, MAX_LENGTH_M, MIN_LENGTH_M};
 use bpu_ssp_core::synthetic::{MAX_NOISE, MAX_SPEED_VARIATION, MAX_SPIKE_DEG, MAX_TURNS, MIN_TURNS};
-use bpu_ssp_core::torque::analysis::{MAX_ARTICULATING_INERTIA_KG_M2, MAX_LOAD_NOISE_N, MAX_RATING};
+use bpu_ssp_core::torque::analysis::{MAX_LOAD_NOISE_N, MAX_RATING};
 use bpu_ssp_core::torque::card::{
     MAX_CARD_SAMPLES, MAX_CRANK_READING_DEG as MAX_CARD_READING_DEG, MAX_LOAD_N, MIN_CARD_SAMPLES,
 };
@@ -32,8 +32,10 @@ use super::convert::job_request::{MAX_SEED, MAX_WELL_ID_CHARS};
 use super::convert::tools::{MAX_STROKES_PER_MINUTE, MIN_SIMULATED_STROKES_PER_MINUTE};
 use super::extract::MAX_PAGE;
 use super::routes::jobs::MAX_IDEMPOTENCY_KEY_LEN;
+use crate::channels::{self, Sampling};
 use crate::jobs::store::CURSOR_PATTERN;
 use crate::options::{Kind, Lower, OPTIONS};
+use crate::unit_data::UNIT_DATA;
 
 /// A bound of a numeric rule.
 #[derive(Debug, Clone, Copy)]
@@ -253,24 +255,16 @@ pub fn rules() -> Vec<(&'static str, &'static str, Rule)> {
         ("TorqueCycle", "crank_angle_deg", card(MAX_CARD_READING_DEG)),
     ];
     // The unit's data for the torque analysis, on both requests that
-    // declare it (`wire::torque::with_unit_data`).
-    for schema in ["JobRequest", "TorqueRequest"] {
-        all.extend([
-            (schema, "gearbox_rating_n_m", range(1.0, MAX_RATING)),
-            (schema, "structure_rating_n", range(1.0, MAX_RATING)),
-            (schema, "structural_unbalance_n", range(-MAX_LOAD_N, MAX_LOAD_N)),
-            (schema, "motor_efficiency", range(MIN_MOTOR_EFFICIENCY, 1.0)),
-            (
-                schema,
-                "articulating_inertia_kg_m2",
-                range(0.0, MAX_ARTICULATING_INERTIA_KG_M2),
-            ),
-            (schema, "strokes_per_minute", range(0.1, MAX_STROKES_PER_MINUTE)),
-            (schema, "load_noise_n", range(0.0, MAX_LOAD_NOISE_N)),
-        ]);
+    // declare it (`wire::torque::with_unit_data`), by its declaration.
+    for schema in UNIT_DATA_SCHEMAS {
+        all.extend(
+            UNIT_DATA
+                .iter()
+                .map(|s| (*schema, s.name, range(s.range.0, s.range.1))),
+        );
     }
     // A record's channels, by their declarations.
-    all.extend(super::channels::rules());
+    all.extend(channel_rules());
     // The rod-string model of a simulated record's load.
     let (rod_lo, rod_hi) = ROD_DIAMETER_RANGE_M;
     let (plunger_lo, plunger_hi) = PLUNGER_DIAMETER_RANGE_M;
@@ -653,6 +647,7 @@ fn combinations() -> Vec<(&'static str, serde_json::Value)> {
 /// parameters; answers the rules whose property the document lacks.
 pub fn apply_all(openapi: &mut OpenApi) -> Vec<String> {
     super::channels::add_properties(openapi);
+    describe_unit_data(openapi);
     let mut missing = Vec::new();
     if let Some(components) = openapi.components.as_mut() {
         for (name, property, rule) in rules() {
@@ -681,6 +676,51 @@ pub fn apply_all(openapi: &mut OpenApi) -> Vec<String> {
     }
     apply_parameters(openapi);
     missing
+}
+
+/// The rules of every channel on every cycle: the cycle's samples (or up
+/// to its most, for events), each value within the channel's bound in the
+/// unit of the field.
+fn channel_rules() -> Vec<(&'static str, &'static str, Rule)> {
+    let mut out = Vec::new();
+    for &(schema, min, max) in super::channels::CYCLES {
+        for spec in channels::table() {
+            let min = match spec.sampling {
+                Sampling::PerSample => min,
+                Sampling::Events => 0,
+            };
+            let each = |bound: f64| Rule::Items {
+                min,
+                max,
+                each: Some((-bound, bound)),
+                contains: &[],
+            };
+            out.push((schema, spec.name, each(spec.bound)));
+            if let Some(a) = spec.alternative {
+                out.push((schema, a.name, each((a.from_base)(spec.bound))));
+            }
+        }
+    }
+    out
+}
+
+/// The requests that carry the unit's data.
+const UNIT_DATA_SCHEMAS: &[&str] = &["JobRequest", "TorqueRequest"];
+
+/// The descriptions of the unit's numbers, from their declarations.
+fn describe_unit_data(openapi: &mut OpenApi) {
+    let Some(components) = openapi.components.as_mut() else {
+        return;
+    };
+    for schema in UNIT_DATA_SCHEMAS {
+        if let Some(RefOr::T(Schema::Object(o))) = components.schemas.get_mut(*schema) {
+            for spec in UNIT_DATA {
+                if let Some(RefOr::T(Schema::Object(p))) = o.properties.get_mut(spec.name) {
+                    p.description = Some(spec.doc.to_string());
+                }
+            }
+        }
+    }
 }
 
 /// The modifier of the document that applies [`apply_all`].

@@ -33,6 +33,7 @@ use crate::jobs::store::{RecordError, StoreError};
 use super::samples;
 use super::torque_record::TorqueRecord;
 use crate::channels::{load_channels, spec, Channels};
+use crate::unit_data;
 use bpu_ssp_core::torque::{
     Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, RecordTorque, UnitData,
 };
@@ -599,25 +600,15 @@ pub struct UnitDataRecord {
     /// The API 11E designation, as written by [`Designation`]'s display.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub api_designation: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gearbox_rating_n_m: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub structure_rating_n: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub structural_unbalance_n: Option<f64>,
     /// M (N m) and tau (deg).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub counterbalance: Option<(f64, f64)>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub motor_efficiency: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub articulating_inertia_kg_m2: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub strokes_per_minute: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub load_noise_n: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub counterweights: Option<CounterweightsRecord>,
+    /// The numbers (`crate::unit_data::UNIT_DATA`), each under its name,
+    /// as every build has kept them.
+    #[serde(flatten)]
+    pub values: std::collections::BTreeMap<String, f64>,
 }
 
 /// Where the counterweights sit.
@@ -682,15 +673,12 @@ impl From<&UnitData> for UnitDataRecord {
     fn from(d: &UnitData) -> Self {
         UnitDataRecord {
             api_designation: d.designation.map(|x| x.to_string()),
-            gearbox_rating_n_m: d.gearbox_rating_n_m,
-            structure_rating_n: d.structure_rating_n,
-            structural_unbalance_n: d.structural_unbalance_n,
             counterbalance: d.counterbalance.map(|c| (c.max_moment_n_m(), c.offset_deg())),
-            motor_efficiency: d.motor_efficiency,
-            articulating_inertia_kg_m2: d.articulating_inertia_kg_m2,
-            strokes_per_minute: d.strokes_per_minute,
-            load_noise_n: d.load_noise_n,
             counterweights: d.counterweights.as_ref().map(CounterweightsRecord::from),
+            values: unit_data::values(d)
+                .into_iter()
+                .map(|(n, v)| (n.to_string(), v))
+                .collect(),
         }
     }
 }
@@ -707,22 +695,19 @@ impl UnitDataRecord {
             ),
             None => None,
         };
-        Ok(UnitData {
+        let mut data = UnitData {
             counterweights: self
                 .counterweights
                 .as_ref()
                 .map(CounterweightsRecord::to_layout)
                 .transpose()?,
             designation,
-            gearbox_rating_n_m: self.gearbox_rating_n_m,
-            structure_rating_n: self.structure_rating_n,
-            structural_unbalance_n: self.structural_unbalance_n,
             counterbalance,
-            motor_efficiency: self.motor_efficiency,
-            articulating_inertia_kg_m2: self.articulating_inertia_kg_m2,
-            strokes_per_minute: self.strokes_per_minute,
-            load_noise_n: self.load_noise_n,
-        })
+            ..UnitData::default()
+        };
+        unit_data::set_values(&mut data, self.values.iter().map(|(n, v)| (n.as_str(), *v)))
+            .map_err(|name| RecordError::malformed("unit data", format!("unknown number {name:?}")))?;
+        Ok(data)
     }
 }
 

@@ -9,6 +9,7 @@ use bpu_ssp_core::torque::{
 };
 
 use crate::channels::{self, Channels};
+use crate::unit_data::set_values;
 
 use crate::http::error::ApiError;
 use crate::http::wire::torque::UnitData as UnitDataFields;
@@ -47,18 +48,16 @@ pub fn unit_data(w: &UnitDataFields) -> Result<UnitData, ApiError> {
         )?),
         None => None,
     };
-    Ok(UnitData {
+    let mut data = UnitData {
         counterweights,
         designation,
-        gearbox_rating_n_m: w.gearbox_rating_n_m,
-        structure_rating_n: w.structure_rating_n,
-        structural_unbalance_n: w.structural_unbalance_n,
         counterbalance,
-        motor_efficiency: w.motor_efficiency,
-        articulating_inertia_kg_m2: w.articulating_inertia_kg_m2,
-        strokes_per_minute: w.strokes_per_minute,
-        load_noise_n: w.load_noise_n,
-    })
+        ..UnitData::default()
+    };
+    // The wire's names are the table's (a test holds them to it).
+    set_values(&mut data, w.values.iter().copied())
+        .map_err(|name| ApiError::invalid(name, "is not a number of the unit's data"))?;
+    Ok(data)
 }
 
 /// A record's channels and the unit's data, checked by their

@@ -107,58 +107,41 @@ deserialize_cycle!(TorqueCycle {
 pub struct UnitData {
     /// `api_designation`.
     pub api_designation: Option<String>,
-    /// `gearbox_rating_n_m`.
-    pub gearbox_rating_n_m: Option<f64>,
-    /// `structure_rating_n`.
-    pub structure_rating_n: Option<f64>,
-    /// `structural_unbalance_n`.
-    pub structural_unbalance_n: Option<f64>,
     /// `counterbalance`.
     pub counterbalance: Option<CounterbalanceSpec>,
     /// `counterweights`.
     pub counterweights: Option<CounterweightsSpec>,
-    /// `motor_efficiency`.
-    pub motor_efficiency: Option<f64>,
-    /// `articulating_inertia_kg_m2`.
-    pub articulating_inertia_kg_m2: Option<f64>,
-    /// `strokes_per_minute`.
-    pub strokes_per_minute: Option<f64>,
-    /// `load_noise_n`.
-    pub load_noise_n: Option<f64>,
+    /// The numbers given (`crate::unit_data::UNIT_DATA`), by name.
+    pub values: Vec<(&'static str, f64)>,
+    /// The names of the fields given, in the order the request declares
+    /// them.
+    pub given: Vec<&'static str>,
 }
 
 impl UnitData {
     /// The names of the fields given, in the order [`with_unit_data`]
     /// declares them.
-    pub fn given(&self) -> Vec<&'static str> {
-        [
-            ("api_designation", self.api_designation.is_some()),
-            ("gearbox_rating_n_m", self.gearbox_rating_n_m.is_some()),
-            ("structure_rating_n", self.structure_rating_n.is_some()),
-            ("structural_unbalance_n", self.structural_unbalance_n.is_some()),
-            ("counterbalance", self.counterbalance.is_some()),
-            ("counterweights", self.counterweights.is_some()),
-            ("motor_efficiency", self.motor_efficiency.is_some()),
-            (
-                "articulating_inertia_kg_m2",
-                self.articulating_inertia_kg_m2.is_some(),
-            ),
-            ("strokes_per_minute", self.strokes_per_minute.is_some()),
-            ("load_noise_n", self.load_noise_n.is_some()),
-        ]
-        .into_iter()
-        .filter_map(|(name, given)| given.then_some(name))
-        .collect()
+    pub fn given(&self) -> &[&'static str] {
+        &self.given
     }
 }
 
 /// Declares a request body with the unit's data for the torque analysis as
-/// top-level fields after its own, and its `unit_data()`: the one
-/// declaration of those fields (their names, docs and examples) for `POST
-/// /v1/jobs` and `POST /v1/torque`. Their bounds are in `http::rules`, the
-/// rules that relate them in `bpu_ssp_core::torque`.
+/// top-level fields after its own, and its `unit_data()`: the fields of
+/// `POST /v1/jobs` and `POST /v1/torque`, in the order of
+/// `crate::unit_data::UNIT_FIELDS` (which a test holds them to). The
+/// numbers are only named here: their bounds and descriptions come from
+/// `crate::unit_data::UNIT_DATA` (`http::rules`), the rules that relate
+/// them from `bpu_ssp_core::torque`.
 macro_rules! with_unit_data {
     ($(#[$meta:meta])* pub struct $name:ident { $($body:tt)* }) => {
+        $crate::http::wire::torque::with_unit_data! {
+            @numbers [gearbox_rating_n_m, structure_rating_n, structural_unbalance_n]
+            [motor_efficiency, articulating_inertia_kg_m2, strokes_per_minute, load_noise_n]
+            $(#[$meta])* pub struct $name { $($body)* }
+        }
+    };
+    (@numbers [$($first:ident),*] [$($then:ident),*] $(#[$meta:meta])* pub struct $name:ident { $($body:tt)* }) => {
         $(#[$meta])*
         pub struct $name {
             $($body)*
@@ -171,20 +154,11 @@ macro_rules! with_unit_data {
             #[serde(default, skip_serializing_if = "Option::is_none")]
             #[schema(example = "C-320D-256-120")]
             pub api_designation: Option<String>,
-            /// The gear reducer's peak torque rating (N m); overrides the
-            /// designation's.
-            #[serde(default, skip_serializing_if = "Option::is_none")]
-            pub gearbox_rating_n_m: Option<f64>,
-            /// The structure's rating (N); overrides the designation's. A
-            /// polished-rod load above it is a finding (a warning, and the
-            /// verdict says so), not an error.
-            #[serde(default, skip_serializing_if = "Option::is_none")]
-            pub structure_rating_n: Option<f64>,
-            /// SU, the force at the polished rod that holds the beam level
-            /// with the pitmans off (N), positive when the horsehead side is
-            /// heavier; default 0.
-            #[serde(default, skip_serializing_if = "Option::is_none")]
-            pub structural_unbalance_n: Option<f64>,
+            $(
+                #[doc = concat!("`", stringify!($first), "` of `crate::unit_data::UNIT_DATA`.")]
+                #[serde(default, skip_serializing_if = "Option::is_none")]
+                pub $first: Option<f64>,
+            )*
             /// The cranks' counterbalance (API 11E's sign, see
             /// `CounterbalanceSpec`); without it, estimated from
             /// `cycle.motor_power_w`.
@@ -194,42 +168,47 @@ macro_rules! with_unit_data {
             /// them to the ideal counterbalance.
             #[serde(default, skip_serializing_if = "Option::is_none")]
             pub counterweights: Option<$crate::http::wire::torque::CounterweightsSpec>,
-            /// The efficiency of motor and drive (0.05 to 1) that
-            /// turns motor power into crank torque; default 0.85, said in
-            /// the warnings.
-            #[serde(default, skip_serializing_if = "Option::is_none")]
-            pub motor_efficiency: Option<f64>,
-            /// The beam's articulating inertia (kg m^2): with
-            /// `cycle.time_s`, the articulating-inertia torque joins the net
-            /// torque (Takacs); otherwise it is omitted, and said so.
-            #[serde(default, skip_serializing_if = "Option::is_none")]
-            pub articulating_inertia_kg_m2: Option<f64>,
-            /// Strokes per minute (0.1 to 30), for a record without
-            /// `cycle.time_s`: the polished-rod power, and motor power into
-            /// torque.
-            #[serde(default, skip_serializing_if = "Option::is_none")]
-            pub strokes_per_minute: Option<f64>,
-            /// The load channel's noise (N, standard deviation); default
-            /// estimated from the load.
-            #[serde(default, skip_serializing_if = "Option::is_none")]
-            pub load_noise_n: Option<f64>,
+            $(
+                #[doc = concat!("`", stringify!($then), "` of `crate::unit_data::UNIT_DATA`.")]
+                #[serde(default, skip_serializing_if = "Option::is_none")]
+                pub $then: Option<f64>,
+            )*
         }
 
         impl $name {
             /// The unit's data for the torque analysis.
             pub fn unit_data(&self) -> $crate::http::wire::torque::UnitData {
+                let values: Vec<(&'static str, f64)> = [$((stringify!($first), self.$first),)* $((stringify!($then), self.$then),)*]
+                    .into_iter()
+                    .filter_map(|(n, v)| v.map(|v| (n, v)))
+                    .collect();
+                let given = [
+                    ("api_designation", self.api_designation.is_some()),
+                    $((stringify!($first), self.$first.is_some()),)*
+                    ("counterbalance", self.counterbalance.is_some()),
+                    ("counterweights", self.counterweights.is_some()),
+                    $((stringify!($then), self.$then.is_some()),)*
+                ]
+                .into_iter()
+                .filter_map(|(name, given)| given.then_some(name))
+                .collect();
                 $crate::http::wire::torque::UnitData {
                     api_designation: self.api_designation.clone(),
-                    gearbox_rating_n_m: self.gearbox_rating_n_m,
-                    structure_rating_n: self.structure_rating_n,
-                    structural_unbalance_n: self.structural_unbalance_n,
                     counterbalance: self.counterbalance,
                     counterweights: self.counterweights.clone(),
-                    motor_efficiency: self.motor_efficiency,
-                    articulating_inertia_kg_m2: self.articulating_inertia_kg_m2,
-                    strokes_per_minute: self.strokes_per_minute,
-                    load_noise_n: self.load_noise_n,
+                    values,
+                    given,
                 }
+            }
+
+            /// The unit's fields, in the order declared.
+            #[cfg(test)]
+            pub fn unit_fields() -> Vec<&'static str> {
+                let mut out = vec!["api_designation"];
+                out.extend([$(stringify!($first)),*]);
+                out.extend(["counterbalance", "counterweights"]);
+                out.extend([$(stringify!($then)),*]);
+                out
             }
         }
     };
@@ -490,4 +469,18 @@ pub struct TorqueReport {
     pub inertia_included: bool,
     /// What the engineer should know.
     pub warnings: Vec<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TorqueRequest;
+    use crate::http::wire::JobRequest;
+    use crate::unit_data::UNIT_FIELDS;
+
+    #[test]
+    fn both_requests_declare_the_unit_data_fields_of_the_table_in_its_order() {
+        let table: Vec<&str> = UNIT_FIELDS.iter().map(|f| f.name()).collect();
+        assert_eq!(JobRequest::unit_fields(), table);
+        assert_eq!(TorqueRequest::unit_fields(), table);
+    }
 }
