@@ -14,6 +14,7 @@
 //! - [`config`]: flags and defaults; [`server`]: putting it together.
 
 pub mod callbacks;
+pub mod channels;
 pub mod config;
 pub mod http;
 pub mod jobs;
@@ -22,3 +23,4 @@ pub mod options;
 pub mod report;
 pub mod server;
 pub mod storage;
+pub mod unit_data;

@@ -14,6 +14,7 @@
 
 pub mod auth;
 pub mod body_timeout;
+pub mod channels;
 pub mod convert;
 pub mod cors;
 pub mod error;
