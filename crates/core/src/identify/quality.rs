@@ -145,9 +145,27 @@ fn exceeds(value: f64, limit: f64) -> bool {
     value.is_nan() || value > limit
 }
 
-/// Applies the rules.
+/// Applies the rules: to the result itself, then to its fit of the beam
+/// angles, then to its standard errors.
 pub fn assess(e: &Evidence) -> Quality {
     let mut q = Quality::new();
+    judge_result(&mut q, e);
+    let Some(fit) = e.fit else {
+        q.flag(
+            Verdict::Poor,
+            "No fit of the beam angles could be assessed, so the result has no uncertainty.".into(),
+        );
+        return q;
+    };
+    judge_fit(&mut q, e, fit);
+    judge_uncertainty(&mut q, e);
+    q
+}
+
+/// The rules on the result whatever its fit: a working, sane linkage
+/// inside the search box, runs that met their criterion, clear margins
+/// over the other readings, no contradiction.
+fn judge_result(q: &mut Quality, e: &Evidence) {
     if let Err(err) = e.linkage.check() {
         q.flag(
             Verdict::Poor,
@@ -215,13 +233,11 @@ pub fn assess(e: &Evidence) -> Quality {
     for reason in &e.contradictions {
         q.flag(Verdict::Poor, reason.clone());
     }
-    let Some(fit) = e.fit else {
-        q.flag(
-            Verdict::Poor,
-            "No fit of the beam angles could be assessed, so the result has no uncertainty.".into(),
-        );
-        return q;
-    };
+}
+
+/// The rules on the fit of the beam angles: the variance it explains, the
+/// noise it finds, the residuals' pattern and the outliers.
+fn judge_fit(q: &mut Quality, e: &Evidence, fit: &BeamFit) {
     let n = e.beam_angle_deg.len() as f64;
     let mean = e.beam_angle_deg.iter().sum::<f64>() / n;
     let var = e
@@ -274,6 +290,10 @@ pub fn assess(e: &Evidence) -> Quality {
             100.0 * outliers
         )
     });
+}
+
+/// The rules on the standard errors: computable, and narrow enough.
+fn judge_uncertainty(q: &mut Quality, e: &Evidence) {
     if e.uncertainty.is_some_and(|u| !u.is_finite()) {
         q.flag(
             Verdict::Poor,
@@ -307,7 +327,6 @@ pub fn assess(e: &Evidence) -> Quality {
             )
         });
     }
-    q
 }
 
 /// Chi^2 per bin of the inliers' mean normalised residual over

@@ -174,10 +174,65 @@ pub(crate) fn check_optional(
     }
 }
 
-/// Analyses one card.
+/// Analyses one card: API Spec 11E's net torque with its uncertainty, the
+/// counterbalance, the permissible load, work and power.
 pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
-    let mut warnings = Vec::new();
-    let card = &input.card;
+    check_inputs(input)?;
+    let mut warnings = designation_warnings(input);
+    let ratings = Ratings::of(input)?;
+    let drive = Drive::of(input, &mut warnings);
+    let balance = Balance::of(input, &drive, &mut warnings)?;
+    let net = Net::of(input, &balance, &drive, ratings.gearbox, &mut warnings);
+    let structure_loading_percent = card_warnings(&input.card, ratings.structure, &mut warnings);
+    let ideal = ideal_report(input, &balance, &net.samples, &mut warnings);
+    let unit = &balance.unit;
+    let envelope = permissible_load(unit, &input.card, &net.samples, &balance.used, ratings.gearbox);
+    let crossings = envelope.above.len() + envelope.below.len();
+    if crossings > 0 {
+        warnings.push(format!(
+            "{crossings} samples of the card lie outside the permissible load envelope ({} above, {} below).",
+            envelope.above.len(),
+            envelope.below.len()
+        ));
+    }
+    let mut work = work(unit, &input.card, &net.samples);
+    if work.strokes_per_minute.is_none() {
+        if let Some(spm) = input.strokes_per_minute {
+            work.strokes_per_minute = Some(spm);
+            work.polished_rod_power_w = Some(work.polished_rod_work_per_stroke_j * spm / 60.0);
+        }
+    }
+    let Balance { unit, used, fit } = balance;
+    Ok(TorqueAnalysis {
+        samples: net.samples,
+        table: net.table,
+        peak: net.peak,
+        minimum: net.minimum,
+        loading: net.loading,
+        structure_rating_n: ratings.structure,
+        structure_loading_percent,
+        counterbalance: CounterbalanceReport {
+            used,
+            effect_n: counterbalance_effect_n(&unit, &used),
+            effect_std_error_n: fit
+                .as_ref()
+                .and_then(|f| counterbalance_effect_std_error_n(&unit, f)),
+            fit,
+            structural_unbalance_n: unit.structural_unbalance_n(),
+            layout_moment_n_m: input.counterweights.as_ref().map(CounterweightLayout::moment_n_m),
+        },
+        ideal,
+        envelope,
+        work,
+        load_noise_n: net.load_noise_n,
+        load_noise_estimated: net.load_noise_estimated,
+        inertia_included: drive.inertia.is_some(),
+        warnings,
+    })
+}
+
+/// The ranges of the optional numbers.
+fn check_inputs(input: &TorqueInput) -> Result<(), InputError> {
     check_optional(
         "gearbox_rating_n_m",
         input.gearbox_rating_n_m,
@@ -206,147 +261,239 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
         0.1,
         30.0,
         "strokes per minute",
-    )?;
-    if let Some(d) = &input.designation {
-        // A designation is typed by hand from a nameplate or a catalogue;
-        // the unit's class (declared, or identified from the record) is
-        // what the torque factors follow, and the designation still gives
-        // the ratings.
-        if d.class() != input.unit.class() {
-            warnings.push(format!(
-                "{d} designates a Class {} unit, but the unit is Class {}: the torque follows the unit's class; \
-                 check {DESIGNATION_FIELD} or unit_class.",
-                d.class().as_str(),
-                input.unit.class().as_str()
-            ));
-        }
-        let stroke = input.unit.motion().stroke_length();
-        // Catalogues round the stroke they designate; 3 % more is a
-        // different unit or a wrong dimension.
-        if stroke > 1.03 * d.stroke_m() {
-            warnings.push(format!(
-                "The unit's stroke, {:.1} in, is longer than the {d}'s longest ({} in): check the dimensions or the \
-                 designation.",
-                stroke / METRES_PER_INCH,
-                d.stroke_in()
-            ));
-        }
-    }
-    let rating = input
-        .gearbox_rating_n_m
-        .or(input.designation.map(|d| d.peak_torque_rating_n_m()))
-        .ok_or_else(|| {
-            InputError::new(
-                "gearbox_rating_n_m",
-                "is needed: give the gear reducer's rating or the unit's API designation",
-            )
-        })?;
-    let structure = input
-        .structure_rating_n
-        .or(input.designation.map(|d| d.structure_rating_n()));
+    )
+}
 
-    // Speed: from time stamps, or declared and constant.
-    let motion = crank_motion(card);
-    let speed: Option<Vec<f64>> = match (&motion, input.strokes_per_minute) {
-        (Some(m), _) => Some(m.speed_rad_s.clone()),
-        (None, Some(spm)) => Some(vec![spm * std::f64::consts::TAU / 60.0; card.len()]),
-        (None, None) => None,
+/// What a designation that disagrees with the unit makes worth saying.
+fn designation_warnings(input: &TorqueInput) -> Vec<String> {
+    let mut warnings = Vec::new();
+    let Some(d) = &input.designation else {
+        return warnings;
     };
-    let inertia = match (input.articulating_inertia_kg_m2, &motion) {
-        (Some(i), Some(m)) => Some(articulating_inertia_torque(&input.unit, card, m, i)),
-        (Some(_), None) => {
-            warnings.push(
-                "The articulating-inertia torque is omitted: it needs the crank's acceleration, and the card has no \
-                 time stamps."
-                    .into(),
-            );
-            None
-        }
-        (None, _) => {
-            warnings.push(
-                "The articulating-inertia torque is omitted: no articulating inertia was declared. The rotary \
-                 inertia of cranks and counterweights is never included."
-                    .into(),
-            );
-            None
-        }
-    };
-
-    // The counterbalance.
-    let mut unit = input.unit;
-    let (used, fit) = match &input.counterbalance {
-        CounterbalanceSource::Declared(c) => (*c, None),
-        CounterbalanceSource::Effect { effect_n, offset_deg } => {
-            (counterbalance_from_effect(&unit, *effect_n, *offset_deg)?, None)
-        }
-        CounterbalanceSource::MotorPower { power, fit_unbalance } => {
-            let speed = speed.as_ref().ok_or_else(|| {
-                InputError::new(
-                    "cycle.time_s",
-                    "is needed to turn motor power into torque, or declare strokes_per_minute",
-                )
-            })?;
-            let fit = fit_from_motor_power(&unit, card, power, speed, inertia.as_deref(), *fit_unbalance)?;
-            if let Some(se) = fit.std_error_unbalance_n {
-                if se > fit.structural_unbalance_n.abs() {
-                    warnings.push(format!(
-                        "The structural unbalance fitted from motor power, {:.0} N, has a standard error of {se:.0} N: \
-                         the motor's torque hardly tells it from the counterbalance. Declare SU if it is published.",
-                        fit.structural_unbalance_n
-                    ));
-                }
-                unit = unit.with_structural_unbalance(fit.structural_unbalance_n)?;
-            }
-            (fit.counterbalance, Some(fit))
-        }
-    };
-    if let Some(layout) = &input.counterweights {
-        let m = layout.moment_n_m();
-        if (m - used.max_moment_n_m()).abs() > 0.05 * used.max_moment_n_m().max(1.0) {
-            warnings.push(format!(
-                "The counterweights' layout gives a moment of {m:.0} N m, {:.0} % off the counterbalance used \
-                 ({:.0} N m).",
-                100.0 * (m / used.max_moment_n_m() - 1.0),
-                used.max_moment_n_m()
-            ));
-        }
-    }
-
-    let samples = net_torque(&unit, card, &used, inertia.as_deref());
-    let table = torque_table(&unit, card, &used, inertia.as_deref());
-    let (load_noise_n, load_noise_estimated) = match input.load_noise_n {
-        Some(n) => (n, false),
-        None => (card.load_noise_n(), true),
-    };
-    let uncertainty = TorqueUncertainty {
-        geometry: input.geometry_covariance.as_ref(),
-        load_noise_n,
-        crank_angle_noise: input
-            .crank_angle_noise_deg
-            .filter(|n| n.is_finite() && *n > 0.0)
-            .map(|std_dev_deg| CrankAngleNoise { std_dev_deg }),
-        counterbalance: fit.as_ref().map(|f| &f.covariance),
-    };
-    let (peak, minimum) = extremes(&unit, card, &samples, &uncertainty);
-    let loading = gearbox_loading(&peak, &minimum, rating);
-    for (e, what, sample) in [(&peak, "peak", "largest"), (&minimum, "minimum", "smallest")] {
-        if let Some(m) = e.misfit_n_m {
-            warnings.push(format!(
-                "The net torque's {what} near {:.0} deg is sharper than the quadratic that measures it over \
-                 +-{PEAK_HALF_WINDOW_DEG:.0} deg (a corner, as where the valves act): the samples there stray \
-                 from it by {m:.0} N m beyond their noise, so the estimate, {:.0} N m, and its interval round \
-                 the corner off. The card's {sample} sample is {:.0} N m.",
-                e.crank_angle_deg, e.net_torque_n_m, e.sample_net_torque_n_m
-            ));
-        }
-    }
-    if loading.loading_percent > 100.0 {
+    // A designation is typed by hand from a nameplate or a catalogue;
+    // the unit's class (declared, or identified from the record) is
+    // what the torque factors follow, and the designation still gives
+    // the ratings.
+    if d.class() != input.unit.class() {
         warnings.push(format!(
-            "The gear reducer is loaded to {:.0} % of its rating ({:.0} N m): the probability that the net torque \
-             exceeds it is {:.2}.",
-            loading.loading_percent, rating, loading.probability_exceeds
+            "{d} designates a Class {} unit, but the unit is Class {}: the torque follows the unit's class; \
+             check {DESIGNATION_FIELD} or unit_class.",
+            d.class().as_str(),
+            input.unit.class().as_str()
         ));
     }
+    let stroke = input.unit.motion().stroke_length();
+    // Catalogues round the stroke they designate; 3 % more is a
+    // different unit or a wrong dimension.
+    if stroke > 1.03 * d.stroke_m() {
+        warnings.push(format!(
+            "The unit's stroke, {:.1} in, is longer than the {d}'s longest ({} in): check the dimensions or the \
+             designation.",
+            stroke / METRES_PER_INCH,
+            d.stroke_in()
+        ));
+    }
+    warnings
+}
+
+/// The ratings used: declared, else the designation's (API Spec 11E).
+struct Ratings {
+    /// The gear reducer's (N m).
+    gearbox: f64,
+    /// The structure's (N), if any.
+    structure: Option<f64>,
+}
+
+impl Ratings {
+    fn of(input: &TorqueInput) -> Result<Self, InputError> {
+        let gearbox = input
+            .gearbox_rating_n_m
+            .or(input.designation.map(|d| d.peak_torque_rating_n_m()))
+            .ok_or_else(|| {
+                InputError::new(
+                    "gearbox_rating_n_m",
+                    "is needed: give the gear reducer's rating or the unit's API designation",
+                )
+            })?;
+        let structure = input
+            .structure_rating_n
+            .or(input.designation.map(|d| d.structure_rating_n()));
+        Ok(Ratings { gearbox, structure })
+    }
+}
+
+/// The crank's speed and the articulating-inertia torque.
+struct Drive {
+    /// Per sample (rad/s): from time stamps, or declared and constant.
+    speed: Option<Vec<f64>>,
+    /// Per sample (N m), with time stamps and a declared inertia.
+    inertia: Option<Vec<f64>>,
+}
+
+impl Drive {
+    fn of(input: &TorqueInput, warnings: &mut Vec<String>) -> Self {
+        let card = &input.card;
+        let motion = crank_motion(card);
+        let speed: Option<Vec<f64>> = match (&motion, input.strokes_per_minute) {
+            (Some(m), _) => Some(m.speed_rad_s.clone()),
+            (None, Some(spm)) => Some(vec![spm * std::f64::consts::TAU / 60.0; card.len()]),
+            (None, None) => None,
+        };
+        let inertia = match (input.articulating_inertia_kg_m2, &motion) {
+            (Some(i), Some(m)) => Some(articulating_inertia_torque(&input.unit, card, m, i)),
+            (Some(_), None) => {
+                warnings.push(
+                    "The articulating-inertia torque is omitted: it needs the crank's acceleration, and the card has \
+                     no time stamps."
+                        .into(),
+                );
+                None
+            }
+            (None, _) => {
+                warnings.push(
+                    "The articulating-inertia torque is omitted: no articulating inertia was declared. The rotary \
+                     inertia of cranks and counterweights is never included."
+                        .into(),
+                );
+                None
+            }
+        };
+        Drive { speed, inertia }
+    }
+}
+
+/// The counterbalance used and the unit with the SU used.
+struct Balance {
+    unit: TorqueUnit,
+    used: Counterbalance,
+    /// The fit, when estimated from motor power.
+    fit: Option<CounterbalanceFit>,
+}
+
+impl Balance {
+    fn of(input: &TorqueInput, drive: &Drive, warnings: &mut Vec<String>) -> Result<Self, InputError> {
+        let mut unit = input.unit;
+        let (used, fit) = match &input.counterbalance {
+            CounterbalanceSource::Declared(c) => (*c, None),
+            CounterbalanceSource::Effect { effect_n, offset_deg } => {
+                (counterbalance_from_effect(&unit, *effect_n, *offset_deg)?, None)
+            }
+            CounterbalanceSource::MotorPower { power, fit_unbalance } => {
+                let speed = drive.speed.as_ref().ok_or_else(|| {
+                    InputError::new(
+                        "cycle.time_s",
+                        "is needed to turn motor power into torque, or declare strokes_per_minute",
+                    )
+                })?;
+                let fit = fit_from_motor_power(
+                    &unit,
+                    &input.card,
+                    power,
+                    speed,
+                    drive.inertia.as_deref(),
+                    *fit_unbalance,
+                )?;
+                if let Some(se) = fit.std_error_unbalance_n {
+                    if se > fit.structural_unbalance_n.abs() {
+                        warnings.push(format!(
+                            "The structural unbalance fitted from motor power, {:.0} N, has a standard error of \
+                             {se:.0} N: the motor's torque hardly tells it from the counterbalance. Declare SU if \
+                             it is published.",
+                            fit.structural_unbalance_n
+                        ));
+                    }
+                    unit = unit.with_structural_unbalance(fit.structural_unbalance_n)?;
+                }
+                (fit.counterbalance, Some(fit))
+            }
+        };
+        if let Some(layout) = &input.counterweights {
+            let m = layout.moment_n_m();
+            if (m - used.max_moment_n_m()).abs() > 0.05 * used.max_moment_n_m().max(1.0) {
+                warnings.push(format!(
+                    "The counterweights' layout gives a moment of {m:.0} N m, {:.0} % off the counterbalance used \
+                     ({:.0} N m).",
+                    100.0 * (m / used.max_moment_n_m() - 1.0),
+                    used.max_moment_n_m()
+                ));
+            }
+        }
+        Ok(Balance { unit, used, fit })
+    }
+}
+
+/// The net torque (API Spec 11E), its extremes with their uncertainty and
+/// the gear reducer's loading.
+struct Net {
+    samples: Vec<TorqueSample>,
+    table: Vec<TorqueSample>,
+    peak: Extreme,
+    minimum: Extreme,
+    loading: GearboxLoading,
+    load_noise_n: f64,
+    load_noise_estimated: bool,
+}
+
+impl Net {
+    fn of(
+        input: &TorqueInput,
+        balance: &Balance,
+        drive: &Drive,
+        rating: f64,
+        warnings: &mut Vec<String>,
+    ) -> Self {
+        let (unit, card, used) = (&balance.unit, &input.card, &balance.used);
+        let samples = net_torque(unit, card, used, drive.inertia.as_deref());
+        let table = torque_table(unit, card, used, drive.inertia.as_deref());
+        let (load_noise_n, load_noise_estimated) = match input.load_noise_n {
+            Some(n) => (n, false),
+            None => (card.load_noise_n(), true),
+        };
+        let uncertainty = TorqueUncertainty {
+            geometry: input.geometry_covariance.as_ref(),
+            load_noise_n,
+            crank_angle_noise: input
+                .crank_angle_noise_deg
+                .filter(|n| n.is_finite() && *n > 0.0)
+                .map(|std_dev_deg| CrankAngleNoise { std_dev_deg }),
+            counterbalance: balance.fit.as_ref().map(|f| &f.covariance),
+        };
+        let (peak, minimum) = extremes(unit, card, &samples, &uncertainty);
+        let loading = gearbox_loading(&peak, &minimum, rating);
+        for (e, what, sample) in [(&peak, "peak", "largest"), (&minimum, "minimum", "smallest")] {
+            if let Some(m) = e.misfit_n_m {
+                warnings.push(format!(
+                    "The net torque's {what} near {:.0} deg is sharper than the quadratic that measures it over \
+                     +-{PEAK_HALF_WINDOW_DEG:.0} deg (a corner, as where the valves act): the samples there stray \
+                     from it by {m:.0} N m beyond their noise, so the estimate, {:.0} N m, and its interval round \
+                     the corner off. The card's {sample} sample is {:.0} N m.",
+                    e.crank_angle_deg, e.net_torque_n_m, e.sample_net_torque_n_m
+                ));
+            }
+        }
+        if loading.loading_percent > 100.0 {
+            warnings.push(format!(
+                "The gear reducer is loaded to {:.0} % of its rating ({:.0} N m): the probability that the net \
+                 torque exceeds it is {:.2}.",
+                loading.loading_percent, rating, loading.probability_exceeds
+            ));
+        }
+        Net {
+            samples,
+            table,
+            peak,
+            minimum,
+            loading,
+            load_noise_n,
+            load_noise_estimated,
+        }
+    }
+}
+
+/// What the card itself makes worth saying: a load above the structure's
+/// rating, negative loads, crank angles too far apart. Returns the largest
+/// load in % of the structure's rating.
+fn card_warnings(card: &Card, structure: Option<f64>, warnings: &mut Vec<String>) -> Option<f64> {
     let (largest_index, largest) =
         card.load_n()
             .iter()
@@ -383,8 +530,19 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
              may be missed."
         ));
     }
+    structure_loading_percent
+}
 
-    let ideal = ideal_counterbalance(&samples, &used);
+/// The ideal counterbalance and, with the counterweights' layout, how far
+/// to move them.
+fn ideal_report(
+    input: &TorqueInput,
+    balance: &Balance,
+    samples: &[TorqueSample],
+    warnings: &mut Vec<String>,
+) -> IdealReport {
+    let used = &balance.used;
+    let ideal = ideal_counterbalance(samples, used);
     let counterweight_shift_m = input.counterweights.as_ref().map(|layout| {
         let shift = layout.shift_for(ideal.max_moment_n_m);
         if let Err(e) = layout.moved(shift) {
@@ -395,50 +553,9 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
         }
         shift
     });
-    let envelope = permissible_load(&unit, card, &samples, &used, rating);
-    let crossings = envelope.above.len() + envelope.below.len();
-    if crossings > 0 {
-        warnings.push(format!(
-            "{crossings} samples of the card lie outside the permissible load envelope ({} above, {} below).",
-            envelope.above.len(),
-            envelope.below.len()
-        ));
+    IdealReport {
+        effect_n: counterbalance_effect_n(&balance.unit, &used.with_moment(ideal.max_moment_n_m)),
+        ideal,
+        counterweight_shift_m,
     }
-    let mut work = work(&unit, card, &samples);
-    if work.strokes_per_minute.is_none() {
-        if let Some(spm) = input.strokes_per_minute {
-            work.strokes_per_minute = Some(spm);
-            work.polished_rod_power_w = Some(work.polished_rod_work_per_stroke_j * spm / 60.0);
-        }
-    }
-    Ok(TorqueAnalysis {
-        samples,
-        table,
-        peak,
-        minimum,
-        loading,
-        structure_rating_n: structure,
-        structure_loading_percent,
-        counterbalance: CounterbalanceReport {
-            used,
-            effect_n: counterbalance_effect_n(&unit, &used),
-            effect_std_error_n: fit
-                .as_ref()
-                .and_then(|f| counterbalance_effect_std_error_n(&unit, f)),
-            fit,
-            structural_unbalance_n: unit.structural_unbalance_n(),
-            layout_moment_n_m: input.counterweights.as_ref().map(CounterweightLayout::moment_n_m),
-        },
-        ideal: IdealReport {
-            effect_n: counterbalance_effect_n(&unit, &used.with_moment(ideal.max_moment_n_m)),
-            ideal,
-            counterweight_shift_m,
-        },
-        envelope,
-        work,
-        load_noise_n,
-        load_noise_estimated,
-        inertia_included: inertia.is_some(),
-        warnings,
-    })
 }

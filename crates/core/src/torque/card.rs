@@ -103,136 +103,10 @@ impl Card {
         crank_angle_deg: Vec<f64>,
         time_s: Option<Vec<f64>>,
     ) -> Result<Self, InputError> {
-        let n = crank_angle_deg.len();
-        if !(MIN_CARD_SAMPLES..=MAX_CARD_SAMPLES).contains(&n) {
-            return Err(InputError::new(
-                CRANK_FIELD,
-                format!("must have between {MIN_CARD_SAMPLES} and {MAX_CARD_SAMPLES} samples, got {n}"),
-            ));
-        }
-        if polished_rod_load_n.len() != n {
-            return Err(InputError::new(
-                LOAD_FIELD,
-                format!(
-                    "must have as many samples as {CRANK_FIELD} ({n}), got {}",
-                    polished_rod_load_n.len()
-                ),
-            ));
-        }
-        check_finite(CRANK_FIELD, &crank_angle_deg, MAX_CRANK_READING_DEG, "deg")?;
-        check_finite(
-            LOAD_FIELD,
-            &polished_rod_load_n,
-            MAX_LOAD_N,
-            "N (2 MN, beyond any rod string)",
-        )?;
-        if let Some(t) = &time_s {
-            if t.len() != n {
-                return Err(InputError::new(
-                    TIME_FIELD,
-                    format!(
-                        "must have as many samples as {CRANK_FIELD} ({n}), got {}",
-                        t.len()
-                    ),
-                ));
-            }
-            check_finite(TIME_FIELD, t, MAX_TIME_S, "s")?;
-            if let Some(i) = (1..n).find(|&i| t[i] <= t[i - 1]) {
-                return Err(InputError::at(
-                    TIME_FIELD,
-                    i,
-                    format!("must increase strictly, got {} after {}", t[i], t[i - 1]),
-                ));
-            }
-        }
-        let mut unwrapped_deg = Vec::with_capacity(n);
-        unwrapped_deg.push(crank_angle_deg[0]);
-        for i in 1..n {
-            let step = wrap_pi((crank_angle_deg[i] - crank_angle_deg[i - 1]).to_radians()).to_degrees();
-            if step > MAX_CRANK_STEP_DEG {
-                return Err(InputError::at(
-                    CRANK_FIELD,
-                    i,
-                    format!(
-                        "must advance by at most {MAX_CRANK_STEP_DEG} deg per sample, got {step:.3} deg \
-                         (from {} to {})",
-                        crank_angle_deg[i - 1],
-                        crank_angle_deg[i]
-                    ),
-                ));
-            }
-            if step < -MAX_CRANK_STEP_BACK_DEG {
-                return Err(InputError::at(
-                    CRANK_FIELD,
-                    i,
-                    format!(
-                        "must increase in the direction of rotation (API 11E counts from 12 o'clock in \
-                         the direction of rotation), got a step of {step:.3} deg (from {} to {})",
-                        crank_angle_deg[i - 1],
-                        crank_angle_deg[i]
-                    ),
-                ));
-            }
-            unwrapped_deg.push(unwrapped_deg[i - 1] + step);
-        }
-        let span = unwrapped_deg[n - 1] - unwrapped_deg[0];
-        let mut steps: Vec<f64> = unwrapped_deg.windows(2).map(|w| w[1] - w[0]).collect();
-        steps.sort_by(f64::total_cmp);
-        let median_step = steps[steps.len() / 2].max(0.0);
-        // A one-turn card ends one step short of 360 deg: it covers the turn
-        // when the first sample closes it, so half a step of slack more
-        // than the closing step itself.
-        let turns = ((span + 1.5 * median_step) / 360.0 + 1e-9).floor();
-        if turns < 1.0 {
-            return Err(InputError::new(
-                CRANK_FIELD,
-                format!(
-                    "must cover at least one whole turn, got {span:.1} deg from the first sample to the \
-                     last"
-                ),
-            ));
-        }
-        let turns = turns as usize;
-        let end = unwrapped_deg[0] + 360.0 * turns as f64;
-        let mut path = Vec::with_capacity(n + 1);
-        let mut closed = true;
-        for i in 0..n {
-            if unwrapped_deg[i] >= end {
-                if i > 0 && unwrapped_deg[i] > end {
-                    let (a, b) = (unwrapped_deg[i - 1], unwrapped_deg[i]);
-                    path.push(PathPoint {
-                        angle_deg: end,
-                        lo: i - 1,
-                        hi: i,
-                        t: (end - a) / (b - a),
-                    });
-                } else {
-                    path.push(PathPoint {
-                        angle_deg: end,
-                        lo: i,
-                        hi: i,
-                        t: 0.0,
-                    });
-                }
-                closed = false;
-                break;
-            }
-            path.push(PathPoint {
-                angle_deg: unwrapped_deg[i],
-                lo: i,
-                hi: i,
-                t: 0.0,
-            });
-        }
-        if closed {
-            // The first sample, one or more turns on.
-            path.push(PathPoint {
-                angle_deg: end,
-                lo: 0,
-                hi: 0,
-                t: 0.0,
-            });
-        }
+        check_channels(&polished_rod_load_n, &crank_angle_deg, time_s.as_deref())?;
+        let unwrapped_deg = unwrap_readings(&crank_angle_deg)?;
+        let turns = whole_turns(&unwrapped_deg)?;
+        let (path, closed) = turn_path(&unwrapped_deg, turns);
         Ok(Card {
             load_n: polished_rod_load_n,
             crank_angle_deg: crank_angle_deg.iter().map(|v| wrap_360(*v)).collect(),
@@ -354,6 +228,154 @@ impl Card {
         r.sort_by(f64::total_cmp);
         1.482_602_218_505_602 * r[r.len() / 2]
     }
+}
+
+/// The channels' lengths, ranges and the time stamps' order (see
+/// [`Card::new`]).
+fn check_channels(load_n: &[f64], crank_angle_deg: &[f64], time_s: Option<&[f64]>) -> Result<(), InputError> {
+    let n = crank_angle_deg.len();
+    if !(MIN_CARD_SAMPLES..=MAX_CARD_SAMPLES).contains(&n) {
+        return Err(InputError::new(
+            CRANK_FIELD,
+            format!("must have between {MIN_CARD_SAMPLES} and {MAX_CARD_SAMPLES} samples, got {n}"),
+        ));
+    }
+    if load_n.len() != n {
+        return Err(InputError::new(
+            LOAD_FIELD,
+            format!(
+                "must have as many samples as {CRANK_FIELD} ({n}), got {}",
+                load_n.len()
+            ),
+        ));
+    }
+    check_finite(CRANK_FIELD, crank_angle_deg, MAX_CRANK_READING_DEG, "deg")?;
+    check_finite(LOAD_FIELD, load_n, MAX_LOAD_N, "N (2 MN, beyond any rod string)")?;
+    if let Some(t) = time_s {
+        if t.len() != n {
+            return Err(InputError::new(
+                TIME_FIELD,
+                format!(
+                    "must have as many samples as {CRANK_FIELD} ({n}), got {}",
+                    t.len()
+                ),
+            ));
+        }
+        check_finite(TIME_FIELD, t, MAX_TIME_S, "s")?;
+        if let Some(i) = (1..n).find(|&i| t[i] <= t[i - 1]) {
+            return Err(InputError::at(
+                TIME_FIELD,
+                i,
+                format!("must increase strictly, got {} after {}", t[i], t[i - 1]),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The readings as one path in the direction of rotation (deg), each step
+/// within [`MAX_CRANK_STEP_DEG`] forward and [`MAX_CRANK_STEP_BACK_DEG`]
+/// back.
+fn unwrap_readings(crank_angle_deg: &[f64]) -> Result<Vec<f64>, InputError> {
+    let n = crank_angle_deg.len();
+    let mut unwrapped_deg = Vec::with_capacity(n);
+    unwrapped_deg.push(crank_angle_deg[0]);
+    for i in 1..n {
+        let step = wrap_pi((crank_angle_deg[i] - crank_angle_deg[i - 1]).to_radians()).to_degrees();
+        if step > MAX_CRANK_STEP_DEG {
+            return Err(InputError::at(
+                CRANK_FIELD,
+                i,
+                format!(
+                    "must advance by at most {MAX_CRANK_STEP_DEG} deg per sample, got {step:.3} deg \
+                     (from {} to {})",
+                    crank_angle_deg[i - 1],
+                    crank_angle_deg[i]
+                ),
+            ));
+        }
+        if step < -MAX_CRANK_STEP_BACK_DEG {
+            return Err(InputError::at(
+                CRANK_FIELD,
+                i,
+                format!(
+                    "must increase in the direction of rotation (API 11E counts from 12 o'clock in \
+                     the direction of rotation), got a step of {step:.3} deg (from {} to {})",
+                    crank_angle_deg[i - 1],
+                    crank_angle_deg[i]
+                ),
+            ));
+        }
+        unwrapped_deg.push(unwrapped_deg[i - 1] + step);
+    }
+    Ok(unwrapped_deg)
+}
+
+/// The whole turns the unwrapped readings cover, at least one.
+fn whole_turns(unwrapped_deg: &[f64]) -> Result<usize, InputError> {
+    let n = unwrapped_deg.len();
+    let span = unwrapped_deg[n - 1] - unwrapped_deg[0];
+    let mut steps: Vec<f64> = unwrapped_deg.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let median_step = steps[steps.len() / 2].max(0.0);
+    // A one-turn card ends one step short of 360 deg: it covers the turn
+    // when the first sample closes it, so half a step of slack more
+    // than the closing step itself.
+    let turns = ((span + 1.5 * median_step) / 360.0 + 1e-9).floor();
+    if turns < 1.0 {
+        return Err(InputError::new(
+            CRANK_FIELD,
+            format!(
+                "must cover at least one whole turn, got {span:.1} deg from the first sample to the \
+                 last"
+            ),
+        ));
+    }
+    Ok(turns as usize)
+}
+
+/// The path over `turns` whole turns from the first sample, ending where
+/// it closes: between two samples, on one, or (`closed`) on the first
+/// sample again, one or more turns on.
+fn turn_path(unwrapped_deg: &[f64], turns: usize) -> (Vec<PathPoint>, bool) {
+    let n = unwrapped_deg.len();
+    let end = unwrapped_deg[0] + 360.0 * turns as f64;
+    let mut path = Vec::with_capacity(n + 1);
+    for i in 0..n {
+        if unwrapped_deg[i] >= end {
+            if i > 0 && unwrapped_deg[i] > end {
+                let (a, b) = (unwrapped_deg[i - 1], unwrapped_deg[i]);
+                path.push(PathPoint {
+                    angle_deg: end,
+                    lo: i - 1,
+                    hi: i,
+                    t: (end - a) / (b - a),
+                });
+            } else {
+                path.push(PathPoint {
+                    angle_deg: end,
+                    lo: i,
+                    hi: i,
+                    t: 0.0,
+                });
+            }
+            return (path, false);
+        }
+        path.push(PathPoint {
+            angle_deg: unwrapped_deg[i],
+            lo: i,
+            hi: i,
+            t: 0.0,
+        });
+    }
+    // The first sample, one or more turns on.
+    path.push(PathPoint {
+        angle_deg: end,
+        lo: 0,
+        hi: 0,
+        t: 0.0,
+    });
+    (path, true)
 }
 
 #[cfg(test)]

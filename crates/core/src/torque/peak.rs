@@ -676,26 +676,77 @@ pub fn extremes(
     samples: &[TorqueSample],
     uncertainty: &TorqueUncertainty,
 ) -> (Extreme, Extreme) {
-    let torque: Vec<f64> = samples.iter().map(|s| s.net_torque_n_m).collect();
-    // The curve that locates the bumps is smoothed over a wider window than
-    // the quadratic that measures them, so that where a bump is measured
-    // hardly depends on the noise it is measured in: a window placed where
-    // the noise happens to be high would lift the estimate.
-    let by_angle = ByCrankAngle::of(card);
-    let smoother = Smoother::new(&by_angle, LOCATE_HALF_WINDOW_DEG);
-    let observed = match &smoother {
-        Some(s) => s.smooth(&torque),
-        None => torque.clone(),
-    };
-    let gradients = uncertainty
-        .geometry
-        .map(|_| torque_factor_gradients(unit, card.crank_angle_deg()));
-    let variances = sample_variances(card, &by_angle, samples, uncertainty);
-    // A bump's estimate: the vertex of the narrow window's quadratic about
-    // the smoothed curve's top.
-    let bump = |at: usize, sign: f64| {
-        let (angle, weights, fit) = match &smoother {
-            Some(s) => match s.vertex(&torque, s.angles[at], sign, PEAK_HALF_WINDOW_DEG) {
+    let card_extremes = CardExtremes::new(unit, card, samples, uncertainty);
+    (
+        card_extremes.extreme(ExtremeKind::Peak),
+        card_extremes.extreme(ExtremeKind::Minimum),
+    )
+}
+
+/// What both extremes of a card are found from.
+struct CardExtremes<'a> {
+    unit: &'a TorqueUnit,
+    card: &'a Card,
+    samples: &'a [TorqueSample],
+    uncertainty: &'a TorqueUncertainty<'a>,
+    /// The net torque per sample (N m).
+    torque: Vec<f64>,
+    smoother: Option<Smoother>,
+    /// The smoothed curve that locates the bumps.
+    observed: Vec<f64>,
+    gradients: Option<Vec<[f64; 5]>>,
+    variances: Vec<f64>,
+}
+
+/// A bump measured: its estimate, the parts of its error, the samples its
+/// quadratic was fitted to and their misfit beyond the noise (N m).
+struct Measured {
+    bump: Bump,
+    parts: ErrorParts,
+    fitted: usize,
+    misfit: Option<f64>,
+}
+
+impl<'a> CardExtremes<'a> {
+    fn new(
+        unit: &'a TorqueUnit,
+        card: &'a Card,
+        samples: &'a [TorqueSample],
+        uncertainty: &'a TorqueUncertainty<'a>,
+    ) -> Self {
+        let torque: Vec<f64> = samples.iter().map(|s| s.net_torque_n_m).collect();
+        // The curve that locates the bumps is smoothed over a wider window than
+        // the quadratic that measures them, so that where a bump is measured
+        // hardly depends on the noise it is measured in: a window placed where
+        // the noise happens to be high would lift the estimate.
+        let by_angle = ByCrankAngle::of(card);
+        let smoother = Smoother::new(&by_angle, LOCATE_HALF_WINDOW_DEG);
+        let observed = match &smoother {
+            Some(s) => s.smooth(&torque),
+            None => torque.clone(),
+        };
+        let gradients = uncertainty
+            .geometry
+            .map(|_| torque_factor_gradients(unit, card.crank_angle_deg()));
+        let variances = sample_variances(card, &by_angle, samples, uncertainty);
+        CardExtremes {
+            unit,
+            card,
+            samples,
+            uncertainty,
+            torque,
+            smoother,
+            observed,
+            gradients,
+            variances,
+        }
+    }
+
+    /// A bump's estimate: the vertex of the narrow window's quadratic about
+    /// the smoothed curve's top at `at`.
+    fn bump(&self, at: usize, sign: f64) -> Measured {
+        let (angle, weights, fit) = match &self.smoother {
+            Some(s) => match s.vertex(&self.torque, s.angles[at], sign, PEAK_HALF_WINDOW_DEG) {
                 Some(Vertex {
                     angle_deg,
                     weights,
@@ -703,45 +754,52 @@ pub fn extremes(
                 }) => (angle_deg, weights, Some(fit)),
                 None => (s.angles[at], s.weights(at).collect(), None),
             },
-            None => (samples[at].crank_angle_deg, vec![(at, 1.0)], None),
+            None => (self.samples[at].crank_angle_deg, vec![(at, 1.0)], None),
         };
         let (se, parts) = delta_method(
-            unit,
-            samples,
+            self.unit,
+            self.samples,
             &weights,
-            &variances,
-            gradients.as_deref(),
-            uncertainty,
+            &self.variances,
+            self.gradients.as_deref(),
+            self.uncertainty,
         );
-        let value: f64 = weights.iter().map(|(j, c)| c * torque[*j]).sum();
-        let misfit = fit.and_then(|f| f.misfit(&variances, value.abs()));
-        (
-            Bump {
+        let value: f64 = weights.iter().map(|(j, c)| c * self.torque[*j]).sum();
+        let misfit = fit.and_then(|f| f.misfit(&self.variances, value.abs()));
+        Measured {
+            bump: Bump {
                 crank_angle_deg: angle,
                 net_torque_n_m: value,
                 std_error_n_m: se,
             },
             parts,
-            weights.len(),
+            fitted: weights.len(),
             misfit,
-        )
-    };
-    let build = |kind: ExtremeKind| {
-        let sign = kind.sign();
-        let g = observed.len();
-        let value = |i: usize| sign * observed[i % g];
-        // The last of the largest samples (a card has at least
-        // MIN_CARD_SAMPLES, so there is one).
-        let index = (0..torque.len()).fold(0, |best, i| {
+        }
+    }
+
+    /// The last of the samples largest in `sign * T` (a card has at least
+    /// MIN_CARD_SAMPLES, so there is one).
+    fn extreme_sample(&self, sign: f64) -> usize {
+        let torque = &self.torque;
+        (0..torque.len()).fold(0, |best, i| {
             if (sign * torque[i]).total_cmp(&(sign * torque[best])).is_ge() {
                 i
             } else {
                 best
             }
-        });
-        // The bumps: local extremes of the smoothed curve around the
-        // circle; on a card too sparse to smooth, the extreme sample alone.
-        let mut tops: Vec<usize> = match &smoother {
+        })
+    }
+
+    /// The bumps of `sign * T`, highest first: local extremes of the
+    /// smoothed curve around the circle, each a whole window (2 h) from
+    /// every higher one; on a card too sparse to smooth, the extreme sample
+    /// `index` alone.
+    fn tops(&self, sign: f64, index: usize) -> Vec<usize> {
+        let observed = &self.observed;
+        let g = observed.len();
+        let value = |i: usize| sign * observed[i % g];
+        let mut tops: Vec<usize> = match &self.smoother {
             Some(_) => (0..g)
                 .filter(|&i| value(i) >= value(i + g - 1) && value(i) > value(i + 1))
                 .collect(),
@@ -753,10 +811,10 @@ pub fn extremes(
         }
         tops.sort_by(|a, b| value(*b).total_cmp(&value(*a)));
         // Wiggles of the noise within a window of a higher top are that
-        // top: keep only tops a whole window (2 h) from every higher one.
-        let angle_of = |i: usize| match &smoother {
+        // top.
+        let angle_of = |i: usize| match &self.smoother {
             Some(s) => s.angles[i],
-            None => card.crank_angle_deg()[i],
+            None => self.card.crank_angle_deg()[i],
         };
         let mut kept: Vec<usize> = Vec::new();
         for t in tops {
@@ -770,12 +828,25 @@ pub fn extremes(
                 kept.push(t);
             }
         }
-        let tops = kept;
-        let (top, parts, fitted, misfit) = bump(tops[0], sign);
+        kept
+    }
+
+    /// The extreme of `kind`: the highest bump, the others that may be
+    /// higher, and the simultaneous interval over them.
+    fn extreme(&self, kind: ExtremeKind) -> Extreme {
+        let sign = kind.sign();
+        let index = self.extreme_sample(sign);
+        let tops = self.tops(sign, index);
+        let Measured {
+            bump: top,
+            parts,
+            fitted,
+            misfit,
+        } = self.bump(tops[0], sign);
         let reach = sign * top.net_torque_n_m - Z_95 * top.std_error_n_m;
         let competitors: Vec<Bump> = tops[1..]
             .iter()
-            .map(|i| bump(*i, sign).0)
+            .map(|i| self.bump(*i, sign).bump)
             .filter(|b| sign * b.net_torque_n_m + Z_95 * b.std_error_n_m >= reach)
             .take(MAX_COMPETITORS)
             .collect();
@@ -804,13 +875,12 @@ pub fn extremes(
             interval_95_n_m: interval,
             parts,
             sample_index: index,
-            sample_net_torque_n_m: torque[index],
+            sample_net_torque_n_m: self.torque[index],
             samples_fitted: fitted,
             misfit_n_m: misfit,
             competitors,
         }
-    };
-    (build(ExtremeKind::Peak), build(ExtremeKind::Minimum))
+    }
 }
 
 /// The standard error of `sum c_j T_j` by the delta method, and its parts.

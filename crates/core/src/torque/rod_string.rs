@@ -628,62 +628,125 @@ pub fn simulate(
     if sim.strokes_per_minute == 0.0 {
         return static_card(unit, rods, well, sim.samples_per_stroke);
     }
-    let chain = Chain::new(rods, well.fluid_density_kg_m3);
-    let n = chain.nodes();
-    let period = 60.0 / sim.strokes_per_minute;
-    let omega = std::f64::consts::TAU / period;
-    let per_sample = (period / (0.9 * chain.stable_step_s() * sim.samples_per_stroke as f64)).ceil() as usize;
-    let steps = per_sample * sim.samples_per_stroke;
-    let dt = period / steps as f64;
-    let start = bottom_angle_deg(unit);
-    let angle_at = |step: usize| start + 360.0 * step as f64 / steps as f64;
-    let fo = well.fluid_load_n();
-    let c = well.damping_per_s;
-    let (damp_plus, damp_minus) = (1.0 + 0.5 * c * dt, 1.0 - 0.5 * c * dt);
-    // At rest at the bottom: the travelling valve open, no fluid load.
-    let mut u = chain.static_state(-unit.position(start), 0.0);
-    let mut u_prev = u.clone();
-    let mut u_next = vec![0.0; n];
-    let mut plunger = Plunger::Still;
-    let total = steps * (sim.settle_strokes + 1);
-    let record_from = steps * sim.settle_strokes;
-    let (mut loads, mut positions, mut pump_loads, mut pump_positions) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut energy = EnergyBalance {
-        polished_rod_work_j: 0.0,
-        pump_work_j: 0.0,
-        damping_loss_j: 0.0,
-        stored_change_j: 0.0,
-    };
-    let mut stored_at_start = 0.0;
-    let speed = |u_next: &[f64], u_prev: &[f64]| -> Vec<f64> {
-        u_next
-            .iter()
-            .zip(u_prev)
-            .map(|(a, b)| (a - b) / (2.0 * dt))
-            .collect()
-    };
+    let mut wave = Wave::new(unit, rods, well, sim);
+    let total = wave.steps * (sim.settle_strokes + 1);
+    let record_from = wave.steps * sim.settle_strokes;
+    let mut recording = Recording::new();
     for step in 0..=total {
-        let theta = angle_at(step);
+        let theta = wave.angle_at(step);
         let phi = unit.paper_angle(theta);
         let motion = unit.motion();
         let s = unit.position(theta);
-        let (v_rod, a_rod) = (motion.velocity(phi, omega), motion.acceleration(phi, omega));
-        // The interior nodes, then the plunger's node.
-        for i in 1..n - 1 {
+        let (v_rod, a_rod) = (
+            motion.velocity(phi, wave.omega),
+            motion.acceleration(phi, wave.omega),
+        );
+        wave.step_interior();
+        let pump_load = wave.step_plunger();
+        // The top follows the polished rod.
+        wave.u_next[0] = -unit.position(wave.angle_at(step + 1));
+        let polished = wave.polished_load(v_rod, a_rod);
+        if step >= record_from {
+            let at = Instant {
+                polished,
+                v_rod,
+                pump_load,
+                position: s,
+            };
+            recording.record(&wave, (step, record_from, total), &at);
+        }
+        wave.advance();
+    }
+    Ok(wave.card(recording, rods, well, sim.samples_per_stroke))
+}
+
+/// The rods' chain stepped through the damped wave equation by central
+/// differences in time, with the plunger's valves.
+struct Wave {
+    chain: Chain,
+    /// The crank's speed (rad/s).
+    omega: f64,
+    /// Time steps per recorded sample, and per stroke.
+    per_sample: usize,
+    steps: usize,
+    dt: f64,
+    /// The crank angle at the start (deg): the horsehead's bottom.
+    start: f64,
+    /// The fluid load (N).
+    fo: f64,
+    /// The damping (1/s).
+    c: f64,
+    damp_plus: f64,
+    damp_minus: f64,
+    /// The nodes' displacements (m, down positive) now, a step before and
+    /// a step on.
+    u: Vec<f64>,
+    u_prev: Vec<f64>,
+    u_next: Vec<f64>,
+    plunger: Plunger,
+}
+
+impl Wave {
+    /// At rest at the bottom: the travelling valve open, no fluid load.
+    fn new(unit: &TorqueUnit, rods: &RodString, well: &Well, sim: &Simulation) -> Self {
+        let chain = Chain::new(rods, well.fluid_density_kg_m3);
+        let n = chain.nodes();
+        let period = 60.0 / sim.strokes_per_minute;
+        let omega = std::f64::consts::TAU / period;
+        let per_sample =
+            (period / (0.9 * chain.stable_step_s() * sim.samples_per_stroke as f64)).ceil() as usize;
+        let steps = per_sample * sim.samples_per_stroke;
+        let dt = period / steps as f64;
+        let start = bottom_angle_deg(unit);
+        let c = well.damping_per_s;
+        let (damp_plus, damp_minus) = (1.0 + 0.5 * c * dt, 1.0 - 0.5 * c * dt);
+        let u = chain.static_state(-unit.position(start), 0.0);
+        Wave {
+            omega,
+            per_sample,
+            steps,
+            dt,
+            start,
+            fo: well.fluid_load_n(),
+            c,
+            damp_plus,
+            damp_minus,
+            u_prev: u.clone(),
+            u,
+            u_next: vec![0.0; n],
+            plunger: Plunger::Still,
+            chain,
+        }
+    }
+
+    fn angle_at(&self, step: usize) -> f64 {
+        self.start + 360.0 * step as f64 / self.steps as f64
+    }
+
+    /// The interior nodes a step on.
+    fn step_interior(&mut self) {
+        let (chain, u, u_prev, dt) = (&self.chain, &self.u, &self.u_prev, self.dt);
+        for i in 1..chain.nodes() - 1 {
             let force = chain.stiffness[i] * (u[i + 1] - u[i]) - chain.stiffness[i - 1] * (u[i] - u[i - 1])
                 + chain.weight[i];
-            u_next[i] = (2.0 * u[i] - damp_minus * u_prev[i] + dt * dt * force / chain.mass[i]) / damp_plus;
+            self.u_next[i] =
+                (2.0 * u[i] - self.damp_minus * u_prev[i] + dt * dt * force / chain.mass[i]) / self.damp_plus;
         }
-        let b = n - 1;
+    }
+
+    /// The plunger's node a step on; returns the pump's load (N).
+    fn step_plunger(&mut self) -> f64 {
+        let (chain, u, u_prev, dt, fo) = (&self.chain, &self.u, &self.u_prev, self.dt, self.fo);
+        let b = chain.nodes() - 1;
         let spring = -chain.stiffness[b - 1] * (u[b] - u[b - 1]) + chain.weight[b];
         let integrate = |load: f64| {
-            (2.0 * u[b] - damp_minus * u_prev[b] + dt * dt * (spring + load) / chain.mass[b]) / damp_plus
+            (2.0 * u[b] - self.damp_minus * u_prev[b] + dt * dt * (spring + load) / chain.mass[b])
+                / self.damp_plus
         };
         // The load that would hold the plunger still (down positive) decides
         // whether it moves: it must lie between 0 and the fluid load.
         let hold = -spring;
-        let (next, state, load) = match plunger {
+        let (next, state, load) = match self.plunger {
             Plunger::Still if hold > fo => (integrate(fo), Plunger::Rising, fo),
             Plunger::Still if hold < 0.0 => (integrate(0.0), Plunger::Falling, 0.0),
             Plunger::Still => (u[b], Plunger::Still, hold),
@@ -704,58 +767,125 @@ pub fn simulate(
                 }
             }
         };
-        u_next[b] = next;
-        plunger = state;
-        let pump_load = load;
-        // The top follows the polished rod.
-        u_next[0] = -unit.position(angle_at(step + 1));
-        let m0 = chain.mass[0];
-        let polished = chain.stiffness[0] * (u[1] - u[0]) + chain.weight[0] + c * m0 * v_rod + m0 * a_rod;
-        if step >= record_from {
-            // Powers at step n, the velocities centred; integrated over the
-            // recorded stroke by the trapezoidal rule in time.
-            let v = speed(&u_next, &u_prev);
-            let weight = if step == record_from || step == total {
-                0.5 * dt
-            } else {
-                dt
-            };
-            energy.polished_rod_work_j += weight * polished * v_rod;
-            energy.pump_work_j += weight * pump_load * -v[b];
-            energy.damping_loss_j += weight * (0..n).map(|i| c * chain.mass[i] * v[i] * v[i]).sum::<f64>();
-            if step == record_from {
-                stored_at_start = chain.energy(&u, &v);
-            }
-            if step == total {
-                energy.stored_change_j = chain.energy(&u, &v) - stored_at_start;
-            }
-            if step < total && (step - record_from) % per_sample == 0 {
-                loads.push(polished);
-                positions.push(s);
-                pump_loads.push(pump_load);
-                pump_positions.push(-u[b]);
-            }
-        }
-        u_prev.clone_from(&u);
-        u.clone_from(&u_next);
+        self.u_next[b] = next;
+        self.plunger = state;
+        load
     }
-    let lowest = pump_positions.iter().copied().fold(f64::INFINITY, f64::min);
-    let samples = sim.samples_per_stroke;
-    Ok(SimulatedCard {
-        crank_angle_deg: (0..samples)
-            .map(|i| angle_at(i * per_sample).rem_euclid(360.0))
-            .collect(),
-        time_s: Some((0..samples).map(|i| (i * per_sample) as f64 * dt).collect()),
-        polished_rod_position_m: positions,
-        polished_rod_load_n: loads,
-        pump_position_m: pump_positions.iter().map(|p| p - lowest).collect(),
-        pump_load_n: pump_loads,
-        rod_weight_in_fluid_n: rods.weight_in_fluid_n(well.fluid_density_kg_m3),
-        fluid_load_n: fo,
-        energy,
-        time_step_s: dt,
-        nodes: n,
-    })
+
+    /// The polished rod's load (N) at the rod's velocity and acceleration.
+    fn polished_load(&self, v_rod: f64, a_rod: f64) -> f64 {
+        let (chain, u) = (&self.chain, &self.u);
+        let m0 = chain.mass[0];
+        chain.stiffness[0] * (u[1] - u[0]) + chain.weight[0] + self.c * m0 * v_rod + m0 * a_rod
+    }
+
+    /// The nodes' velocities now (m/s), centred.
+    fn speed(&self) -> Vec<f64> {
+        self.u_next
+            .iter()
+            .zip(&self.u_prev)
+            .map(|(a, b)| (a - b) / (2.0 * self.dt))
+            .collect()
+    }
+
+    /// A step on.
+    fn advance(&mut self) {
+        self.u_prev.clone_from(&self.u);
+        self.u.clone_from(&self.u_next);
+    }
+
+    /// The recorded card.
+    fn card(&self, recording: Recording, rods: &RodString, well: &Well, samples: usize) -> SimulatedCard {
+        let lowest = recording
+            .pump_positions
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        let per_sample = self.per_sample;
+        SimulatedCard {
+            crank_angle_deg: (0..samples)
+                .map(|i| self.angle_at(i * per_sample).rem_euclid(360.0))
+                .collect(),
+            time_s: Some((0..samples).map(|i| (i * per_sample) as f64 * self.dt).collect()),
+            polished_rod_position_m: recording.positions,
+            polished_rod_load_n: recording.loads,
+            pump_position_m: recording.pump_positions.iter().map(|p| p - lowest).collect(),
+            pump_load_n: recording.pump_loads,
+            rod_weight_in_fluid_n: rods.weight_in_fluid_n(well.fluid_density_kg_m3),
+            fluid_load_n: self.fo,
+            energy: recording.energy,
+            time_step_s: self.dt,
+            nodes: self.chain.nodes(),
+        }
+    }
+}
+
+/// The polished rod and the pump at one step of the recorded stroke.
+struct Instant {
+    /// The polished rod's load (N), velocity (m/s) and position (m).
+    polished: f64,
+    v_rod: f64,
+    position: f64,
+    /// The pump's load (N).
+    pump_load: f64,
+}
+
+/// What the recorded stroke gathers: the samples and the energy balance.
+struct Recording {
+    loads: Vec<f64>,
+    positions: Vec<f64>,
+    pump_loads: Vec<f64>,
+    pump_positions: Vec<f64>,
+    energy: EnergyBalance,
+    stored_at_start: f64,
+}
+
+impl Recording {
+    fn new() -> Self {
+        Recording {
+            loads: Vec::new(),
+            positions: Vec::new(),
+            pump_loads: Vec::new(),
+            pump_positions: Vec::new(),
+            energy: EnergyBalance {
+                polished_rod_work_j: 0.0,
+                pump_work_j: 0.0,
+                damping_loss_j: 0.0,
+                stored_change_j: 0.0,
+            },
+            stored_at_start: 0.0,
+        }
+    }
+
+    /// Step `step` of the recorded stroke (from `record_from` to `total`).
+    fn record(&mut self, wave: &Wave, (step, record_from, total): (usize, usize, usize), at: &Instant) {
+        let (chain, u, dt, c) = (&wave.chain, &wave.u, wave.dt, wave.c);
+        let (n, b) = (chain.nodes(), chain.nodes() - 1);
+        // Powers at step n, the velocities centred; integrated over the
+        // recorded stroke by the trapezoidal rule in time.
+        let v = wave.speed();
+        let weight = if step == record_from || step == total {
+            0.5 * dt
+        } else {
+            dt
+        };
+        let energy = &mut self.energy;
+        energy.polished_rod_work_j += weight * at.polished * at.v_rod;
+        energy.pump_work_j += weight * at.pump_load * -v[b];
+        energy.damping_loss_j += weight * (0..n).map(|i| c * chain.mass[i] * v[i] * v[i]).sum::<f64>();
+        if step == record_from {
+            self.stored_at_start = chain.energy(u, &v);
+        }
+        if step == total {
+            energy.stored_change_j = chain.energy(u, &v) - self.stored_at_start;
+        }
+        if step < total && (step - record_from) % wave.per_sample == 0 {
+            self.loads.push(at.polished);
+            self.positions.push(at.position);
+            self.pump_loads.push(at.pump_load);
+            self.pump_positions.push(-u[b]);
+        }
+    }
 }
 
 /// The motor's power per sample (W) for a net torque per sample at the
