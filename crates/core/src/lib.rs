@@ -12,10 +12,17 @@
 //! - [`identify`]: the identification procedures (the field preset and the
 //!   paper's section 2.3), their uncertainty and verdict;
 //! - [`synthetic`]: records generated from the forward model;
+//! - [`drive`]: an induction motor turning the crank (its slip line,
+//!   the drive ratio and the rotating inertia), integrated in time, and
+//!   records of its sensors;
+//! - [`crank_angle`]: the crank angle of a record without a crank-angle
+//!   channel, from the motor's speed or a once-per-turn switch;
 //! - [`torque`]: gearbox torque analysis from a dynamometer card (API Spec
 //!   11E's net torque, its uncertainty, the counterbalance, the permissible
 //!   load, work and power) and a rod-string model for simulated cards.
 
+pub mod crank_angle;
+pub mod drive;
 pub mod identify;
 pub mod model;
 pub mod optimize;

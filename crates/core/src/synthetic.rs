@@ -145,7 +145,7 @@ impl Synthetic {
         }
     }
 
-    fn check(&self) -> Result<Kinematics, InputError> {
+    pub(crate) fn check(&self) -> Result<Kinematics, InputError> {
         let unit = PumpingUnit::new(self.unit.linkage, self.unit.front_arm).map_err(|e| match e.field {
             Some(f) => InputError::new(unit_field(f), e.rule),
             None => InputError::new("ssp", e.rule),

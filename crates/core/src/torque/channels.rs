@@ -74,6 +74,57 @@ impl LoadModel {
     }
 }
 
+/// The polished-rod load over one turn against API 11E's crank angle, from
+/// the rod-string model at the load model's constant crank speed: 720
+/// samples of the settled stroke, interpolated linearly (and across 360
+/// deg) between them. It is what [`load_channels`] and the drive's
+/// simulation ([`crate::drive`]) read the load from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadCurve {
+    /// (API crank angle in [0, 360) deg, load N), sorted by angle.
+    curve: Vec<(f64, f64)>,
+}
+
+impl LoadCurve {
+    /// Simulates `model`'s rod string in its well on `unit` (Gibbs' damped
+    /// wave equation, [`simulate`]) and keeps the settled stroke.
+    pub fn new(unit: &TorqueUnit, model: &LoadModel) -> Result<Self, InputError> {
+        let sim = Simulation {
+            strokes_per_minute: model.strokes_per_minute,
+            samples_per_stroke: 720,
+            ..Simulation::DEFAULT
+        };
+        let card = simulate(unit, &model.rods, &model.well, &sim)?;
+        let mut curve: Vec<(f64, f64)> = card
+            .crank_angle_deg
+            .iter()
+            .zip(&card.polished_rod_load_n)
+            .map(|(a, w)| (a.rem_euclid(360.0), *w))
+            .collect();
+        curve.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Ok(LoadCurve { curve })
+    }
+
+    /// The polished-rod load (N) at the API crank angle (deg, any turn).
+    pub fn load_n(&self, crank_angle_deg: f64) -> f64 {
+        let curve = &self.curve;
+        let a = crank_angle_deg.rem_euclid(360.0);
+        let k = curve.partition_point(|p| p.0 <= a);
+        let (lo, hi) = match k {
+            0 => (curve[curve.len() - 1], (curve[0].0 + 360.0, curve[0].1)),
+            k if k == curve.len() => (curve[k - 1], (curve[0].0 + 360.0, curve[0].1)),
+            k => (curve[k - 1], curve[k]),
+        };
+        let a = if a < lo.0 { a + 360.0 } else { a };
+        let t = if hi.0 > lo.0 {
+            (a - lo.0) / (hi.0 - lo.0)
+        } else {
+            0.0
+        };
+        lo.1 + t * (hi.1 - lo.1)
+    }
+}
+
 /// The channels of a simulated record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadChannels {
@@ -116,36 +167,8 @@ pub fn load_channels(
     check_efficiency("load.motor_efficiency", model.motor_efficiency)?;
     let rotation = cycle.class.named_rotation(cycle.frame.rotation);
     let unit = TorqueUnit::new(cycle.unit, cycle.class, rotation, model.structural_unbalance_n)?;
-    let sim = Simulation {
-        strokes_per_minute: model.strokes_per_minute,
-        samples_per_stroke: 720,
-        ..Simulation::DEFAULT
-    };
-    let card = simulate(&unit, &model.rods, &model.well, &sim)?;
-    // The stroke's load against the API crank angle, one turn in order.
-    let mut curve: Vec<(f64, f64)> = card
-        .crank_angle_deg
-        .iter()
-        .zip(&card.polished_rod_load_n)
-        .map(|(a, w)| (a.rem_euclid(360.0), *w))
-        .collect();
-    curve.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let load_at = |angle: f64| -> f64 {
-        let a = angle.rem_euclid(360.0);
-        let k = curve.partition_point(|p| p.0 <= a);
-        let (lo, hi) = match k {
-            0 => (curve[curve.len() - 1], (curve[0].0 + 360.0, curve[0].1)),
-            k if k == curve.len() => (curve[k - 1], (curve[0].0 + 360.0, curve[0].1)),
-            k => (curve[k - 1], curve[k]),
-        };
-        let a = if a < lo.0 { a + 360.0 } else { a };
-        let t = if hi.0 > lo.0 {
-            (a - lo.0) / (hi.0 - lo.0)
-        } else {
-            0.0
-        };
-        lo.1 + t * (hi.1 - lo.1)
-    };
+    let curve = LoadCurve::new(&unit, model)?;
+    let load_at = |angle: f64| curve.load_n(angle);
     let api = unit.motion().crank_frame(CrankAngleReference::TwelveOClock);
     let omega = model.strokes_per_minute * TAU / 60.0;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -4,6 +4,7 @@
 #![allow(dead_code)]
 
 pub mod declarations;
+pub mod drive;
 pub mod fleet;
 
 use bpu_ssp_core::identify::Identification;

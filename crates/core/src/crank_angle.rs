@@ -1,0 +1,576 @@
+//! The crank angle of a record that has no crank-angle channel, from what
+//! rod pump controllers do record: time stamps, the beam angle, and the
+//! motor's speed or a once-per-turn switch.
+//!
+//! # From the motor's speed
+//!
+//! Belts and gear reducer tie the crank to the motor: `phi(t) = phi0 +
+//! (2 pi / N) m(t)`, with `m(t)` the motor's revolutions since the first
+//! sample (the trapezoid rule on its speed in rpm) and N the drive ratio.
+//! N is rarely on record, so it is estimated:
+//!
+//! - from the beam angle, which is periodic in the crank angle and so in m
+//!   with period N: a Fourier series of m / N is fitted to it, its
+//!   coefficients by linear least squares for each N (variable
+//!   projection), N by a grid and golden-section search of the residual.
+//!   This is the one used: it draws on every sample;
+//! - from the switch, as a check (and when the beam angle shows no
+//!   period): each whole turn between two firings is N motor revolutions,
+//!   interpolated at the firing times. Its timing jitter enters undivided:
+//!   2 ms at 1150 rpm is 0.04 motor revolutions.
+//!
+//! The standard error of N has two parts: the beam angle's noise, from the
+//! residual's curvature (`var N = 2 sigma^2 / RSS''`, the profile Fisher
+//! information of Gaussian noise), and the speed sensor's, whose noise the
+//! trapezoid rule sums into a random walk of m with variance `q =
+//! (sigma_rpm dt / 60)^2` a sample; a least-squares slope through a random
+//! walk of n steps has variance `6 q n / 5` per unit of the abscissa^2
+//! (Brownian motion's), so over `turns` turns it adds `6 q n / (5
+//! turns^2)` to var N. sigma_rpm is estimated from the residuals of a
+//! Fourier series in the crank angle fitted to the speed.
+//!
+//! phi0 is the switch's angle when a switch fired, else arbitrary: the
+//! reading is 0 at the first sample. The identification's field preset
+//! estimates the crank sensor's zero and rotation anyway
+//! ([`crate::identify`]), so the reading is handed over as a crank-angle
+//! channel whose zero is unknown.
+//!
+//! # From time and a switch only
+//!
+//! Field packages take the crank speed constant between switch marks
+//! (XSPOC "fills in the position data with simulated data"): the angle is
+//! interpolated linearly in time between firings and extrapolated with
+//! the nearest turn's period outside them. The crank's speed varies 3-15 %
+//! within a turn (the motor's slip under the load's two torque humps, see
+//! [`crate::drive`]), so this baseline carries that error into the
+//! identification.
+
+use nalgebra::{DMatrix, DVector};
+use std::f64::consts::TAU;
+
+/// Fewest samples a reconstruction accepts.
+pub const MIN_SAMPLES: usize = 16;
+
+/// Harmonics of the Fourier series fitted to the beam angle for the drive
+/// ratio. The four-bar's beam angle is smooth in the crank angle; ten
+/// harmonics leave a truncation well under a 0.05 deg sensor's noise on the
+/// units tried.
+pub const RATIO_HARMONICS: usize = 10;
+
+/// Harmonics of the coarse search over N: few, so that the residual has
+/// one wide basin about the true ratio.
+const COARSE_HARMONICS: usize = 3;
+
+/// Harmonics of the crank speed's fit against the crank angle for its
+/// variation within the turn.
+const SPEED_HARMONICS: usize = 20;
+
+/// Why a crank angle cannot be reconstructed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CrankAngleError {
+    /// The channels have different lengths.
+    #[error("{channel} has {got} samples, the time stamps {expected}")]
+    Lengths {
+        /// The channel.
+        channel: &'static str,
+        /// Its samples.
+        got: usize,
+        /// The time stamps'.
+        expected: usize,
+    },
+    /// Too few samples.
+    #[error("at least {MIN_SAMPLES} samples are needed, got {0}")]
+    TooFewSamples(usize),
+    /// The time stamps do not increase.
+    #[error("time stamps must increase: sample {0} is not after the one before")]
+    TimeNotIncreasing(usize),
+    /// A value is not finite, or a speed not positive.
+    #[error("{channel}[{index}] must be a finite number{}", if *positive { " above 0" } else { "" })]
+    BadValue {
+        /// The channel.
+        channel: &'static str,
+        /// The sample.
+        index: usize,
+        /// Whether it must be positive.
+        positive: bool,
+    },
+    /// The beam angle shows no period: it does not cross its mid-level
+    /// both ways (less than about half a turn, or a flat channel).
+    #[error("the beam angle does not swing through its mid-level both ways: no period to measure")]
+    NoPeriod,
+    /// Fewer than two switch firings inside the record.
+    #[error("the switch fired {0} times within the record; two are needed")]
+    TooFewSwitchMarks(usize),
+    /// The switch times do not increase.
+    #[error("switch times must increase: firing {0} is not after the one before")]
+    SwitchNotIncreasing(usize),
+}
+
+/// Where the drive ratio came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RatioSource {
+    /// Motor revolutions between switch firings, over this many whole
+    /// turns: the standard error from the turns' spread with two or more
+    /// (which holds the switch's jitter), else from the speed noise alone.
+    Switch {
+        /// Whole turns between the first and last firing.
+        turns: usize,
+    },
+    /// The period of the beam angle in motor revolutions.
+    BeamAngle,
+}
+
+/// The drive ratio N (motor turns per crank turn).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ratio {
+    /// N.
+    pub ratio: f64,
+    /// Its standard error (see the module's documentation); `None` when
+    /// the residual's curvature could not be measured.
+    pub std_error: Option<f64>,
+    /// Where it came from.
+    pub source: RatioSource,
+}
+
+/// A crank angle reconstructed from the motor's speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reconstruction {
+    /// The crank reading per sample in [0, 360) deg, increasing with time:
+    /// 0 at the switch if one fired, else at the first sample.
+    pub crank_reading_deg: Vec<f64>,
+    /// The drive ratio used: the beam angle's, or the switch's when the
+    /// beam angle shows no period.
+    pub ratio: Ratio,
+    /// The ratio from the switch, with two or more firings in the record.
+    pub switch_ratio: Option<Ratio>,
+    /// The motor-speed channel's noise (rpm), from the residuals of its
+    /// Fourier fit against the crank angle.
+    pub speed_noise_rpm: f64,
+    /// Whether the reading's zero is the switch's angle.
+    pub zero_at_switch: bool,
+    /// The crank speed's variation within the turn: the relative amplitude
+    /// (largest - smallest) / (2 mean) of a Fourier series in the crank angle fitted to the speed (so
+    /// that the speed sensor's noise does not inflate it).
+    pub speed_variation: f64,
+    /// Turns the record covers.
+    pub turns: f64,
+}
+
+fn check_time(time_s: &[f64]) -> Result<(), CrankAngleError> {
+    if time_s.len() < MIN_SAMPLES {
+        return Err(CrankAngleError::TooFewSamples(time_s.len()));
+    }
+    for (i, t) in time_s.iter().enumerate() {
+        if !t.is_finite() {
+            return Err(CrankAngleError::BadValue {
+                channel: "time_s",
+                index: i,
+                positive: false,
+            });
+        }
+        if i > 0 && *t <= time_s[i - 1] {
+            return Err(CrankAngleError::TimeNotIncreasing(i));
+        }
+    }
+    Ok(())
+}
+
+fn check_channel(
+    channel: &'static str,
+    values: &[f64],
+    expected: usize,
+    positive: bool,
+) -> Result<(), CrankAngleError> {
+    if values.len() != expected {
+        return Err(CrankAngleError::Lengths {
+            channel,
+            got: values.len(),
+            expected,
+        });
+    }
+    match values
+        .iter()
+        .position(|v| !v.is_finite() || (positive && *v <= 0.0))
+    {
+        Some(index) => Err(CrankAngleError::BadValue {
+            channel,
+            index,
+            positive,
+        }),
+        None => Ok(()),
+    }
+}
+
+fn check_switch(switch_times_s: &[f64]) -> Result<(), CrankAngleError> {
+    for (i, t) in switch_times_s.iter().enumerate() {
+        if !t.is_finite() {
+            return Err(CrankAngleError::BadValue {
+                channel: "switch_times_s",
+                index: i,
+                positive: false,
+            });
+        }
+        if i > 0 && *t <= switch_times_s[i - 1] {
+            return Err(CrankAngleError::SwitchNotIncreasing(i));
+        }
+    }
+    Ok(())
+}
+
+/// The motor's revolutions since the first sample, per sample: the
+/// trapezoid rule on its speed (rpm) over the time stamps (s).
+pub fn motor_revolutions(time_s: &[f64], motor_speed_rpm: &[f64]) -> Vec<f64> {
+    let mut m = Vec::with_capacity(time_s.len());
+    let mut total = 0.0;
+    m.push(0.0);
+    for i in 1..time_s.len() {
+        total += 0.5 * (motor_speed_rpm[i] + motor_speed_rpm[i - 1]) * (time_s[i] - time_s[i - 1]) / 60.0;
+        m.push(total);
+    }
+    m
+}
+
+/// Linear interpolation of `y` over increasing `x` at `at`, extrapolating
+/// with the end intervals' slopes.
+fn interpolate(x: &[f64], y: &[f64], at: f64) -> f64 {
+    let k = x.partition_point(|v| *v <= at).clamp(1, x.len() - 1);
+    let (x0, x1, y0, y1) = (x[k - 1], x[k], y[k - 1], y[k]);
+    y0 + (at - x0) * (y1 - y0) / (x1 - x0)
+}
+
+/// The switch firings within the record's time span.
+fn marks_within(time_s: &[f64], switch_times_s: &[f64]) -> Vec<f64> {
+    let (first, last) = (time_s[0], time_s[time_s.len() - 1]);
+    switch_times_s
+        .iter()
+        .copied()
+        .filter(|t| (first..=last).contains(t))
+        .collect()
+}
+
+/// The residual sum of squares of a Fourier series of `x` with `k`
+/// harmonics (and a constant) fitted to `y` by linear least squares, and
+/// the fitted values.
+fn fourier_fit(x: &[f64], y: &[f64], k: usize) -> (f64, Vec<f64>) {
+    let n = x.len();
+    let cols = 2 * k + 1;
+    let a = DMatrix::from_fn(n, cols, |i, j| {
+        if j == 0 {
+            1.0
+        } else {
+            let h = j.div_ceil(2) as f64;
+            let arg = TAU * h * x[i];
+            if j % 2 == 1 {
+                arg.cos()
+            } else {
+                arg.sin()
+            }
+        }
+    });
+    let b = DVector::from_column_slice(y);
+    // The normal equations are well conditioned for records of a turn or
+    // more (the columns are near orthogonal); SVD keeps shorter ones safe.
+    let svd = a.clone().svd(true, true);
+    let coef = match svd.solve(&b, 1e-12) {
+        Ok(c) => c,
+        Err(_) => return (f64::INFINITY, vec![0.0; n]),
+    };
+    let fit = &a * coef;
+    let rss = (&b - &fit).norm_squared();
+    (rss, fit.iter().copied().collect())
+}
+
+/// Positions (in `x`) where `y` crosses its mid-level upwards and
+/// downwards, with a hysteresis of a tenth of its swing (5th to 95th
+/// percentile, so that spikes do not set it), interpolated linearly.
+fn crossings(x: &[f64], y: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let mut sorted = y.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let pick = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+    let (lo, hi) = (pick(0.05), pick(0.95));
+    let mid = 0.5 * (lo + hi);
+    let band = 0.1 * (hi - lo);
+    let (mut up, mut down) = (Vec::new(), Vec::new());
+    // +1 once above mid + band, -1 once below mid - band, 0 before either.
+    let mut state = 0i8;
+    for i in 0..y.len() {
+        let next = if y[i] > mid + band {
+            1
+        } else if y[i] < mid - band {
+            -1
+        } else {
+            state
+        };
+        if next != state && state != 0 {
+            // The latest crossing of mid before this sample: the side
+            // changed between the band's two edges.
+            if let Some(j) = (0..i).rev().find(|&j| (y[j] - mid) * (y[j + 1] - mid) <= 0.0) {
+                let t = if y[j + 1] != y[j] {
+                    (mid - y[j]) / (y[j + 1] - y[j])
+                } else {
+                    0.0
+                };
+                let at = x[j] + t * (x[j + 1] - x[j]);
+                if next == 1 {
+                    up.push(at);
+                } else {
+                    down.push(at);
+                }
+            }
+        }
+        state = next;
+    }
+    (up, down)
+}
+
+/// The beam angle's period in `m` (the drive ratio when `m` counts motor
+/// revolutions), with its standard error: a coarse estimate from the
+/// mid-level crossings, a grid of a three-harmonic series over +-15 % of
+/// it, then golden-section search of the [`RATIO_HARMONICS`]-harmonic
+/// series' residual (see the module's documentation).
+pub fn period_from_beam_angle(m: &[f64], beam_angle_deg: &[f64]) -> Result<Ratio, CrankAngleError> {
+    let (up, down) = crossings(m, beam_angle_deg);
+    let full = |c: &[f64]| (c.len() >= 2).then(|| (c[c.len() - 1] - c[0], c.len() - 1));
+    let coarse = match (full(&up), full(&down)) {
+        (Some((a, i)), Some((b, j))) => (a + b) / (i + j) as f64,
+        (Some((a, i)), None) | (None, Some((a, i))) => a / i as f64,
+        // Half a period between the one up and the one down crossing, the
+        // up and down strokes' unequal times aside.
+        (None, None) if !up.is_empty() && !down.is_empty() => 2.0 * (up[0] - down[0]).abs(),
+        _ => return Err(CrankAngleError::NoPeriod),
+    };
+    let rss = |period: f64, k: usize| {
+        let x: Vec<f64> = m.iter().map(|v| v / period).collect();
+        fourier_fit(&x, beam_angle_deg, k).0
+    };
+    let grid = 241;
+    let (lo, hi) = (0.85 * coarse, 1.15 * coarse);
+    let step = (hi - lo) / (grid - 1) as f64;
+    let best = (0..grid)
+        .map(|i| lo + step * i as f64)
+        .min_by(|a, b| rss(*a, COARSE_HARMONICS).total_cmp(&rss(*b, COARSE_HARMONICS)))
+        .unwrap_or(coarse);
+    // A fine grid of the full series about the coarse minimum, whose
+    // basin is narrower, then golden-section search in the best cell.
+    let k = RATIO_HARMONICS;
+    let fine = 41;
+    let (flo, fstep) = (best - step, 2.0 * step / (fine - 1) as f64);
+    let centre = (0..fine)
+        .map(|i| flo + fstep * i as f64)
+        .min_by(|a, b| rss(*a, k).total_cmp(&rss(*b, k)))
+        .unwrap_or(best);
+    let (mut a, mut b) = (centre - fstep, centre + fstep);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+    let (mut fc, mut fd) = (rss(c, k), rss(d, k));
+    for _ in 0..80 {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - g * (b - a);
+            fc = rss(c, k);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + g * (b - a);
+            fd = rss(d, k);
+        }
+    }
+    let period = 0.5 * (a + b);
+    let f0 = rss(period, k);
+    let sigma2 = f0 / (m.len() as f64 - (2 * k + 2) as f64).max(1.0);
+    // The curvature on a step where it rises well above rounding.
+    let h = 1e-5 * period;
+    let curvature = (rss(period + h, k) - 2.0 * f0 + rss(period - h, k)) / (h * h);
+    let std_error = (curvature > 0.0).then(|| (2.0 * sigma2 / curvature).sqrt());
+    Ok(Ratio {
+        ratio: period,
+        std_error,
+        source: RatioSource::BeamAngle,
+    })
+}
+
+/// The drive ratio from the motor revolutions between the first and last
+/// switch firings inside the record; the standard error from the spread of
+/// the turns' own ratios when there are two or more, else from the speed
+/// noise's random walk `q` (per sample) over the `steps` samples between.
+fn ratio_from_switch(time_s: &[f64], m: &[f64], marks: &[f64], q: f64) -> Ratio {
+    let at: Vec<f64> = marks.iter().map(|t| interpolate(time_s, m, *t)).collect();
+    let turns = at.len() - 1;
+    let ratio = (at[turns] - at[0]) / turns as f64;
+    let std_error = if turns >= 2 {
+        let each: Vec<f64> = at.windows(2).map(|w| w[1] - w[0]).collect();
+        let var = each.iter().map(|v| (v - ratio).powi(2)).sum::<f64>() / (turns - 1) as f64;
+        (var / turns as f64).sqrt()
+    } else {
+        let steps = time_s
+            .iter()
+            .filter(|t| (marks[0]..=marks[turns]).contains(*t))
+            .count() as f64;
+        (q * steps).sqrt() / turns as f64
+    };
+    Ratio {
+        ratio,
+        std_error: Some(std_error),
+        source: RatioSource::Switch { turns },
+    }
+}
+
+/// The motor-speed channel's noise (rpm) from the residuals of a Fourier
+/// series of the crank's turns `u` fitted to it.
+fn speed_noise_rpm(u: &[f64], motor_speed_rpm: &[f64]) -> (f64, Vec<f64>) {
+    let (rss, fit) = fourier_fit(u, motor_speed_rpm, SPEED_HARMONICS);
+    let dof = (u.len() as f64 - (2 * SPEED_HARMONICS + 1) as f64).max(1.0);
+    ((rss / dof).sqrt(), fit)
+}
+
+/// The crank reading from the motor's speed (see the module's
+/// documentation): `time_s` and `motor_speed_rpm` per sample, the beam
+/// angle per sample (deg, either sign convention), and the switch's firing
+/// times if it has one. The beam angle gives N (the switch when the beam
+/// angle shows no period); the first firing inside the record, if any,
+/// gives the zero.
+pub fn from_motor_speed(
+    time_s: &[f64],
+    motor_speed_rpm: &[f64],
+    beam_angle_deg: &[f64],
+    switch_times_s: Option<&[f64]>,
+) -> Result<Reconstruction, CrankAngleError> {
+    check_time(time_s)?;
+    let n = time_s.len();
+    check_channel("motor_speed_rpm", motor_speed_rpm, n, true)?;
+    check_channel("beam_angle_deg", beam_angle_deg, n, false)?;
+    if let Some(s) = switch_times_s {
+        check_switch(s)?;
+    }
+    let m = motor_revolutions(time_s, motor_speed_rpm);
+    let marks = switch_times_s.map_or_else(Vec::new, |s| marks_within(time_s, s));
+    let beam = period_from_beam_angle(&m, beam_angle_deg);
+    // The speed's noise needs the crank's turns, so a first ratio: the
+    // beam angle's, else the switch's.
+    let first = match (&beam, marks.len() >= 2) {
+        (Ok(b), _) => b.ratio,
+        (Err(_), true) => ratio_from_switch(time_s, &m, &marks, 0.0).ratio,
+        (Err(e), false) => return Err(e.clone()),
+    };
+    let zero = match marks.first() {
+        Some(t) => interpolate(time_s, &m, *t),
+        None => 0.0,
+    };
+    let u0: Vec<f64> = m.iter().map(|v| (v - zero) / first).collect();
+    let (sigma_rpm, fit) = speed_noise_rpm(&u0, motor_speed_rpm);
+    let dt = (time_s[n - 1] - time_s[0]) / (n - 1) as f64;
+    let q = (sigma_rpm * dt / 60.0).powi(2);
+    let turns = (m[n - 1] - m[0]) / first;
+    let switch_ratio = (marks.len() >= 2).then(|| ratio_from_switch(time_s, &m, &marks, q));
+    let ratio = match beam {
+        Ok(b) => {
+            let walk = 6.0 * q * n as f64 / (5.0 * turns * turns);
+            Ratio {
+                std_error: b.std_error.map(|s| (s * s + walk).sqrt()),
+                ..b
+            }
+        }
+        Err(_) => switch_ratio.ok_or(CrankAngleError::NoPeriod)?,
+    };
+    let crank_reading_deg: Vec<f64> = m
+        .iter()
+        .map(|v| (360.0 * (v - zero) / ratio.ratio).rem_euclid(360.0))
+        .collect();
+    Ok(Reconstruction {
+        crank_reading_deg,
+        ratio,
+        switch_ratio,
+        speed_noise_rpm: sigma_rpm,
+        zero_at_switch: !marks.is_empty(),
+        speed_variation: crate::drive::speed_variation(&fit),
+        turns,
+    })
+}
+
+/// The crank reading at constant speed between switch firings: 0 at each
+/// firing, rising linearly in time to 360 at the next, extrapolated with
+/// the first and last turns' periods before the first and after the last
+/// firing. Needs two firings within the record.
+pub fn from_switch(time_s: &[f64], switch_times_s: &[f64]) -> Result<Vec<f64>, CrankAngleError> {
+    check_time(time_s)?;
+    check_switch(switch_times_s)?;
+    let marks = marks_within(time_s, switch_times_s);
+    if marks.len() < 2 {
+        return Err(CrankAngleError::TooFewSwitchMarks(marks.len()));
+    }
+    let turn: Vec<f64> = (0..marks.len()).map(|i| i as f64).collect();
+    Ok(time_s
+        .iter()
+        .map(|t| (360.0 * interpolate(&marks, &turn, *t)).rem_euclid(360.0))
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_revolutions_of_a_constant_speed_are_speed_times_time() {
+        let t: Vec<f64> = (0..100).map(|i| 0.1 * i as f64).collect();
+        let m = motor_revolutions(&t, &[600.0; 100]);
+        assert!((m[99] - 600.0 / 60.0 * 9.9).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_sine_wave_s_period_is_found_to_its_standard_error() {
+        // 2.5 periods of 137.5 in m, a second harmonic, no noise but a
+        // tiny dither so that sigma is not zero.
+        let n = 1200;
+        let m: Vec<f64> = (0..n).map(|i| 343.75 * i as f64 / n as f64).collect();
+        let y: Vec<f64> = m
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let x = TAU * v / 137.5;
+                20.0 * x.cos() + 2.0 * (2.0 * x + 0.3).sin() + 1e-3 * ((i * 7919 % 13) as f64 - 6.0)
+            })
+            .collect();
+        let r = period_from_beam_angle(&m, &y).unwrap();
+        assert!((r.ratio - 137.5).abs() < 1e-3, "{r:?}");
+        assert!(r.std_error.unwrap() < 1e-3);
+    }
+
+    #[test]
+    fn the_switch_baseline_reads_zero_at_each_firing_and_half_a_turn_between() {
+        let t: Vec<f64> = (0..100).map(|i| 0.3 * i as f64).collect();
+        let r = from_switch(&t, &[3.0, 13.0, 23.0]).unwrap();
+        assert!(r[10].abs() < 1e-9 && (r[60] - 180.0).abs() < 1e-9);
+        // Before the first firing: the first turn's period backwards.
+        assert!((r[0] - 252.0).abs() < 1e-9, "{}", r[0]);
+        assert_eq!(
+            from_switch(&t, &[3.0]),
+            Err(CrankAngleError::TooFewSwitchMarks(1))
+        );
+    }
+
+    #[test]
+    fn bad_channels_are_typed_errors() {
+        let t: Vec<f64> = (0..20).map(|i| i as f64).collect();
+        let mut w = vec![1000.0; 20];
+        w[4] = -1.0;
+        assert_eq!(
+            from_motor_speed(&t, &w, &[0.0; 20], None),
+            Err(CrankAngleError::BadValue {
+                channel: "motor_speed_rpm",
+                index: 4,
+                positive: true
+            })
+        );
+        assert!(matches!(
+            from_motor_speed(&t, &[1000.0; 20], &[0.0; 19], None),
+            Err(CrankAngleError::Lengths { .. })
+        ));
+        assert_eq!(
+            from_motor_speed(&t, &[1000.0; 20], &[0.0; 20], None),
+            Err(CrankAngleError::NoPeriod)
+        );
+    }
+}

@@ -1,0 +1,197 @@
+//! The crank angle of records without a crank-angle channel
+//! (`bpu_ssp_core::crank_angle`), on records of units turned by an
+//! induction motor (`tests/common/drive.rs`: the Table 1 unit and a Mark II,
+//! 2 to 3 turns, the speed's amplitude 3 % to 15 %, a field record's noise
+//! with 0.2 % on the motor's speed and 2 ms on the switch): the drive
+//! ratio within its standard error, the reading true up to its zero, and
+//! the identification's lengths from it within 1.5 %; the constant-speed
+//! baseline between switch marks measured on the same records.
+
+mod common;
+
+use bpu_ssp_core::crank_angle::{from_motor_speed, from_switch, RatioSource};
+use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
+use bpu_ssp_core::model::PumpingUnit;
+use common::drive::drive_record;
+use common::errors_percent;
+
+/// Seeds of the accuracy test: records 40,000 to 40,009 of the sweep
+/// (`examples/crank_sweep.rs`), alternating the two units.
+const SEEDS: std::ops::Range<u64> = 0..10;
+
+fn worst_error(beam: &[f64], crank: &[f64], displacement: &[f64], unit: &PumpingUnit, seed: u64) -> f64 {
+    let m = Measurements::new(
+        beam.to_vec(),
+        crank.to_vec(),
+        Some(displacement.to_vec()),
+        None,
+        unit.linkage.crank_radius,
+    )
+    .expect("valid measurements");
+    let r = identify_quietly(&m, &IdentifyConfig::default().with_seed(seed)).expect("identified");
+    errors_percent(&r, unit)
+        .iter()
+        .map(|(_, e)| *e)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_reading_from_the_motor_s_speed_is_the_true_crank_angle_up_to_its_zero() {
+    for which in 0..2 {
+        let mut r = drive_record(which, 40_000 + which as u64);
+        r.motor_speed_noise_fraction = 0.0;
+        r.switch_jitter_s = 0.0;
+        r.synthetic.noise = Default::default();
+        let d = r.generate().unwrap();
+        let rec = from_motor_speed(&d.time_s, &d.motor_speed_rpm, &d.cycle.beam_angle_deg, None).unwrap();
+        assert_eq!(rec.ratio.source, RatioSource::BeamAngle);
+        // The API angle travelled since the first sample, against the
+        // reading's: they differ by a constant (the reading's zero).
+        let worst = d
+            .api_crank_angle_deg
+            .iter()
+            .zip(&rec.crank_reading_deg)
+            .map(|(api, reading)| {
+                let travelled = api - d.api_crank_angle_deg[0];
+                (reading - travelled + 180.0).rem_euclid(360.0) - 180.0
+            })
+            .fold(0.0f64, |m, e| m.max(e.abs()));
+        println!(
+            "unit {which}: N {} (true {}), worst angle error {worst:.2e} deg",
+            rec.ratio.ratio, d.drive.ratio
+        );
+        assert!(worst < 0.01, "unit {which}: {worst} deg");
+        assert!((rec.ratio.ratio - d.drive.ratio).abs() < 1e-4 * d.drive.ratio);
+    }
+}
+
+#[test]
+fn with_a_switch_the_reading_is_zero_where_the_switch_sits() {
+    let mut r = drive_record(0, 40_002);
+    r.switch_jitter_s = 0.0;
+    let d = r.generate().unwrap();
+    let rec = from_motor_speed(
+        &d.time_s,
+        &d.motor_speed_rpm,
+        &d.cycle.beam_angle_deg,
+        Some(&d.switch_times_s),
+    )
+    .unwrap();
+    assert!(rec.zero_at_switch);
+    // reading = API angle - switch angle, up to the speed noise's walk.
+    let worst = d
+        .api_crank_angle_deg
+        .iter()
+        .zip(&rec.crank_reading_deg)
+        .map(|(api, reading)| (reading - (api - r.switch_deg) + 180.0).rem_euclid(360.0) - 180.0)
+        .fold(0.0f64, |m, e| m.max(e.abs()));
+    println!("worst departure from API angle less the switch's: {worst:.3} deg");
+    assert!(worst < 0.5, "{worst} deg");
+    let s = rec.switch_ratio.expect("two firings");
+    assert!(matches!(s.source, RatioSource::Switch { .. }));
+}
+
+#[test]
+fn the_drive_ratio_and_the_speed_s_variation_are_found_within_their_errors() {
+    for seed in SEEDS {
+        let r = drive_record((seed % 2) as usize, 40_000 + seed);
+        let d = r.generate().unwrap();
+        let rec = from_motor_speed(
+            &d.time_s,
+            &d.motor_speed_rpm,
+            &d.cycle.beam_angle_deg,
+            Some(&d.switch_times_s),
+        )
+        .unwrap();
+        let se = rec.ratio.std_error.expect("a standard error");
+        let z = (rec.ratio.ratio - d.drive.ratio) / se;
+        println!(
+            "seed {seed}: N {:.4} (true {:.4}, se {se:.4}, z {z:.2}); amplitude {:.2} % (true {:.2} %); speed noise {:.2} rpm (true {:.2})",
+            rec.ratio.ratio,
+            d.drive.ratio,
+            100.0 * rec.speed_variation,
+            100.0 * d.speed_variation,
+            rec.speed_noise_rpm,
+            r.motor_speed_noise_fraction * d.motor_speed_rpm.iter().sum::<f64>() / d.motor_speed_rpm.len() as f64
+        );
+        assert!(z.abs() < 3.0, "seed {seed}: z = {z}");
+        assert!(
+            (rec.speed_variation - d.speed_variation).abs() < 0.05 * d.speed_variation,
+            "seed {seed}: {} vs {}",
+            rec.speed_variation,
+            d.speed_variation
+        );
+    }
+}
+
+#[test]
+fn lengths_from_the_motor_s_speed_are_within_one_and_a_half_percent_where_constant_speed_between_switch_marks_is_not(
+) {
+    let (mut speed_worst, mut switch_worst) = (0.0f64, 0.0f64);
+    let mut amplitudes = (f64::INFINITY, 0.0f64);
+    for seed in SEEDS {
+        let r = drive_record((seed % 2) as usize, 40_000 + seed);
+        let d = r.generate().unwrap();
+        amplitudes = (
+            amplitudes.0.min(d.speed_variation),
+            amplitudes.1.max(d.speed_variation),
+        );
+        let c = &d.cycle;
+        let unit = r.synthetic.unit;
+        let rec = from_motor_speed(
+            &d.time_s,
+            &d.motor_speed_rpm,
+            &c.beam_angle_deg,
+            Some(&d.switch_times_s),
+        )
+        .unwrap();
+        let e = worst_error(
+            &c.beam_angle_deg,
+            &rec.crank_reading_deg,
+            &c.displacement_m,
+            &unit,
+            seed,
+        );
+        let baseline = from_switch(&d.time_s, &d.switch_times_s).unwrap();
+        let b = worst_error(&c.beam_angle_deg, &baseline, &c.displacement_m, &unit, seed);
+        println!(
+            "seed {seed}: amplitude {:.1} %, worst length error from motor speed {e:.3} %, constant speed {b:.2} %",
+            100.0 * d.speed_variation
+        );
+        speed_worst = speed_worst.max(e);
+        switch_worst = switch_worst.max(b);
+    }
+    println!(
+        "amplitude {:.1} % to {:.1} %: worst {speed_worst:.3} % from motor speed, {switch_worst:.2} % at constant speed",
+        100.0 * amplitudes.0,
+        100.0 * amplitudes.1
+    );
+    assert!(amplitudes.0 >= 0.03 && amplitudes.1 <= 0.15, "{amplitudes:?}");
+    assert!(speed_worst < 1.5, "{speed_worst} %");
+    assert!(switch_worst > 5.0, "{switch_worst} %");
+}
+
+#[test]
+fn constant_speed_between_switch_marks_identifies_a_unit_whose_speed_is_held_by_a_large_inertia() {
+    // J of 1e7 kg m^2 holds the crank's speed within a fraction of a
+    // percent: the baseline is then as good as the motor's speed, which
+    // shows that its errors above come from the speed's variation.
+    let mut r = drive_record(0, 40_000);
+    r.drive.inertia_kg_m2 = 1.0e7;
+    let d = r.generate().unwrap();
+    let c = &d.cycle;
+    let baseline = from_switch(&d.time_s, &d.switch_times_s).unwrap();
+    let b = worst_error(
+        &c.beam_angle_deg,
+        &baseline,
+        &c.displacement_m,
+        &r.synthetic.unit,
+        1,
+    );
+    println!(
+        "amplitude {:.3} %: worst length error {b:.3} %",
+        100.0 * d.speed_variation
+    );
+    assert!(d.speed_variation < 0.005, "{}", d.speed_variation);
+    assert!(b < 1.5, "{b} %");
+}
