@@ -7,6 +7,9 @@
 //! - `speed`: the crank angle from the motor's speed (0.2 % noise), the
 //!   drive ratio from the beam angle's period, the zero at the switch (or
 //!   at the first sample with `--no-switch`);
+//! - `power`: the same from the motor's input power (2 % noise of its
+//!   largest), the speed read from it through the motor's nameplate
+//!   (`InductionMotor::speed_from_power`);
 //! - `switch`: the crank angle at constant speed between switch marks, what
 //!   field packages do.
 //!
@@ -44,9 +47,9 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let n: u64 = args.iter().skip(1).find_map(|a| a.parse().ok()).unwrap_or(50);
     let use_switch = !args.iter().any(|a| a == "--no-switch");
-    println!("record unit             turns  var%   N_true    N_est     N_se   N_switch N_switch_se  encoder%  speed%  switch%");
-    let mut worst_of = [0.0f64; 3];
-    let mut over = [0usize; 3];
+    println!("record unit             turns  var%   N_true    N_est     N_se   N_switch N_switch_se  encoder%  speed%  power%  switch%");
+    let mut worst_of = [0.0f64; 4];
+    let mut over = [0usize; 4];
     let mut variations = Vec::new();
     for seed in 0..n {
         let which = (seed % 2) as usize;
@@ -57,6 +60,12 @@ fn main() {
         let switch = use_switch.then_some(d.switch_times_s.as_slice());
         let r = from_motor_speed(&d.time_s, &d.motor_speed_rpm, &c.beam_angle_deg, switch)
             .expect("reconstructed");
+        let from_power: Vec<f64> = d
+            .motor_power_w
+            .iter()
+            .map(|p| d.drive.motor.speed_from_power(*p).expect("within the slip line"))
+            .collect();
+        let rp = from_motor_speed(&d.time_s, &from_power, &c.beam_angle_deg, switch).expect("reconstructed");
         let baseline = from_switch(&d.time_s, &d.switch_times_s).expect("two switch marks");
         let e = [
             worst(
@@ -73,15 +82,22 @@ fn main() {
                 &unit,
                 seed,
             ),
+            worst(
+                &c.beam_angle_deg,
+                &rp.crank_reading_deg,
+                &c.displacement_m,
+                &unit,
+                seed,
+            ),
             worst(&c.beam_angle_deg, &baseline, &c.displacement_m, &unit, seed),
         ];
-        for j in 0..3 {
+        for j in 0..4 {
             worst_of[j] = worst_of[j].max(e[j]);
             over[j] += usize::from(e[j] > 1.5);
         }
         variations.push(d.speed_variation);
         println!(
-            "{seed:>6} {:<16} {:>5.2} {:>5.1} {:>8.3} {:>8.3} {:>8.4} {:>8.3} {:>9.4} {:>9.3} {:>7.3} {:>8.3}",
+            "{seed:>6} {:<16} {:>5.2} {:>5.1} {:>8.3} {:>8.3} {:>8.4} {:>8.3} {:>9.4} {:>9.3} {:>7.3} {:>7.3} {:>8.3}",
             drive_units()[which].0,
             rec.synthetic.turns,
             100.0 * d.speed_variation,
@@ -92,7 +108,8 @@ fn main() {
             r.switch_ratio.and_then(|b| b.std_error).unwrap_or(f64::NAN),
             e[0],
             e[1],
-            e[2]
+            e[2],
+            e[3]
         );
     }
     let (lo, hi) = variations
@@ -108,7 +125,7 @@ fn main() {
             "no switch"
         }
     );
-    for (j, name) in ["encoder", "motor speed", "switch, constant speed"]
+    for (j, name) in ["encoder", "motor speed", "motor power", "switch, constant speed"]
         .iter()
         .enumerate()
     {

@@ -48,6 +48,11 @@
 use nalgebra::{DMatrix, DVector};
 use std::f64::consts::TAU;
 
+use crate::drive::InductionMotor;
+use crate::identify::{
+    identify_quietly, Identification, IdentifyConfig, IdentifyError, InputError, Measurements,
+};
+
 /// Fewest samples a reconstruction accepts.
 pub const MIN_SAMPLES: usize = 16;
 
@@ -104,6 +109,16 @@ pub enum CrankAngleError {
     /// The switch times do not increase.
     #[error("switch times must increase: firing {0} is not after the one before")]
     SwitchNotIncreasing(usize),
+    /// A power reading lies beyond the motor's slip line (more than a
+    /// quarter of `T_rated w_sync / s_rated`), so no speed draws it.
+    #[error("motor_power_w[{0}] is beyond what the nameplate's slip line can draw")]
+    PowerBeyondSlipLine(usize),
+    /// The measurements built from the reading were rejected.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// The identification on the reading failed.
+    #[error(transparent)]
+    Identify(#[from] IdentifyError),
 }
 
 /// Where the drive ratio came from.
@@ -506,6 +521,127 @@ pub fn from_switch(time_s: &[f64], switch_times_s: &[f64]) -> Result<Vec<f64>, C
         .iter()
         .map(|t| (360.0 * interpolate(&marks, &turn, *t)).rem_euclid(360.0))
         .collect())
+}
+
+/// The motor's speed (rpm) per sample read from its input power (W)
+/// through `nameplate` with its rated slip multiplied by `slip_scale`
+/// ([`InductionMotor::speed_from_power`]).
+pub fn speed_from_power(
+    power_w: &[f64],
+    nameplate: &InductionMotor,
+    slip_scale: f64,
+) -> Result<Vec<f64>, CrankAngleError> {
+    let mut motor = *nameplate;
+    motor.rated_rpm = motor.synchronous_rpm * (1.0 - slip_scale * nameplate.rated_slip());
+    power_w
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            motor
+                .speed_from_power(*p)
+                .ok_or(CrankAngleError::PowerBeyondSlipLine(i))
+        })
+        .collect()
+}
+
+/// The slip scales tried first by [`fit_slip_scale`]: 0.5 to 1.5 of the
+/// nameplate's rated slip in steps of 0.1.
+const SLIP_SCALES: [f64; 11] = [0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5];
+
+/// A crank reading from motor power with the nameplate's slip scaled to
+/// fit the beam angle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlipScaleFit {
+    /// The scale of the nameplate's rated slip that fits best.
+    pub slip_scale: f64,
+    /// The reading at that scale.
+    pub reconstruction: Reconstruction,
+    /// The identification on it.
+    pub identification: Identification,
+    /// (scale, RMS of the beam-angle residuals in deg) at every scale
+    /// tried, the vertex last.
+    pub profile: Vec<(f64, f64)>,
+}
+
+/// The problem of [`fit_slip_scale`]: the record's channels.
+#[derive(Debug, Clone, Copy)]
+pub struct PowerRecord<'a> {
+    /// Time per sample (s).
+    pub time_s: &'a [f64],
+    /// The motor's input power per sample (W).
+    pub motor_power_w: &'a [f64],
+    /// The beam angle per sample (deg).
+    pub beam_angle_deg: &'a [f64],
+    /// The displacement per sample (m), if recorded.
+    pub displacement_m: Option<&'a [f64]>,
+    /// Switch times (s), if a switch fired.
+    pub switch_times_s: Option<&'a [f64]>,
+    /// The measured crank radius R_m (m).
+    pub crank_radius_m: f64,
+    /// The motor's nameplate.
+    pub nameplate: InductionMotor,
+}
+
+impl PowerRecord<'_> {
+    /// The RMS of the beam-angle residuals (deg) of the identification on
+    /// the reading at `slip_scale`, with the reading and the
+    /// identification.
+    pub fn misfit(
+        &self,
+        slip_scale: f64,
+        config: &IdentifyConfig,
+    ) -> Result<(f64, Reconstruction, Identification), CrankAngleError> {
+        let speed = speed_from_power(self.motor_power_w, &self.nameplate, slip_scale)?;
+        let rec = from_motor_speed(self.time_s, &speed, self.beam_angle_deg, self.switch_times_s)?;
+        let m = Measurements::new(
+            self.beam_angle_deg.to_vec(),
+            rec.crank_reading_deg.clone(),
+            self.displacement_m.map(<[f64]>::to_vec),
+            None,
+            self.crank_radius_m,
+        )?;
+        let id = identify_quietly(&m, config)?;
+        Ok((id.beam_rms_deg.unwrap_or(f64::INFINITY), rec, id))
+    }
+}
+
+/// The slip scale whose reading the identification fits best: the
+/// speed's humps scale with the slip (so with the nameplate's rated slip
+/// and efficiency), and a wrong scale distorts the crank angle by the
+/// second harmonic the linkage's own absorbs only at a cost in beam-angle
+/// residual. The scales of [`SLIP_SCALES`] are tried, then the vertex of
+/// the parabola through the best and its neighbours.
+pub fn fit_slip_scale(
+    record: &PowerRecord,
+    config: &IdentifyConfig,
+) -> Result<SlipScaleFit, CrankAngleError> {
+    let mut profile = Vec::with_capacity(SLIP_SCALES.len() + 1);
+    for k in SLIP_SCALES {
+        profile.push((k, record.misfit(k, config)?.0));
+    }
+    let best = (0..profile.len())
+        .min_by(|a, b| profile[*a].1.total_cmp(&profile[*b].1))
+        .unwrap_or(5);
+    let vertex = if best == 0 || best + 1 == profile.len() {
+        profile[best].0
+    } else {
+        let ((x0, y0), (x1, y1), (x2, y2)) = (profile[best - 1], profile[best], profile[best + 1]);
+        let d = (x1 - x0) * (y1 - y2) - (x1 - x2) * (y1 - y0);
+        if d.abs() > 0.0 {
+            let v = x1 - 0.5 * ((x1 - x0).powi(2) * (y1 - y2) - (x1 - x2).powi(2) * (y1 - y0)) / d;
+            v.clamp(x0, x2)
+        } else {
+            x1
+        }
+    };
+    let (rms, reconstruction, identification) = record.misfit(vertex, config)?;
+    profile.push((vertex, rms));
+    Ok(SlipScaleFit {
+        slip_scale: vertex,
+        reconstruction,
+        identification,
+        profile,
+    })
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 
 mod common;
 
-use bpu_ssp_core::crank_angle::{from_motor_speed, from_switch, RatioSource};
+use bpu_ssp_core::crank_angle::{fit_slip_scale, from_motor_speed, from_switch, PowerRecord, RatioSource};
 use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
 use bpu_ssp_core::model::PumpingUnit;
 use common::drive::drive_record;
@@ -194,4 +194,87 @@ fn constant_speed_between_switch_marks_identifies_a_unit_whose_speed_is_held_by_
     );
     assert!(d.speed_variation < 0.005, "{}", d.speed_variation);
     assert!(b < 1.5, "{b} %");
+}
+
+/// The worst length error over [`SEEDS`] with the speed read from the
+/// motor's input power through a nameplate whose rated slip is `slip_factor`
+/// times the true one.
+fn worst_from_power(slip_factor: f64) -> f64 {
+    let mut worst = 0.0f64;
+    for seed in SEEDS {
+        let r = drive_record((seed % 2) as usize, 40_000 + seed);
+        let d = r.generate().unwrap();
+        let mut nameplate = d.drive.motor;
+        let s = nameplate.rated_slip() * slip_factor;
+        nameplate.rated_rpm = nameplate.synchronous_rpm * (1.0 - s);
+        let speed: Vec<f64> = d
+            .motor_power_w
+            .iter()
+            .map(|p| nameplate.speed_from_power(*p).expect("within the slip line"))
+            .collect();
+        let c = &d.cycle;
+        let rec = from_motor_speed(&d.time_s, &speed, &c.beam_angle_deg, Some(&d.switch_times_s)).unwrap();
+        let e = worst_error(
+            &c.beam_angle_deg,
+            &rec.crank_reading_deg,
+            &c.displacement_m,
+            &r.synthetic.unit,
+            seed,
+        );
+        println!("slip x{slip_factor}, seed {seed}: worst length error {e:.3} %");
+        worst = worst.max(e);
+    }
+    worst
+}
+
+#[test]
+fn lengths_from_the_motor_s_power_and_a_true_nameplate_are_within_one_and_a_half_percent() {
+    let worst = worst_from_power(1.0);
+    println!("worst {worst:.3} %");
+    assert!(worst < 1.5, "{worst} %");
+}
+
+#[test]
+fn a_nameplate_slip_a_fifth_high_puts_the_lengths_from_the_motor_s_power_percents_off() {
+    // The slip's scale shapes the speed's two humps a turn, the second
+    // harmonic the linkage's own cannot be told from: the power's reading
+    // is only as good as the nameplate's slip.
+    let worst = worst_from_power(1.2);
+    println!("worst {worst:.3} %");
+    assert!(worst > 1.5, "{worst} %");
+}
+
+#[test]
+fn the_slip_scale_fitted_to_the_beam_angle_undoes_a_nameplate_slip_a_fifth_high() {
+    let mut worst = 0.0f64;
+    for seed in 0..6u64 {
+        let r = drive_record((seed % 2) as usize, 40_000 + seed);
+        let d = r.generate().unwrap();
+        let mut nameplate = d.drive.motor;
+        nameplate.rated_rpm = nameplate.synchronous_rpm * (1.0 - 1.2 * nameplate.rated_slip());
+        let c = &d.cycle;
+        let record = PowerRecord {
+            time_s: &d.time_s,
+            motor_power_w: &d.motor_power_w,
+            beam_angle_deg: &c.beam_angle_deg,
+            displacement_m: Some(&c.displacement_m),
+            switch_times_s: Some(&d.switch_times_s),
+            crank_radius_m: r.synthetic.unit.linkage.crank_radius,
+            nameplate,
+        };
+        let fit = fit_slip_scale(&record, &IdentifyConfig::default().with_seed(seed)).unwrap();
+        let e = errors_percent(&fit.identification, &r.synthetic.unit)
+            .iter()
+            .map(|(_, e)| *e)
+            .fold(0.0, f64::max);
+        // The true scale is 1 / 1.2 of the nameplate's.
+        println!(
+            "seed {seed}: slip scale {:.3} (true {:.3}), worst length error {e:.3} %",
+            fit.slip_scale,
+            1.0 / 1.2
+        );
+        worst = worst.max(e);
+    }
+    println!("worst {worst:.3} %");
+    assert!(worst < 1.5, "{worst} %");
 }

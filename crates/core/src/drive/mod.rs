@@ -177,6 +177,26 @@ impl InductionMotor {
     }
 }
 
+impl InductionMotor {
+    /// The speed (rpm) at which the motor draws the input power `p` (W),
+    /// or `None` beyond the slip line's reach. With `c = T_rated w_sync /
+    /// s_rated` the shaft power is `c s (1 - s)`, so the slip is the
+    /// operating root `s = (1 - sqrt(1 - 4 P_shaft / c)) / 2` of that
+    /// quadratic (crank-angle.md, "From motor power"), the shaft power
+    /// being `p eta` while the motor drives and `p / eta` while it
+    /// generates.
+    pub fn speed_from_power(&self, p_w: f64) -> Option<f64> {
+        let shaft = if p_w >= 0.0 {
+            p_w * self.efficiency
+        } else {
+            p_w / self.efficiency
+        };
+        let c = self.rated_torque_n_m() * self.synchronous_rpm * RPM / self.rated_slip();
+        let d = 1.0 - 4.0 * shaft / c;
+        (d >= 0.0 && p_w.is_finite()).then(|| self.synchronous_rpm * (1.0 - 0.5 * (1.0 - d.sqrt())))
+    }
+}
+
 /// The motor, the drive train and the rotating inertia.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Drive {
@@ -474,6 +494,16 @@ mod tests {
         assert_eq!(m.torque_n_m(m.synchronous_rpm), 0.0);
         assert!(m.torque_n_m(1210.0) < 0.0 && m.input_power_w(1210.0) < 0.0);
         assert!((m.input_power_w(m.rated_rpm) - 30_000.0 / 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_speed_read_from_the_input_power_is_the_speed_that_draws_it() {
+        let m = InductionMotor::nema_d(30_000.0, 0.06);
+        for rpm in [1100.0, 1128.0, 1180.0, 1200.0, 1215.0] {
+            let back = m.speed_from_power(m.input_power_w(rpm)).unwrap();
+            assert!((back - rpm).abs() < 1e-9, "{rpm} -> {back}");
+        }
+        assert_eq!(m.speed_from_power(1e9), None);
     }
 
     #[test]
