@@ -29,12 +29,19 @@ use crate::jobs::model::{Job, JobId, JobInput};
 
 /// The page's size (px).
 pub const WIDTH: u32 = 1000;
-/// The page's height (px): the header and the three panels.
-pub const HEIGHT: u32 = HEADER_HEIGHT + BEAM_HEIGHT + RESIDUAL_HEIGHT + CONVERGENCE_HEIGHT;
-const HEADER_HEIGHT: u32 = 204;
-const BEAM_HEIGHT: u32 = 340;
-const RESIDUAL_HEIGHT: u32 = 280;
-const CONVERGENCE_HEIGHT: u32 = 250;
+/// The page's tallest height (px): the header with both lines of reasons
+/// and the three panels, within a 1000 px screen so that no panel is cut
+/// where a browser's window ends.
+pub const MAX_HEIGHT: u32 = HEADER_HEIGHT + REASON_LINES as u32 * REASON_LINE_HEIGHT + PANELS_HEIGHT;
+/// The header without reasons (px): the title, the verdict, the frame and
+/// the lengths.
+const HEADER_HEIGHT: u32 = 166;
+/// Height of a line of the verdict's reasons (px).
+const REASON_LINE_HEIGHT: u32 = 16;
+const BEAM_HEIGHT: u32 = 310;
+const RESIDUAL_HEIGHT: u32 = 250;
+const CONVERGENCE_HEIGHT: u32 = 230;
+const PANELS_HEIGHT: u32 = BEAM_HEIGHT + RESIDUAL_HEIGHT + CONVERGENCE_HEIGHT;
 /// Room above each panel's chart for its title and legend (px).
 pub(super) const PANEL_TITLE_HEIGHT: u32 = 34;
 /// Left edge of every text (px).
@@ -113,12 +120,17 @@ pub fn fit_plot_svg(job: &Job, input: &JobInput) -> Result<String, PlotError> {
     );
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+        // The header has room for the reasons a verdict gives, and no
+        // empty band when it gives none.
+        let reasons = reason_lines(id);
+        let header_height = HEADER_HEIGHT + REASON_LINE_HEIGHT * reasons.len() as u32;
+        let root =
+            SVGBackend::with_string(&mut svg, (WIDTH, header_height + PANELS_HEIGHT)).into_drawing_area();
         root.fill(&WHITE)?;
-        let (header, rest) = root.split_vertically(HEADER_HEIGHT);
+        let (header, rest) = root.split_vertically(header_height);
         let (beam, rest) = rest.split_vertically(BEAM_HEIGHT);
         let (residuals, convergence) = rest.split_vertically(RESIDUAL_HEIGHT);
-        draw_header(&header, job, id, input.measurements.len())?;
+        draw_header(&header, job, id, input.measurements.len(), &reasons)?;
         draw_beam(&beam, &series)?;
         draw_residuals(&residuals, &series)?;
         draw_convergence(&convergence, &id.convergence)?;
@@ -222,7 +234,13 @@ fn length_entry(name: &str, value: Option<f64>, se: Option<f64>) -> String {
     }
 }
 
-fn draw_header(area: &Area, job: &Job, id: &Identification, samples: usize) -> Result<(), PlotError> {
+fn draw_header(
+    area: &Area,
+    job: &Job,
+    id: &Identification,
+    samples: usize,
+    reasons: &[String],
+) -> Result<(), PlotError> {
     let title = match &job.well_id {
         Some(w) => format!("Well {} · job {}", truncated(w, MAX_TITLE_WELL_CHARS), job.id),
         None => format!("Job {}", job.id),
@@ -263,9 +281,9 @@ fn draw_header(area: &Area, job: &Job, id: &Identification, samples: usize) -> R
         None => "class undetermined".to_string(),
     };
     let frame = format!(
-        "{class}; crank reading at BDC {:.2}° ± {:.2}° ({}); readings increase {} ({}), seen with the well on the right",
-        unit_frame.bdc_reading_deg,
-        bdc_se,
+        "{class}; crank reading at BDC {}° ± {}° ({}); readings increase {} ({}), seen with the well on the right",
+        fixed(unit_frame.bdc_reading_deg, 2),
+        fixed(bdc_se, 2),
         source(id.offset_estimated),
         direction,
         source(id.rotation_estimated),
@@ -283,24 +301,32 @@ fn draw_header(area: &Area, job: &Job, id: &Identification, samples: usize) -> R
         area.draw_text(&length_entry(name, value, se), &font(14, false, INK), (x, y))?;
     }
 
-    if let Some(first) = id.quality.reasons.first() {
-        let more = match id.quality.reasons.len() - 1 {
-            0 => String::new(),
-            n => format!(
-                " (and {n} more reason{} in the job's warnings)",
-                if n == 1 { "" } else { "s" }
-            ),
-        };
-        let why = format!("Why {}: {first}{more}", verdict.as_str());
-        for (k, line) in wrapped(&why, REASON_LINE_CHARS, REASON_LINES).iter().enumerate() {
-            area.draw_text(
-                line,
-                &font(12, false, verdict_color(verdict)),
-                (LEFT, 166 + 16 * k as i32),
-            )?;
-        }
+    for (k, line) in reasons.iter().enumerate() {
+        area.draw_text(
+            line,
+            &font(12, false, verdict_color(verdict)),
+            (LEFT, 164 + REASON_LINE_HEIGHT as i32 * k as i32),
+        )?;
     }
     Ok(())
+}
+
+/// The lines under the header that say why the verdict is what it is: its
+/// first reason, wrapped, and how many more the job's warnings hold; none
+/// when it gives no reason.
+fn reason_lines(id: &Identification) -> Vec<String> {
+    let Some(first) = id.quality.reasons.first() else {
+        return Vec::new();
+    };
+    let more = match id.quality.reasons.len() - 1 {
+        0 => String::new(),
+        n => format!(
+            " (and {n} more reason{} in the job's warnings)",
+            if n == 1 { "" } else { "s" }
+        ),
+    };
+    let why = format!("Why {}: {first}{more}", id.quality.verdict.as_str());
+    wrapped(&why, REASON_LINE_CHARS, REASON_LINES)
 }
 
 /// A legend's mark.
@@ -453,6 +479,28 @@ pub(super) fn short_number(v: f64) -> String {
         "0".into()
     } else {
         s
+    }
+}
+
+/// `v` to `decimals` places, never as a negative zero: a value that rounds
+/// to zero reads "0.0", whatever its sign (an offset of -0.01 deg is no
+/// offset the reader should see a sign on).
+pub(super) fn fixed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
+/// `v` to `decimals` places with its sign, `+` for a value that rounds to
+/// zero.
+pub(super) fn signed(v: f64, decimals: usize) -> String {
+    let s = fixed(v, decimals);
+    if s.starts_with('-') {
+        s
+    } else {
+        format!("+{s}")
     }
 }
 
@@ -689,6 +737,18 @@ mod tests {
         assert_eq!(short_number(250.0), "250");
         assert_eq!(short_number(1e-4), "0.0001");
         assert_eq!(short_number(-1e-17), "0");
+    }
+
+    #[test]
+    fn a_value_that_rounds_to_zero_is_printed_without_a_minus_sign() {
+        assert_eq!(fixed(-0.0, 1), "0.0");
+        assert_eq!(fixed(-0.04, 1), "0.0");
+        assert_eq!(fixed(-0.2, 1), "-0.2");
+        assert_eq!(fixed(-0.4, 0), "0");
+        assert_eq!(fixed(12.345, 2), "12.35");
+        assert_eq!(signed(-0.001, 2), "+0.00");
+        assert_eq!(signed(1.5, 2), "+1.50");
+        assert_eq!(signed(-1.5, 2), "-1.50");
     }
 
     #[test]

@@ -16,22 +16,26 @@
 //!   ringed.
 
 use bpu_ssp_core::torque::units::inch_pounds;
-use bpu_ssp_core::torque::{analyse_record, Card, Extreme, TorqueAnalysis, TorqueUnit};
+use bpu_ssp_core::torque::{analyse_record, Card, Extreme, LoadLimits, TorqueAnalysis, TorqueUnit};
 
 use crate::jobs::model::{Job, JobInput};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::plot::{
-    crank_axis, font, padded_range, short_number, text_width, truncated, wrapped, Area, CrankAxis, PlotError,
-    GRID, GUIDE, INK, LEFT, MUTED,
+    crank_axis, fixed, font, padded_range, short_number, signed, text_width, truncated, wrapped, Area,
+    CrankAxis, PlotError, GRID, GUIDE, INK, LEFT, MUTED,
 };
 
 /// The page's width (px).
 pub const WIDTH: u32 = 1000;
-/// The page's height (px).
-pub const HEIGHT: u32 = HEADER_HEIGHT + TORQUE_HEIGHT + CARD_HEIGHT;
+/// The header's height above its notes (px): the notes' lines, one for the
+/// work and as many as the warnings take, add to it.
 const HEADER_HEIGHT: u32 = 178;
+/// Height of each line of the header's notes (px).
+const NOTE_LINE_HEIGHT: u32 = 16;
+/// Where the first line of the notes sits (px from the top).
+const NOTES_TOP: i32 = 154;
 const TORQUE_HEIGHT: u32 = 400;
 const CARD_HEIGHT: u32 = 400;
 
@@ -47,8 +51,12 @@ pub const LEGEND_COUNTERBALANCE: &str = "counterbalance −M sin(θ + τ)";
 pub const LEGEND_RATING: &str = "± rating";
 /// Legend label of the card.
 pub const LEGEND_CARD: &str = "card";
-/// Legend label of the envelope.
-pub const LEGEND_ENVELOPE: &str = "permissible load";
+/// Legend label of the envelope on the upstroke (a solid line).
+pub const LEGEND_ENVELOPE_UP: &str = "permissible load, upstroke";
+/// Legend label of the envelope on the downstroke (a dashed line): the
+/// two strokes pass the same positions with different torque factors, so
+/// their limits are two curves, which may cross.
+pub const LEGEND_ENVELOPE_DOWN: &str = "permissible load, downstroke";
 /// Legend label of the samples outside the envelope.
 pub const LEGEND_OUTSIDE: &str = "outside the envelope";
 
@@ -68,8 +76,8 @@ const TITLE_HEIGHT: u32 = 62;
 enum Mark {
     /// A line of this colour and width (px).
     Line(RGBColor, u32),
-    /// A dashed line of this colour.
-    Dashed(RGBColor),
+    /// A dashed line of this colour: dashes of `.1` px with gaps of `.2` px.
+    Dashed(RGBColor, i32, i32),
     /// A ring of this colour.
     Ring(RGBColor),
 }
@@ -88,12 +96,15 @@ fn panel_head(area: &Area, title: &str, note: &str, legend: &[(Mark, &str)]) -> 
                 vec![(x, y), (x + MARK_WIDTH, y)],
                 c.stroke_width(width),
             ))?,
-            Mark::Dashed(c) => {
-                for k in [0, 9, 18] {
+            Mark::Dashed(c, dash, gap) => {
+                let mut k = 0;
+                while k < MARK_WIDTH {
+                    let end = (k + dash).min(MARK_WIDTH);
                     area.draw(&PathElement::new(
-                        vec![(x + k, y), (x + k + 5, y)],
+                        vec![(x + k, y), (x + end, y)],
                         c.stroke_width(1),
                     ))?;
+                    k += dash + gap;
                 }
             }
             Mark::Ring(c) => area.draw(&Circle::new((x + MARK_WIDTH / 2, y), 5, c.stroke_width(2)))?,
@@ -104,8 +115,15 @@ fn panel_head(area: &Area, title: &str, note: &str, legend: &[(Mark, &str)]) -> 
     Ok(())
 }
 
-/// Characters per line of the warnings under the header.
-const WARNING_LINE_CHARS: usize = 150;
+/// Characters per line of the notes under the header (what fits the
+/// page's width at their size).
+const NOTE_LINE_CHARS: usize = 150;
+
+/// The rating's dashes and gaps (px).
+const RATING_DASH: (i32, i32) = (8, 5);
+/// The downstroke envelope's dashes and gaps (px): shorter than the
+/// rating's, so that neither is taken for the other.
+const DOWNSTROKE_DASH: (i32, i32) = (4, 3);
 
 /// The torque plot of one card: `caption` names the well or the job.
 pub fn torque_plot_svg(
@@ -116,11 +134,15 @@ pub fn torque_plot_svg(
 ) -> Result<String, PlotError> {
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+        // Every warning is shown, whole: the header grows by their lines.
+        let notes = notes(analysis);
+        let header_height = HEADER_HEIGHT + NOTE_LINE_HEIGHT * notes.len().saturating_sub(1) as u32;
+        let height = header_height + TORQUE_HEIGHT + CARD_HEIGHT;
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, height)).into_drawing_area();
         root.fill(&WHITE)?;
-        let (header, rest) = root.split_vertically(HEADER_HEIGHT);
+        let (header, rest) = root.split_vertically(header_height);
         let (torque, card_area) = rest.split_vertically(TORQUE_HEIGHT);
-        draw_header(&header, caption, analysis)?;
+        draw_header(&header, caption, analysis, &notes)?;
         draw_torque(&torque, analysis, card.closed_by_first_sample())?;
         draw_card(&card_area, unit, card, analysis)?;
         root.present()?;
@@ -130,22 +152,53 @@ pub fn torque_plot_svg(
 
 /// A torque in kN m with its inch-pound twin in thousands of in-lb.
 fn torque_text(n_m: f64) -> String {
-    format!("{:.2} kN·m ({:.1} k in-lb)", n_m / 1e3, inch_pounds(n_m) / 1e3)
+    format!(
+        "{} kN·m ({} k in-lb)",
+        fixed(n_m / 1e3, 2),
+        fixed(inch_pounds(n_m) / 1e3, 1)
+    )
 }
 
 fn extreme_line(name: &str, e: &Extreme) -> String {
     let (lo, hi) = e.interval_95_n_m;
     format!(
-        "{name} {} at θ = {:.0}° · ± {:.2} kN·m (1 s.e.) · 95 % interval {:.2} to {:.2} kN·m",
+        "{name} {} at θ = {}° · ± {} kN·m (1 s.e.) · 95 % interval {} to {} kN·m",
         torque_text(e.net_torque_n_m),
-        e.crank_angle_deg,
-        e.std_error_n_m / 1e3,
-        lo / 1e3,
-        hi / 1e3
+        fixed(e.crank_angle_deg, 0),
+        fixed(e.std_error_n_m / 1e3, 2),
+        fixed(lo / 1e3, 2),
+        fixed(hi / 1e3, 2)
     )
 }
 
-fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis) -> Result<(), PlotError> {
+/// The lines under the header: the work and power, then every warning of
+/// the analysis, each from a line of its own and wrapped.
+fn notes(a: &TorqueAnalysis) -> Vec<String> {
+    let w = &a.work;
+    let power = match (w.strokes_per_minute, w.polished_rod_power_w) {
+        (Some(spm), Some(p)) => format!(
+            " · {} strokes/min · polished-rod power {} kW",
+            fixed(spm, 2),
+            fixed(p / 1e3, 2)
+        ),
+        _ => String::new(),
+    };
+    let inertia = if a.inertia_included {
+        "articulating inertia included"
+    } else {
+        "articulating inertia omitted"
+    };
+    let work = format!(
+        "Polished-rod work {} kJ per stroke{power} · {inertia}",
+        fixed(w.polished_rod_work_per_stroke_j / 1e3, 1)
+    );
+    std::iter::once(&work)
+        .chain(&a.warnings)
+        .flat_map(|text| wrapped(text, NOTE_LINE_CHARS, usize::MAX))
+        .collect()
+}
+
+fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis, notes: &[String]) -> Result<(), PlotError> {
     area.draw_text(&truncated(caption, 80), &font(20, true, INK), (LEFT, 12))?;
     let loading = &a.loading;
     let over = loading.probability_exceeds;
@@ -156,10 +209,10 @@ fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis) -> Result<(), Plo
     };
     area.draw_text(
         &format!(
-            "Gearbox loading {:.0} % of the {} rating · probability the rating is exceeded {:.1} %",
-            loading.loading_percent,
+            "Gearbox loading {} % of the {} rating · probability the rating is exceeded {} %",
+            fixed(loading.loading_percent, 0),
             torque_text(loading.rating_n_m),
-            100.0 * over
+            fixed(100.0 * over, 1)
         ),
         &font(16, true, colour),
         (LEFT, 42),
@@ -173,17 +226,17 @@ fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis) -> Result<(), Plo
     let cb = &a.counterbalance;
     let source = match &cb.fit {
         Some(f) => format!(
-            "estimated from motor power, ± {:.2} kN·m and ± {:.1}°",
-            f.std_error_moment_n_m / 1e3,
-            f.std_error_offset_deg
+            "estimated from motor power, ± {} kN·m and ± {}°",
+            fixed(f.std_error_moment_n_m / 1e3, 2),
+            fixed(f.std_error_offset_deg, 1)
         ),
         None => "declared".to_string(),
     };
     area.draw_text(
         &format!(
-            "Counterbalance M {} at τ = {:.1}° ({source})",
+            "Counterbalance M {} at τ = {}° ({source})",
             torque_text(cb.used.max_moment_n_m()),
-            cb.used.offset_deg()
+            fixed(cb.used.offset_deg(), 1)
         ),
         &font(14, false, INK),
         (LEFT, 112),
@@ -191,34 +244,21 @@ fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis) -> Result<(), Plo
     let ideal = &a.ideal.ideal;
     area.draw_text(
         &format!(
-            "Ideal M {} ({:+.2} kN·m) gives a peak of {} against {} now",
+            "Ideal M {} ({} kN·m) gives a peak of {} against {} now",
             torque_text(ideal.max_moment_n_m),
-            ideal.change_n_m / 1e3,
+            signed(ideal.change_n_m / 1e3, 2),
             torque_text(ideal.peak_net_torque_n_m),
             torque_text(ideal.present_peak_net_torque_n_m)
         ),
         &font(14, false, IDEAL_COLOR),
         (LEFT, 132),
     )?;
-    let w = &a.work;
-    let power = match (w.strokes_per_minute, w.polished_rod_power_w) {
-        (Some(spm), Some(p)) => format!(" · {spm:.2} strokes/min · polished-rod power {:.2} kW", p / 1e3),
-        _ => String::new(),
-    };
-    let inertia = if a.inertia_included {
-        "articulating inertia included"
-    } else {
-        "articulating inertia omitted"
-    };
-    let mut line = format!(
-        "Polished-rod work {:.1} kJ per stroke{power} · {inertia}",
-        w.polished_rod_work_per_stroke_j / 1e3
-    );
-    if let Some(first) = a.warnings.first() {
-        line = format!("{line} · {first}");
-    }
-    for (k, text) in wrapped(&line, WARNING_LINE_CHARS, 1).iter().enumerate() {
-        area.draw_text(text, &font(12, false, MUTED), (LEFT, 154 + 16 * k as i32))?;
+    for (k, text) in notes.iter().enumerate() {
+        area.draw_text(
+            text,
+            &font(12, false, MUTED),
+            (LEFT, NOTES_TOP + NOTE_LINE_HEIGHT as i32 * k as i32),
+        )?;
     }
     Ok(())
 }
@@ -261,7 +301,10 @@ fn draw_torque(area: &Area, a: &TorqueAnalysis, closed: bool) -> Result<(), Plot
             (Mark::Line(IDEAL_COLOR, 2), LEGEND_IDEAL),
             (Mark::Line(ROD_COLOR, 1), LEGEND_ROD),
             (Mark::Line(COUNTERBALANCE_COLOR, 1), LEGEND_COUNTERBALANCE),
-            (Mark::Dashed(LIMIT_COLOR), LEGEND_RATING),
+            (
+                Mark::Dashed(LIMIT_COLOR, RATING_DASH.0, RATING_DASH.1),
+                LEGEND_RATING,
+            ),
         ],
     )?;
     let ideal_cb = a.counterbalance.used.with_moment(a.ideal.ideal.max_moment_n_m);
@@ -310,8 +353,8 @@ fn draw_torque(area: &Area, a: &TorqueAnalysis, closed: bool) -> Result<(), Plot
     for r in [rating, -rating] {
         chart.draw_series(DashedLineSeries::new(
             vec![(0.0, r), (360.0, r)],
-            8,
-            5,
+            RATING_DASH.0 as u32,
+            RATING_DASH.1 as u32,
             LIMIT_COLOR.stroke_width(1),
         ))?;
     }
@@ -379,16 +422,6 @@ fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) ->
             card.len()
         )
     };
-    panel_head(
-        area,
-        "Card inside the permissible load envelope",
-        &note,
-        &[
-            (Mark::Line(CARD_COLOR, 2), LEGEND_CARD),
-            (Mark::Line(LIMIT_COLOR, 1), LEGEND_ENVELOPE),
-            (Mark::Ring(LIMIT_COLOR), LEGEND_OUTSIDE),
-        ],
-    )?;
     let kilo = |v: f64| v / 1e3;
     let position = |deg: f64| unit.position(deg);
     let card_points: Vec<(f64, f64)> = card
@@ -403,6 +436,21 @@ fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) ->
     let span = (load_hi - load_lo).max(1.0);
     let (lo, hi) = (load_lo - 0.6 * span, load_hi + 0.6 * span);
     let (x_lo, x_hi) = padded_range(card_points.iter().map(|p| p.0), 0.03);
+    let (up, down) = envelope_paths(a, &position, |v| v > lo && v < hi);
+    // A legend entry only for a curve the panel shows: the envelope of a
+    // well-balanced unit may lie wholly outside the band.
+    let mut legend = vec![(Mark::Line(CARD_COLOR, 2), LEGEND_CARD)];
+    if !up.is_empty() {
+        legend.push((Mark::Line(LIMIT_COLOR, 1), LEGEND_ENVELOPE_UP));
+    }
+    if !down.is_empty() {
+        legend.push((
+            Mark::Dashed(LIMIT_COLOR, DOWNSTROKE_DASH.0, DOWNSTROKE_DASH.1),
+            LEGEND_ENVELOPE_DOWN,
+        ));
+    }
+    legend.push((Mark::Ring(LIMIT_COLOR), LEGEND_OUTSIDE));
+    panel_head(area, "Card inside the permissible load envelope", &note, &legend)?;
     let mut chart = ChartBuilder::on(area)
         .margin_top(TITLE_HEIGHT)
         .margin_left(10)
@@ -421,31 +469,16 @@ fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) ->
         .bold_line_style(GRID)
         .max_light_lines(0)
         .draw()?;
-    // One turn of the envelope, in crank-angle order: the up and the down
-    // stroke pass the same positions with different torque factors.
-    let mut limits = a.envelope.samples.clone();
-    limits.sort_by(|p, q| p.crank_angle_deg.total_cmp(&q.crank_angle_deg));
-    limits.dedup_by(|p, q| (p.crank_angle_deg - q.crank_angle_deg).abs() < 1e-9);
-    let inside = |v: f64| v > lo && v < hi;
-    for pick in [
-        (|l: &bpu_ssp_core::torque::LoadLimits| l.max_load_n) as fn(&_) -> Option<f64>,
-        |l| l.min_load_n,
-    ] {
-        let mut path: Vec<(f64, f64)> = Vec::new();
-        let mut flush = |path: &mut Vec<(f64, f64)>| -> Result<(), PlotError> {
-            if path.len() > 1 {
-                chart.draw_series(LineSeries::new(std::mem::take(path), LIMIT_COLOR.stroke_width(1)))?;
-            }
-            path.clear();
-            Ok(())
-        };
-        for l in &limits {
-            match pick(l).map(kilo).filter(|v| inside(*v)) {
-                Some(v) => path.push((position(l.crank_angle_deg), v)),
-                None => flush(&mut path)?,
-            }
-        }
-        flush(&mut path)?;
+    for path in up {
+        chart.draw_series(LineSeries::new(path, LIMIT_COLOR.stroke_width(1)))?;
+    }
+    for path in down {
+        chart.draw_series(DashedLineSeries::new(
+            path,
+            DOWNSTROKE_DASH.0 as u32,
+            DOWNSTROKE_DASH.1 as u32,
+            LIMIT_COLOR.stroke_width(1),
+        ))?;
     }
     let mut closed = card_points.clone();
     if card.closed_by_first_sample() {
@@ -461,6 +494,57 @@ fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) ->
             .map(|&p| Circle::new(p, 5, LIMIT_COLOR.stroke_width(2))),
     )?;
     Ok(())
+}
+
+/// A curve's points on a chart.
+type Path = Vec<(f64, f64)>;
+
+/// The envelope's curves `(upstroke, downstroke)` as paths of `(position
+/// (m), load (kN))`, one turn in crank-angle order, each path a run of one
+/// stroke's largest or smallest permitted load where `shown` holds. The up
+/// and the down stroke pass the same positions with different torque
+/// factors, so each has limits of its own.
+fn envelope_paths(
+    a: &TorqueAnalysis,
+    position: &dyn Fn(f64) -> f64,
+    shown: impl Fn(f64) -> bool,
+) -> (Vec<Path>, Vec<Path>) {
+    let mut limits = a.envelope.samples.clone();
+    limits.sort_by(|p, q| p.crank_angle_deg.total_cmp(&q.crank_angle_deg));
+    limits.dedup_by(|p, q| (p.crank_angle_deg - q.crank_angle_deg).abs() < 1e-9);
+    let (mut up, mut down) = (Vec::new(), Vec::new());
+    for pick in [
+        (|l: &LoadLimits| l.max_load_n) as fn(&LoadLimits) -> Option<f64>,
+        |l| l.min_load_n,
+    ] {
+        // The stroke of the path being built (true: up) and its points.
+        let mut path: Option<(bool, Path)> = None;
+        let mut flush = |path: &mut Option<(bool, Path)>| {
+            if let Some((upstroke, points)) = path.take().filter(|(_, p)| p.len() > 1) {
+                if upstroke {
+                    up.push(points);
+                } else {
+                    down.push(points);
+                }
+            }
+        };
+        for l in &limits {
+            let upstroke = l.torque_factor_m > 0.0;
+            let value = pick(l).map(|w| w / 1e3).filter(|v| shown(*v));
+            match (value, &mut path) {
+                (Some(v), Some((stroke, points))) if *stroke == upstroke => {
+                    points.push((position(l.crank_angle_deg), v))
+                }
+                (Some(v), _) => {
+                    flush(&mut path);
+                    path = Some((upstroke, vec![(position(l.crank_angle_deg), v)]));
+                }
+                (None, _) => flush(&mut path),
+            }
+        }
+        flush(&mut path);
+    }
+    (up, down)
 }
 
 /// The torque plot of a succeeded job with an analysed torque: the
@@ -556,7 +640,8 @@ mod tests {
             LEGEND_ROD,
             LEGEND_RATING,
             LEGEND_CARD,
-            LEGEND_ENVELOPE,
+            LEGEND_ENVELOPE_UP,
+            LEGEND_ENVELOPE_DOWN,
         ] {
             assert!(svg.contains(label), "the legend names {label:?}");
         }

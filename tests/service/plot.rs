@@ -2,10 +2,12 @@
 //! job and answers every other job with the API's error body.
 
 use bpu_ssp::config::ServiceConfig;
+use bpu_ssp::http::examples;
 use bpu_ssp::report::plot::{
     format_length, LEGEND_CONVERGENCE, LEGEND_MEASURED, LEGEND_MODEL, LEGEND_OUTLIER, LEGEND_RESIDUAL,
-    OUTLIER_COLOR,
+    MAX_HEIGHT, OUTLIER_COLOR,
 };
+use bpu_ssp::report::torque::{LEGEND_CARD, LEGEND_ENVELOPE_DOWN, LEGEND_ENVELOPE_UP, LIMIT_COLOR};
 use plotters::style::RGBColor;
 use serde_json::{json, Value};
 
@@ -205,4 +207,206 @@ async fn queued_running_and_cancelled_jobs_have_no_plot_and_a_deleted_one_is_not
         Some("id"),
     )
     .await;
+}
+
+/// The texts of an SVG in document order, unescaped, each trimmed.
+fn texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let body = &t[t.find('>')? + 1..t.find("</text>")?];
+            Some(
+                body.replace("&lt;", "<")
+                    .replace("&gt;", ">")
+                    .replace("&quot;", "\"")
+                    .replace("&apos;", "'")
+                    .replace("&#39;", "'")
+                    .replace("&amp;", "&")
+                    .trim()
+                    .to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Whether a number is printed as a negative zero ("-0.0", "-0.00", "-0").
+fn has_negative_zero(svg: &str) -> bool {
+    texts(svg).iter().any(|t| {
+        t.match_indices('-').any(|(i, _)| {
+            let rest = &t[i + 1..];
+            let number: String = rest
+                .chars()
+                .take_while(|c| c.is_ascii_digit() || *c == '.')
+                .collect();
+            !number.is_empty()
+                && number.chars().any(|c| c.is_ascii_digit())
+                && number.chars().all(|c| c == '0' || c == '.')
+        })
+    })
+}
+
+/// The polylines stroked in `color` that lie wholly below `y` (px).
+fn lines_below(svg: &str, color: RGBColor, y: f64) -> usize {
+    let RGBColor(r, g, b) = color;
+    let stroke = format!("stroke=\"#{r:02X}{g:02X}{b:02X}\"");
+    svg.split('<')
+        .filter(|tag| tag.starts_with("polyline") && tag.contains(&stroke))
+        .filter(|tag| {
+            let Some(points) = tag.split("points=\"").nth(1).and_then(|p| p.split('"').next()) else {
+                return false;
+            };
+            points
+                .split_whitespace()
+                .filter_map(|p| p.split(',').nth(1)?.parse::<f64>().ok())
+                .all(|py| py > y)
+        })
+        .count()
+}
+
+/// The y (px) of each text, in document order.
+fn text_ys(svg: &str) -> Vec<(f64, &str)> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let y = t.split("y=\"").nth(1)?.split('"').next()?.parse().ok()?;
+            Some((y, t[t.find('>')? + 1..].trim_start()))
+        })
+        .collect()
+}
+
+/// The y (px) of the first text that begins with `text`.
+fn text_y(svg: &str, text: &str) -> f64 {
+    text_ys(svg)
+        .into_iter()
+        .find(|(_, t)| t.starts_with(text))
+        .map(|(y, _)| y)
+        .unwrap_or_else(|| panic!("no text {text:?}"))
+}
+
+/// The SVG's height (px).
+fn height(svg: &str) -> f64 {
+    svg.split("height=\"")
+        .nth(1)
+        .and_then(|h| h.split('"').next()?.parse().ok())
+        .expect("the SVG has a height")
+}
+
+/// The envelope's curves in the card panel: the red lines under the
+/// panel's legend.
+fn envelope_lines(svg: &str) -> usize {
+    let legend = text_y(svg, "Card inside the permissible load envelope") + 45.0;
+    lines_below(svg, LIMIT_COLOR, legend)
+}
+
+/// The example record with the example load channels: a job whose torque
+/// the service analyses.
+async fn torque_job(app: &TestApp) -> (String, Value) {
+    let mut simulate = examples::simulate_request();
+    simulate["load"] = examples::simulated_load();
+    let (id, job) = succeeded(app, simulate).await;
+    assert!(job["result"]["torque"].is_object(), "{job}");
+    (id, job)
+}
+
+#[tokio::test]
+async fn the_torque_plot_shows_every_warning_whole_and_no_negative_zero() {
+    let app = spawn_app().await;
+    let (id, job) = torque_job(&app).await;
+    let r = app.get(&format!("/v1/jobs/{id}/torque.svg")).await;
+    assert_eq!(r.status(), 200);
+    let svg = r.text().await.unwrap();
+    let warnings = job["result"]["torque"]["warnings"].as_array().unwrap();
+    assert!(
+        warnings.len() >= 2,
+        "the example has warnings to show: {warnings:?}"
+    );
+    let all = texts(&svg).join(" ");
+    for w in warnings {
+        let w = w
+            .as_str()
+            .unwrap()
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" ");
+        assert!(all.contains(&w), "the warning {w:?} is not in the plot");
+    }
+    assert!(!all.contains('…'), "no text is cut");
+    let bottom = text_ys(&svg).iter().map(|(y, _)| *y).fold(0.0, f64::max);
+    // An axis's title sits on the page's bottom edge, above its baseline.
+    assert!(bottom <= height(&svg), "every text is on the page");
+    assert!(!has_negative_zero(&svg), "a negative zero in the plot");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn the_envelope_of_each_stroke_has_its_own_legend_entry_exactly_when_its_curve_is_drawn() {
+    let app = spawn_app().await;
+    let (id, _) = torque_job(&app).await;
+    let job_plot = app
+        .get(&format!("/v1/jobs/{id}/torque.svg"))
+        .await
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        envelope_lines(&job_plot) > 0,
+        "the example job's envelope crosses its panel"
+    );
+    for label in [LEGEND_ENVELOPE_UP, LEGEND_ENVELOPE_DOWN] {
+        assert!(job_plot.contains(label), "legend {label:?}");
+    }
+    // The known unit's example is far inside its envelope: no curve of it
+    // in the panel, and no legend entry for one.
+    let r = app.post("/v1/torque/plot.svg", &examples::torque_request()).await;
+    assert_eq!(r.status(), 200);
+    let known = r.text().await.unwrap();
+    assert_eq!(
+        envelope_lines(&known),
+        0,
+        "the known unit's envelope is off its panel"
+    );
+    for label in [LEGEND_ENVELOPE_UP, LEGEND_ENVELOPE_DOWN] {
+        assert!(!known.contains(label), "legend {label:?} without its curve");
+    }
+    assert!(known.contains(LEGEND_CARD));
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_declared_offset_of_minus_zero_is_printed_as_zero() {
+    let app = spawn_app().await;
+    let mut body = examples::torque_request();
+    body["counterbalance"]["offset_deg"] = json!(-0.0);
+    let r = app.post("/v1/torque/plot.svg", &body).await;
+    assert_eq!(r.status(), 200);
+    let svg = r.text().await.unwrap();
+    assert!(svg.contains("τ = 0.0°"), "{:?}", texts(&svg));
+    assert!(!has_negative_zero(&svg), "{:?}", texts(&svg));
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn the_fit_plot_fits_a_screen_of_1000_px_without_an_empty_band_under_its_header() {
+    let app = spawn_app().await;
+    let (id, _) = succeeded(&app, record(3)).await;
+    let svg = plot(&app, &id).await;
+    let height = height(&svg);
+    assert!(height <= MAX_HEIGHT as f64 && MAX_HEIGHT <= 1000, "{height} px");
+    // The convergence panel's axis title is on the page (at its bottom
+    // edge, above its baseline).
+    assert!(text_y(&svg, "iteration") <= height, "{height} px");
+    // The beam panel follows the header's last line (the lengths, or the
+    // reasons under them) closely.
+    let beam = text_y(&svg, "Beam angle over crank angle");
+    let above = text_ys(&svg)
+        .iter()
+        .map(|(y, _)| *y)
+        .filter(|y| *y < beam)
+        .fold(0.0, f64::max);
+    assert!(
+        beam - above < 50.0,
+        "{} px of band under the header",
+        beam - above
+    );
+    app.stop().await;
 }
