@@ -489,3 +489,28 @@ async fn a_file_whose_separator_is_ambiguous_is_refused_naming_what_was_seen() {
          points (read as ','-separated)"
     );
 }
+
+#[tokio::test]
+async fn a_time_stamp_column_is_ignored_whatever_the_case_of_its_name() {
+    let app = spawn_app().await;
+    let body = record(&app).await;
+    let query = "crank_radius_m=1.12&seed=5";
+    let csv = as_csv(&body);
+    assert!(csv.contains("\r\ntime_s,"));
+    let (_, expected) = csv_job(
+        &app,
+        query,
+        csv.replace("\r\ntime_s,", "\r\ntimestamp,").as_bytes(),
+    )
+    .await;
+    for name in ["Time", "Timestamp", "TIME_UTC", "time"] {
+        let renamed = csv.replace("\r\ntime_s,", &format!("\r\n{name},"));
+        let (_, result) = csv_job(&app, query, renamed.as_bytes()).await;
+        assert_eq!(result, expected, "{name}");
+    }
+    // `time_s` in another case is not taken for a time stamp: with a load
+    // column, ignoring it would drop the times without a word.
+    let r = post_csv(&app, query, &csv.replace("\r\ntime_s,", "\r\nTIME_S,")).await;
+    let e = assert_error(r, 400, "malformed_csv", Some("TIME_S")).await;
+    assert!(error_message(&e).contains("TIME_S"), "{e}");
+}

@@ -412,7 +412,7 @@ impl Header {
                 return Err((Some((i + 1, None)), Problem::UnnamedColumn));
             }
             let known = CSV_COLUMNS.iter().find(|c| *c == name).copied();
-            if known.is_none() && !name.starts_with("time") {
+            if known.is_none() && !is_time_stamp(name) {
                 // One name and no separator: the columns are separated by
                 // something else (spaces, `|`).
                 let lone = names.len() == 1 && separator == Separator::Comma;
@@ -441,14 +441,24 @@ impl Header {
     }
 }
 
+/// Whether the column `name`, which is none of [`CSV_COLUMNS`], is a time
+/// stamp to ignore: its name starts with `time` in any case (`Time`,
+/// `Timestamp`, `TIME_UTC`, as loggers and spreadsheets name them). A
+/// `time_s` in another case is not one: with a load column it would drop
+/// the times silently, so it is refused as unknown.
+fn is_time_stamp(name: &str) -> bool {
+    let lower = name.to_ascii_lowercase();
+    lower.starts_with("time") && lower != "time_s"
+}
+
 const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
 
 /// The record of a CSV body: a header row naming the columns in any order,
 /// then one sample per line. Empty lines (also those of separators only,
 /// as spreadsheets export empty rows) and lines starting with `#` are
-/// skipped; columns whose name starts with `time`, other than `time_s`
-/// (time stamps in other forms, which the method does not need), are
-/// ignored.
+/// skipped; columns whose name starts with `time` in any case, other than
+/// `time_s` (time stamps in other forms, which the method does not need),
+/// are ignored.
 pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
     let refused = |problem| CsvError {
         line: None,
