@@ -8,7 +8,8 @@
 //! endpoint can give are added to each operation by [`CommonResponses`]
 //! rather than repeated on every handler. [`ApiKeySecurity`] declares the
 //! bearer scheme of the API keys and puts it, with its 401 answer, on every
-//! `/v1` operation, and an empty `security` on the open ones.
+//! `/v1` operation, and an empty `security` on the open ones; a service
+//! without keys serves the document without them ([`served_document`]).
 //! [`AlwaysSent`] marks the fields every answer carries as required (null
 //! or not), from what serde sends; [`RequestId`] declares the `x-request-id`
 //! header of every request and answer; [`Servers`] names where the service
@@ -617,8 +618,37 @@ impl Modify for AlwaysSent {
     }
 }
 
+/// The document a service serves at `/openapi.json`: the committed one when
+/// it has API keys, and without the keys' scheme, requirements and 401
+/// answers when it has none. A keyless service asks for no key, and its
+/// document says so: the interactive docs then show no lock on any route
+/// and no "Authorize" button.
+pub fn served_document(keys_required: bool) -> utoipa::openapi::OpenApi {
+    let mut doc = ApiDoc::openapi();
+    if !keys_required {
+        without_api_keys(&mut doc);
+    }
+    doc
+}
+
+/// Takes the API keys out of `openapi`: the bearer scheme, every
+/// operation's `security`, the 401 answers and their shared component.
+fn without_api_keys(openapi: &mut utoipa::openapi::OpenApi) {
+    for item in openapi.paths.paths.values_mut() {
+        for op in operations(item) {
+            op.security = None;
+            op.responses.responses.remove("401");
+        }
+    }
+    if let Some(components) = openapi.components.as_mut() {
+        components.security_schemes.remove(API_KEY_SCHEME);
+        components.responses.remove("Unauthorized");
+    }
+}
+
 /// The document as pretty JSON with a trailing newline, as committed in
-/// `openapi/openapi.json`.
+/// `openapi/openapi.json`: the one of a service with API keys (a keyless
+/// service serves it without them, [`served_document`]).
 pub fn openapi_json() -> String {
     let mut s = ApiDoc::openapi()
         .to_pretty_json()

@@ -188,6 +188,59 @@ fn the_openapi_document_puts_the_bearer_scheme_and_the_401_on_the_v1_operations_
     assert_eq!(v1, 11, "eleven /v1 operations");
 }
 
+#[tokio::test]
+async fn a_service_with_keys_serves_the_committed_document_and_one_without_keys_asks_for_none() {
+    let keyed = spawn_app_with_keys().await;
+    let served: Value = keyed.get("/openapi.json").await.json().await.unwrap();
+    let committed: Value = serde_json::from_str(&openapi_json()).unwrap();
+    assert_eq!(served, committed, "with keys: the committed document");
+    assert_eq!(
+        served["paths"]["/v1/jobs"]["post"]["security"],
+        json!([{"api_key": []}])
+    );
+
+    // Without keys, no operation declares a requirement or a 401 and there
+    // is no scheme to authorise with: the docs show no lock.
+    let open = spawn_app().await;
+    let served: Value = open.get("/openapi.json").await.json().await.unwrap();
+    assert!(served.get("security").is_none());
+    assert!(
+        served["components"]["securitySchemes"]
+            .as_object()
+            .is_none_or(|s| s.is_empty()),
+        "{}",
+        served["components"]["securitySchemes"]
+    );
+    assert!(served["components"]["responses"].get("Unauthorized").is_none());
+    let mut operations = 0;
+    for (path, item) in served["paths"].as_object().unwrap() {
+        for (method, op) in item.as_object().unwrap() {
+            operations += 1;
+            assert!(
+                op.get("security").is_none(),
+                "{method} {path}: {}",
+                op["security"]
+            );
+            assert!(op["responses"].get("401").is_none(), "{method} {path}");
+        }
+    }
+    assert_eq!(
+        operations,
+        committed["paths"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|i| i.as_object().unwrap().len())
+            .sum::<usize>()
+    );
+    // Every other part is the committed document's.
+    assert_eq!(
+        served["components"]["schemas"],
+        committed["components"]["schemas"]
+    );
+    assert_eq!(served["info"], committed["info"]);
+}
+
 const BIN: &str = env!("CARGO_BIN_EXE_bpu-ssp");
 
 fn free_port() -> u16 {
