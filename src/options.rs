@@ -30,6 +30,64 @@ pub enum Lower {
     Exclusive(f64),
 }
 
+impl std::fmt::Display for Lower {
+    /// The bound in words: "at least 0", "greater than 0".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Lower::Inclusive(lo) => write!(f, "at least {lo}"),
+            Lower::Exclusive(lo) => write!(f, "greater than {lo}"),
+        }
+    }
+}
+
+/// An option's value outside its bounds: the rule it breaks.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BoundError {
+    /// A whole number above the largest of a range from 0.
+    #[error("must be at most {max}, got {value}")]
+    WholeAbove {
+        /// The largest allowed.
+        max: u64,
+        /// The value given.
+        value: u64,
+    },
+    /// A whole number outside `[min, max]`.
+    #[error("must be between {min} and {max}, got {value}")]
+    WholeOutside {
+        /// The smallest allowed.
+        min: u64,
+        /// The largest allowed.
+        max: u64,
+        /// The value given.
+        value: u64,
+    },
+    /// A number outside its bounds.
+    #[error("must be {min} and at most {max}, got {value}")]
+    Number {
+        /// The lower bound.
+        min: Lower,
+        /// The largest allowed.
+        max: f64,
+        /// The value given.
+        value: f64,
+    },
+    /// A pair with an end outside `[lo, hi]`.
+    #[error("min and max must lie in [{lo}, {hi}], got [{min}, {max}]")]
+    PairOutside {
+        /// The smallest value of either.
+        lo: f64,
+        /// The largest value of either.
+        hi: f64,
+        /// The pair's `min`.
+        min: f64,
+        /// The pair's `max`.
+        max: f64,
+    },
+    /// A pair whose `min` is not below its `max`.
+    #[error("min must be less than max")]
+    PairOrder,
+}
+
 /// What values an option takes.
 #[derive(Debug, Clone, Copy)]
 pub enum Kind {
@@ -354,33 +412,35 @@ impl OptionSpec {
     }
 
     /// Checks `v` against the option's bounds; the rule it breaks, in words.
-    pub fn check(&self, v: Value) -> Result<(), String> {
+    pub fn check(&self, v: Value) -> Result<(), BoundError> {
         match (self.kind, v) {
             (Kind::Whole { min, max }, Value::Whole(n)) if n < min || n > max => Err(if min == 0 {
-                format!("must be at most {max}, got {n}")
+                BoundError::WholeAbove { max, value: n }
             } else {
-                format!("must be between {min} and {max}, got {n}")
+                BoundError::WholeOutside { min, max, value: n }
             }),
             (Kind::Number { min, max }, Value::Number(x)) => {
-                let (above, words) = match min {
-                    Lower::Inclusive(lo) => (x >= lo, format!("at least {lo}")),
-                    Lower::Exclusive(lo) => (x > lo, format!("greater than {lo}")),
+                let above = match min {
+                    Lower::Inclusive(lo) => x >= lo,
+                    Lower::Exclusive(lo) => x > lo,
                 };
                 if above && x <= max {
                     Ok(())
                 } else {
-                    Err(format!("must be {words} and at most {max}, got {x}"))
+                    Err(BoundError::Number { min, max, value: x })
                 }
             }
             (Kind::Pair { lo, hi }, Value::Pair(r)) => {
                 let inside = |x: f64| (lo..=hi).contains(&x);
                 if !(inside(r.min) && inside(r.max)) {
-                    Err(format!(
-                        "min and max must lie in [{lo}, {hi}], got [{}, {}]",
-                        r.min, r.max
-                    ))
+                    Err(BoundError::PairOutside {
+                        lo,
+                        hi,
+                        min: r.min,
+                        max: r.max,
+                    })
                 } else if r.min >= r.max {
-                    Err("min must be less than max".into())
+                    Err(BoundError::PairOrder)
                 } else {
                     Ok(())
                 }
@@ -591,7 +651,8 @@ pub fn resolve(specs: &[OptionSpec], o: &JobOptions, draw: Draw) -> Result<Setti
     for spec in specs {
         match given.iter().find(|(g, _)| g.name == spec.name) {
             Some((_, v)) => {
-                spec.check(*v).map_err(|rule| error(spec.name, rule))?;
+                spec.check(*v)
+                    .map_err(|rule| error(spec.name, rule.to_string()))?;
                 (spec.set)(&mut s, *v);
             }
             None if spec.default == DefaultFrom::Drawn && spec.applies(preset, algorithm) => match draw {

@@ -16,9 +16,11 @@
 //!   ringed.
 
 use bpu_ssp_core::torque::units::inch_pounds;
-use bpu_ssp_core::torque::{analyse_record, Card, Extreme, LoadLimits, TorqueAnalysis, TorqueUnit};
+use bpu_ssp_core::torque::{
+    analyse_record, Card, Extreme, LoadLimits, NotAnalysable, TorqueAnalysis, TorqueUnit,
+};
 
-use crate::jobs::model::{Job, JobInput};
+use crate::jobs::model::{Job, JobId, JobInput};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
@@ -551,24 +553,47 @@ fn envelope_paths(
 /// analysis computed again from its record on the unit it identified (the
 /// per-sample rows the job does not keep), captioned with the well and the
 /// job.
-pub fn job_torque_plot_svg(job: &Job, input: &JobInput) -> Result<String, String> {
+pub fn job_torque_plot_svg(job: &Job, input: &JobInput) -> Result<String, JobTorquePlotError> {
     let r = job
         .result
         .as_deref()
-        .ok_or_else(|| format!("job {} has no result", job.id))?;
+        .ok_or(JobTorquePlotError::NoResult(job.id))?;
     let record = input
         .torque
         .as_ref()
-        .ok_or_else(|| format!("job {}'s record has no load channel", job.id))?;
-    let analysed = analyse_record(&r.identification, input.measurements.crank_angle_deg(), record)
-        .map_err(|e| e.to_string())?;
+        .ok_or(JobTorquePlotError::NoLoadChannel(job.id))?;
+    let analysed = analyse_record(&r.identification, input.measurements.crank_angle_deg(), record)?;
     let well = job.well_id.as_deref().unwrap_or("unnamed well");
     let unit = match &record.data().designation {
         Some(d) => format!(" ({d})"),
         None => String::new(),
     };
     let caption = format!("Torque of well {well}{unit}, job {}", job.id);
-    torque_plot_svg(&caption, &analysed.unit, &analysed.card, &analysed.analysis).map_err(|e| e.to_string())
+    Ok(torque_plot_svg(
+        &caption,
+        &analysed.unit,
+        &analysed.card,
+        &analysed.analysis,
+    )?)
+}
+
+/// Why a job's torque plot could not be drawn: the route checks that the
+/// job has an analysed torque first, so each is a bug or a record changed
+/// under it.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum JobTorquePlotError {
+    /// The job has no result.
+    #[error("job {0} has no result")]
+    NoResult(JobId),
+    /// The job's record has no load channel.
+    #[error("job {0}'s record has no load channel")]
+    NoLoadChannel(JobId),
+    /// The analysis of its record failed.
+    #[error(transparent)]
+    Analysis(#[from] NotAnalysable),
+    /// The drawing failed.
+    #[error(transparent)]
+    Drawing(#[from] PlotError),
 }
 
 #[cfg(test)]

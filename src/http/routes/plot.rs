@@ -141,6 +141,6 @@ pub async fn job_torque_plot(
         .compute(move || job_torque_plot_svg(&job, &input))
         .await
         .map_err(ApiError::from)?
-        .map_err(ApiError::Internal)?;
+        .map_err(|e| ApiError::Internal(e.to_string()))?;
     svg_answer(&format!("torque-{id}.svg"), svg)
 }

@@ -162,7 +162,7 @@ fn check_samples(
 /// dimensions.
 pub fn check_crank_radius(field: &'static str, r: f64) -> Result<f64, InputError> {
     check_length(r, MAX_CRANK_RADIUS_M, &PLAUSIBLE_CRANK_RADIUS_M)
-        .map_err(|rule| InputError::new(field, rule))?;
+        .map_err(|e| InputError::new(field, e.to_string()))?;
     Ok(r)
 }
 

@@ -208,9 +208,9 @@ impl PumpingUnit {
             ("rear_arm_m", l.rear_arm, MAX_LENGTH_M, length),
             ("front_arm_m", front_arm, MAX_LENGTH_M, length),
         ] {
-            check_length(value, max, plausible).map_err(|rule| UnitError {
+            check_length(value, max, plausible).map_err(|e| UnitError {
                 field: Some(field),
-                rule,
+                rule: e.to_string(),
             })?;
         }
         if !(l.height >= 0.0 && l.height <= MAX_LENGTH_M) {
@@ -237,10 +237,28 @@ impl PumpingUnit {
     }
 }
 
+/// A length given in metres outside `[MIN_LENGTH_M, max]`: the rule it
+/// breaks, with the value and, when it is too long, the unit it was
+/// plausibly given in.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "must be at least {min} m and at most {max} m, got {value}{hint}",
+    min = MIN_LENGTH_M,
+    hint = .hint.as_deref().unwrap_or_default()
+)]
+pub struct LengthOutOfRange {
+    /// The length given (m).
+    pub value: f64,
+    /// The largest length allowed (m).
+    pub max: f64,
+    /// The unit it was plausibly given in, as a clause of the message.
+    pub hint: Option<String>,
+}
+
 /// Checks one length given in metres against [`MIN_LENGTH_M`] and `max`;
 /// the rule broken, with the value (and the unit it was plausibly given in
 /// when it is too long), otherwise.
-pub fn check_length(value: f64, max: f64, plausible: &RangeInclusive<f64>) -> Result<(), String> {
+pub fn check_length(value: f64, max: f64, plausible: &RangeInclusive<f64>) -> Result<(), LengthOutOfRange> {
     if value >= MIN_LENGTH_M && value <= max {
         return Ok(());
     }
@@ -249,10 +267,7 @@ pub fn check_length(value: f64, max: f64, plausible: &RangeInclusive<f64>) -> Re
     } else {
         None
     };
-    Err(format!(
-        "must be at least {MIN_LENGTH_M} m and at most {max} m, got {value}{}",
-        hint.unwrap_or_default()
-    ))
+    Err(LengthOutOfRange { value, max, hint })
 }
 
 /// Why a set of lengths is not a working pumping unit.
