@@ -11,9 +11,8 @@ use std::time::Duration;
 use clap::builder::{BoolishValueParser, TypedValueParser};
 use clap::{ArgAction, Parser, Subcommand};
 
+use crate::access::{ApiKey, ApiKeyParser, CorsOrigin};
 use crate::callbacks::signature::{CallbackSecret, CallbackSecretParser};
-use crate::http::auth::{ApiKey, ApiKeyParser};
-use crate::http::cors::CorsOrigin;
 use crate::observability::LogFormat;
 
 /// Default address.

@@ -11,8 +11,11 @@
 //! - [`storage`]: where jobs live (memory, embedded redb);
 //! - [`report`]: pictures of finished jobs for people (the fit plot);
 //! - [`observability`]: metrics, logging, the health check;
+//! - [`access`]: who may call it: the API keys, their tenants and the
+//!   allowed web origins, as configured;
 //! - [`config`]: flags and defaults; [`server`]: putting it together.
 
+pub mod access;
 pub mod callbacks;
 pub mod config;
 pub mod http;

@@ -5,11 +5,14 @@
 //! Clients that are not browsers (SCADA platforms, scripts, curl) ignore
 //! CORS and are not affected either way.
 
-use std::fmt;
 use std::time::Duration;
 
 use axum::http::{header, HeaderName, HeaderValue, Method};
 use tower_http::cors::{AllowOrigin, CorsLayer};
+
+// The origins are configuration, read by `config` as well: they live
+// outside the HTTP layer, which uses them.
+pub use crate::access::CorsOrigin;
 
 /// The methods of the API.
 const METHODS: [Method; 3] = [Method::GET, Method::POST, Method::DELETE];
@@ -17,55 +20,6 @@ const METHODS: [Method; 3] = [Method::GET, Method::POST, Method::DELETE];
 /// How long a browser may keep a preflight's answer (browsers cap it at
 /// 2 h or less): an hour spares a preflight before most requests.
 const PREFLIGHT_MAX_AGE: Duration = Duration::from_secs(3600);
-
-/// One allowed origin: `scheme://host[:port]` as a browser sends it in
-/// `Origin`, or `*` for any origin.
-#[derive(Clone, PartialEq, Eq)]
-pub struct CorsOrigin(String);
-
-impl CorsOrigin {
-    /// Parses an origin: `http://` or `https://`, a host and an optional
-    /// port, no path, query or trailing slash (a browser's `Origin` has
-    /// none, so such a value would never match); or `*`. Hosts are
-    /// compared in lower case, as browsers send them.
-    pub fn parse(value: &str) -> Result<Self, String> {
-        let value = value.trim();
-        if value == "*" {
-            return Ok(CorsOrigin(value.into()));
-        }
-        let rule = || {
-            format!(
-                "{value:?}: an origin is scheme://host[:port] with no path or trailing slash, \
-                 e.g. https://scada.example.com or http://localhost:3000, or * for any origin"
-            )
-        };
-        let host = value
-            .strip_prefix("https://")
-            .or_else(|| value.strip_prefix("http://"))
-            .ok_or_else(rule)?;
-        let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | ':' | '[' | ']');
-        if host.is_empty() || !host.chars().all(allowed) {
-            return Err(rule());
-        }
-        Ok(CorsOrigin(value.to_ascii_lowercase()))
-    }
-
-    /// Whether this is `*`, any origin.
-    pub fn is_any(&self) -> bool {
-        self.0 == "*"
-    }
-
-    /// The origin as sent in `Origin`.
-    pub fn as_str(&self) -> &str {
-        &self.0
-    }
-}
-
-impl fmt::Debug for CorsOrigin {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "CorsOrigin({})", self.0)
-    }
-}
 
 /// The CORS layer for `origins`, or `None` (no CORS headers at all) when
 /// there are none. Requests may carry a JSON or CSV body

@@ -3,9 +3,9 @@
 //! get the API's one error body instead of axum's plain-text ones.
 
 use super::error::ApiError;
+use super::state::AppState;
 use super::wire::ListQuery;
 use super::wording;
-use super::AppState;
 use crate::jobs::{JobId as Id, JobStatus};
 use axum::body::Bytes;
 use axum::extract::{FromRequest, FromRequestParts, Path, Query, Request};

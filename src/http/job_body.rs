@@ -9,8 +9,8 @@ use serde_json::{Map, Number, Value};
 
 use super::error::ApiError;
 use super::extract::{body_bytes, from_value, is_json, media_type, parse_json, syntax_error};
+use super::state::AppState;
 use super::wire::JobRequest;
-use super::AppState;
 use crate::options::{self, OptionSpec, OPTIONS};
 
 mod csv_record;

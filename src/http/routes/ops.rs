@@ -6,8 +6,8 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 
 use crate::http::error::ApiError;
+use crate::http::state::AppState;
 use crate::http::wire::{Health, Readiness};
-use crate::http::AppState;
 use crate::jobs::JobStatus;
 use crate::observability::metrics::{self, Gauges};
 

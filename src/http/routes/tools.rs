@@ -13,9 +13,9 @@ use crate::http::convert::torque::TorqueJob;
 use crate::http::error::ApiError;
 use crate::http::examples;
 use crate::http::extract::ApiJson;
+use crate::http::state::AppState;
 use crate::http::wire::torque::{TorqueReport, TorqueRequest};
 use crate::http::wire::{ErrorBody, JobRequest, KinematicsRequest, KinematicsResponse, SimulateRequest};
-use crate::http::AppState;
 
 /// Simulate a record of a unit.
 ///
