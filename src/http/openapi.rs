@@ -22,13 +22,13 @@ use serde::Serialize;
 use serde_json::Value;
 use utoipa::openapi::header::HeaderBuilder;
 use utoipa::openapi::path::{Operation, ParameterBuilder, ParameterIn};
-use utoipa::openapi::schema::{ObjectBuilder, Schema, Type};
+use utoipa::openapi::schema::{KnownFormat, ObjectBuilder, Schema, SchemaFormat, Type};
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme};
 use utoipa::openapi::server::ServerBuilder;
 use utoipa::openapi::{ContentBuilder, Ref, RefOr, Required, Response, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
-use super::error::ErrorCode;
+use super::error::{ErrorCode, STORE_RETRY_AFTER_SECS};
 use super::examples;
 use super::routes;
 use super::rules::Rules;
@@ -179,11 +179,43 @@ impl Modify for CommonResponses {
                 "A bug or a failed store; the log, under the request's x-request-id, says more.",
                 examples::error("internal", "internal error", None),
             ),
+            (
+                "InvalidJobId",
+                "The id is not a UUID.",
+                examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")),
+            ),
+            (
+                "JobNotFound",
+                "No job has this id (or it was deleted, or it is another tenant's).",
+                examples::error(
+                    "job_not_found",
+                    "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11",
+                    None,
+                ),
+            ),
+            (
+                "StoreUnavailable",
+                "The store is unavailable.",
+                examples::error(
+                    "store_unavailable",
+                    &format!("the job store is unavailable; nothing was changed; retry in {STORE_RETRY_AFTER_SECS} s"),
+                    None,
+                ),
+            ),
         ];
         let mut used = BTreeSet::new();
-        for item in openapi.paths.paths.values_mut() {
+        for (path, item) in openapi.paths.paths.iter_mut() {
+            // An operation on one job reads it from the store by its id.
+            let one_job = path.contains("{id}");
             for op in operations(item) {
                 let mut shared = vec![("500", "Internal")];
+                if one_job {
+                    shared.extend([
+                        ("400", "InvalidJobId"),
+                        ("404", "JobNotFound"),
+                        ("503", "StoreUnavailable"),
+                    ]);
+                }
                 if op.request_body.is_some() {
                     shared.extend([
                         ("400", "MalformedJson"),
@@ -206,9 +238,22 @@ impl Modify for CommonResponses {
         let components = openapi.components.get_or_insert_with(Default::default);
         for (name, description, example) in shared {
             if used.contains(name) {
-                components
-                    .responses
-                    .insert(name.to_string(), RefOr::T(error_response(description, example)));
+                let mut response = error_response(description, example);
+                if name == "StoreUnavailable" {
+                    response.headers.insert(
+                        "Retry-After".to_string(),
+                        HeaderBuilder::new()
+                            .schema(
+                                ObjectBuilder::new()
+                                    .schema_type(Type::Integer)
+                                    .format(Some(SchemaFormat::KnownFormat(KnownFormat::Int64)))
+                                    .minimum(Some(0)),
+                            )
+                            .description(Some("Seconds to wait before retrying"))
+                            .build(),
+                    );
+                }
+                components.responses.insert(name.to_string(), RefOr::T(response));
             }
         }
     }

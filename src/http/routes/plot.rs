@@ -19,6 +19,10 @@ use crate::report::{fit_plot_svg, job_torque_plot_svg};
 
 const SVG: HeaderValue = HeaderValue::from_static("image/svg+xml");
 
+// The answers of an unreadable id (400), an unknown job (404) and an
+// unavailable store (503) are the ones every operation on one job shares,
+// which `openapi::CommonResponses` adds.
+
 /// The fit plot of a succeeded job, as SVG.
 ///
 /// One page to judge the fit by eye: the measured beam angle with the
@@ -35,16 +39,10 @@ const SVG: HeaderValue = HeaderValue::from_static("image/svg+xml");
     params(("id" = uuid::Uuid, Path, description = "The job's id")),
     responses(
         (status = 200, description = "The fit plot (an SVG document).", content_type = "image/svg+xml", body = String),
-        (status = 400, description = "The id is not a UUID.", body = ErrorBody,
-         example = json!(examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")))),
-        (status = 404, description = "No job has this id (or it was deleted, or it is another tenant's).", body = ErrorBody,
-         example = json!(examples::error("job_not_found", "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
         (status = 409, description = "The job has not succeeded (queued, running, failed or cancelled), so there is no fit to plot.",
          body = ErrorBody,
          example = json!(examples::error("job_not_succeeded",
             "job 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11 is running: it has no fit to plot until it has succeeded; poll GET /v1/jobs/0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
-        (status = 503, description = "The store is unavailable.", body = ErrorBody,
-         headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
 pub async fn fit_plot(
@@ -107,16 +105,10 @@ fn svg_answer(filename: &str, svg: String) -> Result<Response, ApiError> {
     params(("id" = uuid::Uuid, Path, description = "The job's id")),
     responses(
         (status = 200, description = "The torque plot (an SVG document).", content_type = "image/svg+xml", body = String),
-        (status = 400, description = "The id is not a UUID.", body = ErrorBody,
-         example = json!(examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")))),
-        (status = 404, description = "No job has this id (or it was deleted, or it is another tenant's).", body = ErrorBody,
-         example = json!(examples::error("job_not_found", "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11", None))),
         (status = 409, description = "The job has not succeeded, or its record has no load channel, or its torque could not be computed.",
          body = ErrorBody,
          example = json!(examples::error("job_has_no_torque",
             "job 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11 has no torque to plot: its record had no load channel (cycle.polished_rod_load_n)", None))),
-        (status = 503, description = "The store is unavailable.", body = ErrorBody,
-         headers(("Retry-After" = u64, description = "Seconds to wait before retrying"))),
     )
 )]
 pub async fn job_torque_plot(
