@@ -9,7 +9,8 @@
 //! endpoint can give are added to each operation by [`CommonResponses`]
 //! rather than repeated on every handler. [`ApiKeySecurity`] declares the
 //! bearer scheme of the API keys and puts it, with its 401 answer, on every
-//! `/v1` operation, and an empty `security` on the open ones.
+//! `/v1` operation, and an empty `security` on the open ones; a service
+//! without keys serves the document without them ([`served_document`]).
 //! [`AlwaysSent`] marks the fields every answer carries as required (null
 //! or not), from what serde sends; [`RequestId`] declares the `x-request-id`
 //! header of every request and answer; [`Servers`] names where the service
@@ -22,13 +23,13 @@ use serde::Serialize;
 use serde_json::Value;
 use utoipa::openapi::header::HeaderBuilder;
 use utoipa::openapi::path::{Operation, ParameterBuilder, ParameterIn};
-use utoipa::openapi::schema::{ObjectBuilder, Schema, Type};
+use utoipa::openapi::schema::{KnownFormat, ObjectBuilder, Schema, SchemaFormat, Type};
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityRequirement, SecurityScheme};
 use utoipa::openapi::server::ServerBuilder;
 use utoipa::openapi::{ContentBuilder, Ref, RefOr, Required, Response, ResponseBuilder};
 use utoipa::{Modify, OpenApi};
 
-use super::error::{ApiError, ErrorCode};
+use super::error::{ApiError, ErrorCode, STORE_RETRY_AFTER_SECS};
 use super::examples;
 use super::routes;
 use super::rules::Rules;
@@ -192,11 +193,43 @@ was stored, and the connection is closed (`Connection: close`).",
                 "A bug or a failed store; the log, under the request's x-request-id, says more.",
                 examples::error("internal", "internal error", None),
             ),
+            (
+                "InvalidJobId",
+                "The id is not a UUID.",
+                examples::error("invalid_job_id", "the job id must be a UUID, got \"42\"", Some("id")),
+            ),
+            (
+                "JobNotFound",
+                "No job has this id (or it was deleted, or it is another tenant's).",
+                examples::error(
+                    "job_not_found",
+                    "no job has the id 0b9f6a4e-5f43-4c3e-9d6c-2f1f7a0f3b11",
+                    None,
+                ),
+            ),
+            (
+                "StoreUnavailable",
+                "The store is unavailable.",
+                examples::error(
+                    "store_unavailable",
+                    &format!("the job store is unavailable; nothing was changed; retry in {STORE_RETRY_AFTER_SECS} s"),
+                    None,
+                ),
+            ),
         ];
         let mut used = BTreeSet::new();
-        for item in openapi.paths.paths.values_mut() {
+        for (path, item) in openapi.paths.paths.iter_mut() {
+            // An operation on one job reads it from the store by its id.
+            let one_job = path.contains("{id}");
             for op in operations(item) {
                 let mut shared = vec![("500", "Internal")];
+                if one_job {
+                    shared.extend([
+                        ("400", "InvalidJobId"),
+                        ("404", "JobNotFound"),
+                        ("503", "StoreUnavailable"),
+                    ]);
+                }
                 if op.request_body.is_some() {
                     shared.extend([
                         ("400", "MalformedJson"),
@@ -220,9 +253,22 @@ was stored, and the connection is closed (`Connection: close`).",
         let components = openapi.components.get_or_insert_with(Default::default);
         for (name, description, example) in shared {
             if used.contains(name) {
-                components
-                    .responses
-                    .insert(name.to_string(), RefOr::T(error_response(description, example)));
+                let mut response = error_response(description, example);
+                if name == "StoreUnavailable" {
+                    response.headers.insert(
+                        "Retry-After".to_string(),
+                        HeaderBuilder::new()
+                            .schema(
+                                ObjectBuilder::new()
+                                    .schema_type(Type::Integer)
+                                    .format(Some(SchemaFormat::KnownFormat(KnownFormat::Int64)))
+                                    .minimum(Some(0)),
+                            )
+                            .description(Some("Seconds to wait before retrying"))
+                            .build(),
+                    );
+                }
+                components.responses.insert(name.to_string(), RefOr::T(response));
             }
         }
     }
@@ -632,8 +678,37 @@ impl Modify for AlwaysSent {
     }
 }
 
+/// The document a service serves at `/openapi.json`: the committed one when
+/// it has API keys, and without the keys' scheme, requirements and 401
+/// answers when it has none. A keyless service asks for no key, and its
+/// document says so: the interactive docs then show no lock on any route
+/// and no "Authorize" button.
+pub fn served_document(keys_required: bool) -> utoipa::openapi::OpenApi {
+    let mut doc = ApiDoc::openapi();
+    if !keys_required {
+        without_api_keys(&mut doc);
+    }
+    doc
+}
+
+/// Takes the API keys out of `openapi`: the bearer scheme, every
+/// operation's `security`, the 401 answers and their shared component.
+fn without_api_keys(openapi: &mut utoipa::openapi::OpenApi) {
+    for item in openapi.paths.paths.values_mut() {
+        for op in operations(item) {
+            op.security = None;
+            op.responses.responses.remove("401");
+        }
+    }
+    if let Some(components) = openapi.components.as_mut() {
+        components.security_schemes.remove(API_KEY_SCHEME);
+        components.responses.remove("Unauthorized");
+    }
+}
+
 /// The document as pretty JSON with a trailing newline, as committed in
-/// `openapi/openapi.json`.
+/// `openapi/openapi.json`: the one of a service with API keys (a keyless
+/// service serves it without them, [`served_document`]).
 pub fn openapi_json() -> String {
     let mut s = ApiDoc::openapi()
         .to_pretty_json()

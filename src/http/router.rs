@@ -14,7 +14,6 @@ use tower_http::compression::CompressionLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
 use tracing::Level;
-use utoipa::OpenApi;
 use utoipa_swagger_ui::SwaggerUi;
 
 use super::body_timeout::{self, BodyReadTimeout};
@@ -62,6 +61,7 @@ pub fn app(state: AppState) -> Router {
     let max_body = state.max_body_bytes();
     let body_read_timeout = BodyReadTimeout(state.body_read_timeout());
     let cors = cors::layer(state.cors_origins());
+    let document = openapi::served_document(state.api_keys().required());
     metrics::handle();
     let v1 = Router::new()
         .route(
@@ -90,7 +90,7 @@ pub fn app(state: AppState) -> Router {
         .with_state(state);
     Router::new()
         .merge(api)
-        .merge(SwaggerUi::new("/docs").url("/openapi.json", openapi::ApiDoc::openapi()))
+        .merge(SwaggerUi::new("/docs").url("/openapi.json", document))
         .fallback(|| async { ApiError::RouteNotFound })
         .method_not_allowed_fallback(|| async { ApiError::MethodNotAllowed })
         .layer(

@@ -5,8 +5,8 @@ use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
+use crate::http::state::AppState;
 use crate::http::wire::{Health, Readiness, StoreState};
-use crate::http::AppState;
 use crate::jobs::JobStatus;
 use crate::observability::metrics::{self, Gauges, StoreGauges};
 
