@@ -5,15 +5,16 @@
 //! PostgreSQL is installed.
 //!
 //! When neither is there, the tests that need one pass without running. A
-//! passing test's output is hidden by cargo, so a skip is also recorded,
-//! and the test binary prints the skipped tests at its exit, after cargo's
-//! result line, where whoever ran the suite sees it. (A test cannot report
-//! "skipped" to cargo's harness, and a summary test of its own would run
-//! before the others had finished.)
+//! passing test's output is hidden by cargo, so a skip is written straight
+//! to the process's standard error, which cargo's harness does not capture
+//! (it captures only what the print macros write): whoever runs the suite
+//! sees each skipped test named, beside the harness's own lines. (A test
+//! cannot report "skipped" to cargo's harness, and a summary test of its
+//! own would run before the others had finished.)
 
 use std::io::Write;
 use std::str::FromStr;
-use std::sync::{Mutex, OnceLock};
+use std::sync::OnceLock;
 use std::time::Duration;
 
 /// The variable naming the test server.
@@ -22,9 +23,6 @@ pub const TEST_DATABASE_URL: &str = "BPU_SSP_TEST_DATABASE_URL";
 /// The server tried without the variable: the machine's own, as the
 /// packages of most systems install it (trust authentication on loopback).
 pub const LOCAL_SERVER: &str = "postgres://postgres@127.0.0.1:5432/postgres";
-
-/// The tests skipped so far, for the report at exit.
-static SKIPPED: Mutex<Vec<String>> = Mutex::new(Vec::new());
 
 /// The server, once found: its URL, or why there is none.
 static SERVER: OnceLock<Result<String, String>> = OnceLock::new();
@@ -63,38 +61,10 @@ pub fn server() -> Result<String, String> {
         .clone()
 }
 
-/// Records `test` as skipped, and on the first skip has the report printed
-/// at exit.
+/// Says that `test` was skipped and why, where the user sees it.
 pub fn skipped(test: &str, why: &str) {
-    println!("skipped {test}: {why}");
-    let mut skipped = SKIPPED.lock().unwrap_or_else(|e| e.into_inner());
-    if skipped.is_empty() {
-        extern "C" {
-            fn atexit(callback: extern "C" fn()) -> std::ffi::c_int;
-        }
-        // SAFETY: `atexit` is the C library's, always linked on the
-        // platforms the tests run on; the callback is a plain function
-        // that only takes a lock and writes to stderr.
-        unsafe {
-            atexit(report_skipped);
-        }
-    }
-    skipped.push(test.to_string());
-}
-
-extern "C" fn report_skipped() {
-    let skipped = SKIPPED.lock().unwrap_or_else(|e| e.into_inner());
-    let why = match SERVER.get() {
-        Some(Err(why)) => why.clone(),
-        _ => format!("{TEST_DATABASE_URL} is not set"),
-    };
-    // Straight to stderr: cargo's harness captures only what the print
-    // macros write, and this must be seen.
-    let mut report = format!("skipped {} PostgreSQL tests: {why}:\n", skipped.len());
-    for test in skipped.iter() {
-        report.push_str(&format!("  {test}\n"));
-    }
-    let _ = std::io::stderr().write_all(report.as_bytes());
+    let line = format!("skipped {test} (needs PostgreSQL): {why}\n");
+    let _ = std::io::stderr().lock().write_all(line.as_bytes());
 }
 
 /// A fresh database, dropped on drop.
