@@ -20,27 +20,11 @@
 mod common;
 
 use bpu_ssp_core::crank_angle::{from_motor_speed, from_switch};
-use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
 use bpu_ssp_core::model::PumpingUnit;
 use common::drive::{drive_record, drive_units};
-use common::errors_percent;
 
 fn worst(beam: &[f64], crank: &[f64], displacement: &[f64], unit: &PumpingUnit, seed: u64) -> f64 {
-    let m = Measurements::new(
-        beam.to_vec(),
-        crank.to_vec(),
-        Some(displacement.to_vec()),
-        None,
-        unit.linkage.crank_radius,
-    )
-    .expect("valid measurements");
-    match identify_quietly(&m, &IdentifyConfig::default().with_seed(seed)) {
-        Ok(r) => errors_percent(&r, unit)
-            .iter()
-            .map(|(_, e)| *e)
-            .fold(0.0, f64::max),
-        Err(_) => f64::INFINITY,
-    }
+    common::drive::worst_error(beam, crank, displacement, unit, seed).unwrap_or(f64::INFINITY)
 }
 
 fn main() {

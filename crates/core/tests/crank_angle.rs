@@ -10,7 +10,7 @@
 mod common;
 
 use bpu_ssp_core::crank_angle::{fit_slip_scale, from_motor_speed, from_switch, PowerRecord, RatioSource};
-use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
+use bpu_ssp_core::identify::IdentifyConfig;
 use bpu_ssp_core::model::PumpingUnit;
 use common::drive::drive_record;
 use common::errors_percent;
@@ -20,19 +20,7 @@ use common::errors_percent;
 const SEEDS: std::ops::Range<u64> = 0..10;
 
 fn worst_error(beam: &[f64], crank: &[f64], displacement: &[f64], unit: &PumpingUnit, seed: u64) -> f64 {
-    let m = Measurements::new(
-        beam.to_vec(),
-        crank.to_vec(),
-        Some(displacement.to_vec()),
-        None,
-        unit.linkage.crank_radius,
-    )
-    .expect("valid measurements");
-    let r = identify_quietly(&m, &IdentifyConfig::default().with_seed(seed)).expect("identified");
-    errors_percent(&r, unit)
-        .iter()
-        .map(|(_, e)| *e)
-        .fold(0.0, f64::max)
+    common::drive::worst_error(beam, crank, displacement, unit, seed).expect("identified")
 }
 
 #[test]

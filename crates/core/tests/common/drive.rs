@@ -15,8 +15,9 @@
 //! encoder 0.2 deg, displacement 5 mm, load 200 N, motor speed 0.2 %,
 //! motor power 2 % of its largest, switch jitter 2 ms.
 
-use super::{random_frame, MARK_II};
+use super::{errors_percent, random_frame, MARK_II};
 use bpu_ssp_core::drive::record::{balanced_counterbalance, mean_net_torque_n_m, sized_drive, DriveRecord};
+use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
 use bpu_ssp_core::model::{LeverClass, PumpingUnit};
 use bpu_ssp_core::synthetic::{Noise, Synthetic};
 use bpu_ssp_core::torque::{LoadCurve, LoadModel, TorqueUnit};
@@ -75,4 +76,31 @@ pub fn drive_record(which: usize, seed: u64) -> DriveRecord {
         switch_deg: rng.random_range(0.0..360.0),
         settle_turns: 4.0,
     }
+}
+
+/// The worst relative error (%) of the lengths identified from `crank`
+/// readings with `beam` and `displacement`, `None` when no identification
+/// is made.
+pub fn worst_error(
+    beam: &[f64],
+    crank: &[f64],
+    displacement: &[f64],
+    unit: &PumpingUnit,
+    seed: u64,
+) -> Option<f64> {
+    let m = Measurements::new(
+        beam.to_vec(),
+        crank.to_vec(),
+        Some(displacement.to_vec()),
+        None,
+        unit.linkage.crank_radius,
+    )
+    .ok()?;
+    let r = identify_quietly(&m, &IdentifyConfig::default().with_seed(seed)).ok()?;
+    Some(
+        errors_percent(&r, unit)
+            .iter()
+            .map(|(_, e)| *e)
+            .fold(0.0, f64::max),
+    )
 }
