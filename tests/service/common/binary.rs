@@ -104,6 +104,11 @@ pub fn start_fails(extra: &[OsString]) -> String {
 }
 
 impl Server {
+    /// The child's process id (the soak bench reads its memory in /proc).
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
     /// POSTs `body` and expects a success; returns the JSON.
     pub async fn post(&self, path: &str, body: &Value) -> Value {
         let r = self
