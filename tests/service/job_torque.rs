@@ -306,3 +306,32 @@ async fn a_mark_ii_with_its_sensor_toward_the_well_gets_its_class_iii_torque_fro
     );
     app.stop().await;
 }
+
+/// A simulated well whose highest bump of net torque (by the smoothed
+/// curve) is a corner the quadratic rounds off, below another bump's
+/// estimate: the peak reported is the higher estimate, within its own 95 %
+/// interval, and so is the minimum.
+#[tokio::test]
+async fn the_peak_and_the_minimum_reported_lie_within_their_own_intervals() {
+    let app = spawn_app().await;
+    let body = app
+        .simulate(json!({
+            "ssp": table1(), "samples": 720, "turns": 2,
+            "noise": {"beam_angle_deg": 0.05, "crank_angle_deg": 0.2, "displacement_m": 0.005},
+            "seed": 3, "load": {}
+        }))
+        .await;
+    let id = app.submit_ok(&with_options(body, json!({"seed": 1}))).await;
+    let job = app.wait_finished(&id).await;
+    let torque = &job["result"]["torque"];
+    for name in ["peak", "minimum"] {
+        let e = &torque[name];
+        let value = f(&e["net_torque_n_m"]);
+        let (lo, hi) = (f(&e["interval_95_n_m"][0]), f(&e["interval_95_n_m"][1]));
+        assert!(
+            lo <= value && value <= hi,
+            "{name}: {value} outside [{lo}, {hi}]: {e}"
+        );
+    }
+    app.stop().await;
+}

@@ -837,19 +837,37 @@ impl<'a> CardExtremes<'a> {
         let sign = kind.sign();
         let index = self.extreme_sample(sign);
         let tops = self.tops(sign, index);
+        let first = self.bump(tops[0], sign);
+        let reach = sign * first.bump.net_torque_n_m - Z_95 * first.bump.std_error_n_m;
+        let mut candidates: Vec<Measured> = std::iter::once(first)
+            .chain(
+                tops[1..]
+                    .iter()
+                    .map(|i| self.bump(*i, sign))
+                    .filter(|m| sign * m.bump.net_torque_n_m + Z_95 * m.bump.std_error_n_m >= reach)
+                    .take(MAX_COMPETITORS),
+            )
+            .collect();
+        // The bumps are ranked by the smoothed curve, the estimate is each
+        // one's quadratic: where the curve's highest bump is a corner that
+        // its quadratic rounds off, another bump's estimate can be higher,
+        // and the extreme is that one (the first of the highest), so that
+        // the estimate lies within the interval of the largest.
+        let lead = (1..candidates.len()).fold(0, |best, i| {
+            let v = |k: usize| sign * candidates[k].bump.net_torque_n_m;
+            if v(i) > v(best) {
+                i
+            } else {
+                best
+            }
+        });
         let Measured {
             bump: top,
             parts,
             fitted,
             misfit,
-        } = self.bump(tops[0], sign);
-        let reach = sign * top.net_torque_n_m - Z_95 * top.std_error_n_m;
-        let competitors: Vec<Bump> = tops[1..]
-            .iter()
-            .map(|i| self.bump(*i, sign).bump)
-            .filter(|b| sign * b.net_torque_n_m + Z_95 * b.std_error_n_m >= reach)
-            .take(MAX_COMPETITORS)
-            .collect();
+        } = candidates.remove(lead);
+        let competitors: Vec<Bump> = candidates.into_iter().map(|m| m.bump).collect();
         // Simultaneous intervals over the K candidates: each holds with
         // probability (0.975)^(1/K) on either side, so all hold on both
         // sides with at least 95 %, and then the true extreme lies between
