@@ -174,20 +174,6 @@ fn dir_bytes(dir: &Path) -> u64 {
         .unwrap_or(0)
 }
 
-/// VmRSS and VmHWM of a process (MiB).
-fn memory(pid: u32) -> (f64, f64) {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("a Linux /proc");
-    let kib = |key: &str| {
-        status
-            .lines()
-            .find(|l| l.starts_with(key))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    };
-    (kib("VmRSS:") / 1024.0, kib("VmHWM:") / 1024.0)
-}
-
 /// The jobs the store holds, from the `bpu_ssp_jobs` gauges of /metrics.
 async fn stored_jobs(server: &Server) -> f64 {
     let text = server.get("/metrics").await.text().await.unwrap_or_default();
@@ -198,7 +184,7 @@ async fn stored_jobs(server: &Server) -> f64 {
 }
 
 async fn checkpoint(server: &Server, store: &Store, counters: &Counters, started: Instant) -> Checkpoint {
-    let (rss_mib, hwm_mib) = memory(server.pid());
+    let (rss_mib, hwm_mib) = common::binary::memory(server.pid());
     let stored = stored_jobs(server).await;
     let (store_mib, detail) = store.size().await;
     let c = Checkpoint {

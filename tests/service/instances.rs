@@ -14,7 +14,7 @@ use crate::common::binary::{args, computed, free_port, start, start_fails, Serve
 use crate::common::pg::TestDatabase;
 use crate::common::proxy::in_front_of;
 
-async fn instance(url: &str, lease: &str) -> Server {
+pub(crate) async fn instance(url: &str, lease: &str) -> Server {
     start(&args([
         "--database-url",
         url,

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 
-use crate::common::binary::{args, start, Server};
+use crate::common::binary::Server;
 use crate::common::pg::TestDatabase;
 use crate::common::proxy::in_front_of;
 
@@ -31,17 +31,7 @@ const AFTER: Duration = Duration::from_secs(8);
 const RECOVERY: Duration = Duration::from_secs(5);
 
 async fn instance(url: &str) -> Server {
-    start(&args([
-        "--database-url",
-        url,
-        "--workers",
-        "1",
-        "--lease",
-        "3s",
-        "--queue-capacity",
-        "500",
-    ]))
-    .await
+    crate::instances::instance(url, "3s").await
 }
 
 /// One submission as its client saw it.

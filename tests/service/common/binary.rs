@@ -203,3 +203,17 @@ pub fn computed(job: &Value) -> Value {
     r.as_object_mut().expect("a result").remove("elapsed_ms");
     json!({ "options": job["options"], "result": r })
 }
+
+/// VmRSS and VmHWM of a process (MiB).
+pub fn memory(pid: u32) -> (f64, f64) {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("a Linux /proc");
+    let kib = |key: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(key))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    (kib("VmRSS:") / 1024.0, kib("VmHWM:") / 1024.0)
+}
