@@ -9,7 +9,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use bpu_ssp_core::crank_angle::{fit_slip_scale, PowerRecord};
+use bpu_ssp_core::crank_angle::fit_slip_scale;
 use bpu_ssp_core::identify::IdentifyConfig;
 use common::drive::{drive_record, drive_units};
 use common::errors_percent;
@@ -26,16 +26,7 @@ fn main() {
         let d = r.generate().expect("a record");
         let mut nameplate = d.drive.motor;
         nameplate.rated_rpm = nameplate.synchronous_rpm * (1.0 - factor * nameplate.rated_slip());
-        let c = &d.cycle;
-        let record = PowerRecord {
-            time_s: &d.time_s,
-            motor_power_w: &d.motor_power_w,
-            beam_angle_deg: &c.beam_angle_deg,
-            displacement_m: Some(&c.displacement_m),
-            switch_times_s: Some(&d.switch_times_s),
-            crank_radius_m: r.synthetic.unit.linkage.crank_radius,
-            nameplate,
-        };
+        let record = common::drive::power_record(&r, &d, nameplate);
         let config = IdentifyConfig::default().with_seed(seed);
         let worst = |id: &bpu_ssp_core::identify::Identification| {
             errors_percent(id, &r.synthetic.unit)

@@ -9,7 +9,7 @@
 
 mod common;
 
-use bpu_ssp_core::crank_angle::{fit_slip_scale, from_motor_speed, from_switch, PowerRecord, RatioSource};
+use bpu_ssp_core::crank_angle::{fit_slip_scale, from_motor_speed, from_switch, RatioSource};
 use bpu_ssp_core::identify::IdentifyConfig;
 use bpu_ssp_core::model::PumpingUnit;
 use common::drive::drive_record;
@@ -240,16 +240,7 @@ fn the_slip_scale_fitted_to_the_beam_angle_undoes_a_nameplate_slip_a_fifth_high(
         let d = r.generate().unwrap();
         let mut nameplate = d.drive.motor;
         nameplate.rated_rpm = nameplate.synchronous_rpm * (1.0 - 1.2 * nameplate.rated_slip());
-        let c = &d.cycle;
-        let record = PowerRecord {
-            time_s: &d.time_s,
-            motor_power_w: &d.motor_power_w,
-            beam_angle_deg: &c.beam_angle_deg,
-            displacement_m: Some(&c.displacement_m),
-            switch_times_s: Some(&d.switch_times_s),
-            crank_radius_m: r.synthetic.unit.linkage.crank_radius,
-            nameplate,
-        };
+        let record = common::drive::power_record(&r, &d, nameplate);
         let fit = fit_slip_scale(&record, &IdentifyConfig::default().with_seed(seed)).unwrap();
         let e = errors_percent(&fit.identification, &r.synthetic.unit)
             .iter()

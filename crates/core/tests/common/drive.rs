@@ -16,7 +16,11 @@
 //! motor power 2 % of its largest, switch jitter 2 ms.
 
 use super::{errors_percent, random_frame, MARK_II};
-use bpu_ssp_core::drive::record::{balanced_counterbalance, mean_net_torque_n_m, sized_drive, DriveRecord};
+use bpu_ssp_core::crank_angle::PowerRecord;
+use bpu_ssp_core::drive::record::{
+    balanced_counterbalance, mean_net_torque_n_m, sized_drive, DriveCycle, DriveRecord,
+};
+use bpu_ssp_core::drive::InductionMotor;
 use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
 use bpu_ssp_core::model::{LeverClass, PumpingUnit};
 use bpu_ssp_core::synthetic::{Noise, Synthetic};
@@ -103,4 +107,18 @@ pub fn worst_error(
             .map(|(_, e)| *e)
             .fold(0.0, f64::max),
     )
+}
+
+/// The motor-power channels of `d` (a record of `r`) with the switch and
+/// the displacement, read through `nameplate`.
+pub fn power_record<'a>(r: &DriveRecord, d: &'a DriveCycle, nameplate: InductionMotor) -> PowerRecord<'a> {
+    PowerRecord {
+        time_s: &d.time_s,
+        motor_power_w: &d.motor_power_w,
+        beam_angle_deg: &d.cycle.beam_angle_deg,
+        displacement_m: Some(&d.cycle.displacement_m),
+        switch_times_s: Some(&d.switch_times_s),
+        crank_radius_m: r.synthetic.unit.linkage.crank_radius,
+        nameplate,
+    }
 }
