@@ -597,6 +597,31 @@ impl JobInput {
         }
     }
 
+    /// The counterbalance's offset the `load` method takes (deg, API Spec
+    /// 11E's): the unit data's, else 0 for a unit whose designation is a
+    /// conventional crank-balanced one (type C carries its weights in line
+    /// with the crank pin; a phased crank is a Reverse Mark or a Mark II,
+    /// [`bpu_ssp_core::model::UnitType`]), else none (estimated). The
+    /// declared offset pins the Table 1 unit's lengths where the estimated
+    /// one leaves them 2 % to 3 % wide (docs/crank-angle.md).
+    pub fn load_counterbalance_offset_deg(&self) -> Option<f64> {
+        let data = self.torque.as_ref().map(|t| t.data())?;
+        data.counterbalance.map(|c| c.offset_deg()).or_else(|| {
+            data.designation
+                .filter(|d| d.unit_type() == bpu_ssp_core::model::UnitType::Conventional)
+                .map(|_| 0.0)
+        })
+    }
+
+    /// Whether the `load` method's offset is the designation's 0 rather
+    /// than a declared one ([`JobInput::load_counterbalance_offset_deg`]).
+    pub fn load_offset_from_designation(&self) -> bool {
+        self.torque
+            .as_ref()
+            .is_some_and(|t| t.data().counterbalance.is_none())
+            && self.load_counterbalance_offset_deg().is_some()
+    }
+
     /// Runs `f` on the core's view of the channels a crank angle is found
     /// from ([`CrankInput::with_channels`]), with the record's beam angle,
     /// displacement, crank radius, load and the unit data's counterbalance
@@ -613,7 +638,7 @@ impl JobInput {
         Some(crank.with_channels(m.beam_angle_deg(), |c| {
             f(&CrankChannels {
                 polished_rod_load_n: load,
-                counterbalance_offset_deg: data.and_then(|d| d.counterbalance).map(|c| c.offset_deg()),
+                counterbalance_offset_deg: self.load_counterbalance_offset_deg(),
                 structural_unbalance_n: data.and_then(|d| d.structural_unbalance_n).unwrap_or(0.0),
                 displacement_m: m.displacement_m(),
                 crank_radius_m: m.crank_radius_m(),

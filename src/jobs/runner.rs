@@ -858,6 +858,13 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
         Method::Time => None,
         _ => crank_reading::relative_half_widths(id),
     };
+    if found.method == Method::Load && input.load_offset_from_designation() {
+        id.warnings.push(
+            "The load method took the counterbalance's offset as 0 deg, a conventional unit's by its \
+             api_designation: declare counterbalance.offset_deg if its cranks are phased."
+                .to_string(),
+        );
+    }
     if let Some(why) = &found.load_failure {
         id.warnings.push(format!(
             "The load method's joint fit of the lengths and the crank's speed failed ({why}): the crank \
@@ -933,9 +940,9 @@ fn pin_findings(id: &mut Identification, found: &Found) {
         let reason = format!(
             "Without a crank sensor the verdict is at most questionable: the lengths' 95 % intervals from the \
              polished-rod load are within {pin:.1} % of them, but a good verdict from the load needs its 99 % \
-             intervals within {pin:.1} % and a lever other than Class III, because the joint fit's errors have \
-             heavier tails than its covariance says (simulated records were good by the 95 % intervals alone \
-             and 1.6 % to 3.4 % off).",
+             intervals within {pin:.1} % and a lever other than Class III: near the limit a 95 % interval leaves \
+             one length in twenty beyond it (a simulated record good by the 95 % intervals alone was 1.96 % \
+             off), and Class III intervals from the load hold the truth less often than they say.",
             pin = 100.0 * crank_reading::PIN_FRACTION,
         );
         let before = id.quality.reasons.len();

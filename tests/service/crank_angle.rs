@@ -474,6 +474,40 @@ async fn a_load_and_switch_record_of_the_table_1_unit_finds_its_crank_angle_by_t
 }
 
 #[tokio::test]
+async fn a_conventional_designation_gives_the_load_method_a_counterbalance_offset_of_zero_and_says_so() {
+    // API Spec 11E's type C carries its counterweights in line with the
+    // crank pin: a record naming it fits as one declaring the offset 0.
+    let app = spawn_app().await;
+    let (unit, d, (moment, _)) = drive_record_and_counterbalance(false, 40_006);
+    let mut named = body(&unit, &d, LOAD_AND_SWITCH, 6);
+    // The motor's power without its nameplate: the torque's counterbalance
+    // from it, the crank angle still from the load.
+    named["cycle"]["motor_power_w"] = json!(d.motor_power_w);
+    named["api_designation"] = json!("C-320D-256-120");
+    let mut declared = named.clone();
+    declared["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": 0.0});
+    let mut phased = named.clone();
+    phased["api_designation"] = json!("M-912D-365-168");
+    let jobs = run_all(&app, &[named, declared, phased]).await;
+    let [n, dec, ph] = [0, 1, 2].map(|i| &jobs[i]["result"]);
+    for r in [n, dec, ph] {
+        assert_eq!(r["crank_angle_source"], "load", "{r}");
+    }
+    assert_eq!(n["ssp"], dec["ssp"], "{n}\n{dec}");
+    assert_eq!(
+        n["crank_angle"]["length_half_width_pct"],
+        dec["crank_angle"]["length_half_width_pct"]
+    );
+    let says = ["counterbalance's offset as 0 deg", "api_designation"];
+    assert!(warned(n, &says), "{n}");
+    assert!(!warned(dec, &says), "{dec}");
+    // A Mark II's offset is its own, so the load method estimates it.
+    assert!(!warned(ph, &says), "{ph}");
+    assert_ne!(ph["ssp"], n["ssp"]);
+    app.stop().await;
+}
+
+#[tokio::test]
 async fn a_load_record_pinned_by_its_95_percent_intervals_but_not_its_99_percent_ones_is_questionable_and_says_why(
 ) {
     let app = spawn_app().await;

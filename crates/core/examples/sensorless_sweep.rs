@@ -15,7 +15,11 @@
 //! `--diagnose SEED` prints one record's load fit and the profile cost
 //! from it to the true lengths, then a free fit from the truth's profile;
 //! `--quasi-static` simulates J = 500 kg m^2 and a drive efficiency of 1,
-//! and fits without the lag and with one slope).
+//! and fits without the lag and with one slope; `--noiseless` leaves the
+//! record's noise out (beam angle 1e-4 deg, switch 10 us), so what is left
+//! of an error is the model's; with `--diagnose`, the fit's model is also
+//! run at the simulated truth's drive coefficients, lengths held, and its
+//! speed and path compared with the simulated ones).
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -90,6 +94,7 @@ fn main() {
     let skip_time = args.iter().any(|a| a == "--no-time");
     let skip_load = args.iter().any(|a| a == "--no-load");
     let quasi_static = args.iter().any(|a| a == "--quasi-static");
+    let noiseless = args.iter().any(|a| a == "--noiseless");
     if args.iter().any(|a| a == "--job") {
         // One job of 511 samples (one turn) with the load and the switch,
         // for instruction counts under callgrind.
@@ -122,7 +127,7 @@ fn main() {
         .position(|a| a == "--diagnose")
         .and_then(|i| args.get(i + 1)?.parse::<u64>().ok())
     {
-        diagnose(seed, no_walk);
+        diagnose(seed, no_walk, offset_known, noiseless);
         return;
     }
     let mut load = [Tally::default(), Tally::default()];
@@ -145,6 +150,9 @@ fn main() {
             continue;
         }
         let mut r = drive_record(which, 40_000 + seed);
+        if noiseless {
+            make_noiseless(&mut r);
+        }
         if quasi_static {
             r.drive.inertia_kg_m2 = 500.0;
             r.drive.efficiency = 1.0;
@@ -256,6 +264,15 @@ fn main() {
     }
 }
 
+/// Leaves (almost all) the noise out of record `r`: what the fit then
+/// misses is the model's.
+fn make_noiseless(r: &mut bpu_ssp_core::drive::record::DriveRecord) {
+    r.synthetic.noise.beam_angle_deg = 1e-4;
+    r.synthetic.noise.displacement_m = 1e-5;
+    r.load.load_noise_n = 0.0;
+    r.switch_jitter_s = 1e-5;
+}
+
 /// The joint problem with some parameters held.
 struct Held<'a> {
     joint: &'a bpu_ssp_core::sensorless::fit::Joint,
@@ -340,10 +357,13 @@ fn d_per_sample(joint: &bpu_ssp_core::sensorless::fit::Joint, x: &[f64]) -> Vec<
         .collect()
 }
 
-fn diagnose(seed: u64, no_walk: bool) {
+fn diagnose(seed: u64, no_walk: bool, offset_known: bool, noiseless: bool) {
     use bpu_ssp_core::optimize::lm::LeastSquares;
     let which = (seed % 2) as usize;
-    let r = drive_record(which, 40_000 + seed);
+    let mut r = drive_record(which, 40_000 + seed);
+    if noiseless {
+        make_noiseless(&mut r);
+    }
     let d = r.generate().expect("a record");
     let rec = Record {
         time_s: &d.time_s,
@@ -355,6 +375,7 @@ fn diagnose(seed: u64, no_walk: bool) {
     };
     let truth = r.synthetic.unit.linkage.to_vector();
     let settings = LoadSettings {
+        counterbalance_offset_deg: offset_known.then_some(if which == 0 { 0.0 } else { 180.0 }),
         valley_walks: if no_walk {
             0
         } else {
@@ -386,6 +407,84 @@ fn diagnose(seed: u64, no_walk: bool) {
         );
     }
     println!("  drive {:?}", &x[5..]);
+    {
+        // The truth's parameter vector, in the declared model.
+        let dr = &r.drive;
+        let rpm = std::f64::consts::TAU / 60.0;
+        let k = dr.efficiency * dr.ratio * dr.ratio * dr.motor.rated_torque_n_m()
+            / (dr.motor.rated_slip() * dr.motor.synchronous_rpm * rpm);
+        let w0 = dr.synchronous_crank_speed();
+        let tau_d = dr.time_constant_s() / dr.efficiency.powi(2);
+        let m = r.load.counterbalance.max_moment_n_m();
+        let c1 = r.synthetic.unit.front_arm * f.drive.reference_load_n / (k * w0);
+        let phase = d.cycle.true_crank_angle_deg[0].to_radians();
+        let mut best = None::<(f64, Vec<f64>)>;
+        for s1 in [-1.0, 1.0] {
+            for ph in [
+                phase,
+                phase + std::f64::consts::TAU,
+                phase - std::f64::consts::TAU,
+            ] {
+                let mut xt = x.clone();
+                xt[..4].copy_from_slice(&truth[1..5]);
+                xt[4] = ph;
+                xt[5] = w0;
+                xt[6] = s1 * c1;
+                xt[7] = m / (k * w0);
+                xt[8] = tau_d;
+                let c0 = j.cost(&xt);
+                if let Some((pc, px)) = profile(
+                    j,
+                    &xt,
+                    &[0, 1, 2, 3, 5, 8],
+                    &[truth[1], truth[2], truth[3], truth[4], w0, tau_d],
+                ) {
+                    println!("  truth s1 {s1} phase {ph:.3}: cost {c0:?}, profile (lengths, w0, tau held) {pc:.3}, free {:?}", &px[4..]);
+                    if best.as_ref().is_none_or(|b| pc < b.0) {
+                        best = Some((pc, px));
+                    }
+                }
+            }
+        }
+        if let Some((_, px)) = &best {
+            let tr = j.trajectory(px).unwrap();
+            let n = tr.speed.len();
+            let mut worst_w = 0.0f64;
+            let mut worst_p = 0.0f64;
+            let p0 = d.cycle.true_crank_angle_deg[0].to_radians();
+            let mut unwrapped = p0;
+            let mut prev = p0;
+            for i in 0..n {
+                let pt = d.cycle.true_crank_angle_deg[i].to_radians();
+                let mut dp = pt - prev;
+                while dp > std::f64::consts::PI {
+                    dp -= std::f64::consts::TAU;
+                }
+                while dp < -std::f64::consts::PI {
+                    dp += std::f64::consts::TAU;
+                }
+                unwrapped += dp;
+                prev = pt;
+                worst_w = worst_w.max((tr.speed[i] / d.crank_speed_rad_s[i] - 1.0).abs());
+                worst_p = worst_p.max((tr.phi[i] - unwrapped - (px[4] - p0)).abs());
+                if i % 64 == 0 {
+                    println!(
+                        "    i {i} w model/true {:.5} dphi {:.5} deg",
+                        tr.speed[i] / d.crank_speed_rad_s[i],
+                        (tr.phi[i] - unwrapped).to_degrees()
+                    );
+                }
+            }
+            println!(
+                "  model at profiled truth: worst speed ratio {worst_w:.2e}, worst phase drift {:.4} deg",
+                worst_p.to_degrees()
+            );
+        }
+        println!(
+            "  truth x: w0 {w0:.5} c1 {c1:.4} c {:.4} tau {tau_d:.4}",
+            m / (k * w0)
+        );
+    }
     // The path from the fit to the truth, the rest re-optimised.
     let mut prev = x.clone();
     let steps: usize = std::env::var("STEPS")
@@ -406,7 +505,7 @@ fn diagnose(seed: u64, no_walk: bool) {
                     .count();
                 let pos = d1.iter().filter(|v| **v > 0.0).count();
                 if s % (steps / 8).max(1) == 0 {
-                    println!("  t {t:.3}: profile cost {pc:.3} (+{:.3}), 2 dcost {:.2}, d>0 on {pos}, flips from previous {flips}, tau {:.4}", pc - c, 2.0 * (pc - c), px[px.len() - 2]);
+                    println!("  t {t:.3}: profile cost {pc:.3} (+{:.3}), 2 dcost {:.2}, d>0 on {pos}, flips from previous {flips}, tau {:.4} (with a switch)", pc - c, 2.0 * (pc - c), px[px.len() - 3]);
                 }
                 prev = px;
             }

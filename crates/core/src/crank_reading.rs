@@ -295,17 +295,15 @@ pub const GOOD_Z: f64 = 2.576;
 /// intervals); else only when every length is [`pinned`] by its 95 %
 /// half-width from the covariance that carries the crank reading's
 /// uncertainty ([`Found::length_half_width`]). The `load` method needs
-/// more, because its joint fit's intervals have heavier tails than their
-/// covariance says (a flat valley along which the counterbalance's term
-/// trades with the lengths, where the Fisher information's quadratic
-/// picture understates the spread): its 99 % intervals ([`GOOD_Z`]) must
-/// be within [`PIN_FRACTION`], and its lever not Class III, whose fits stop
-/// in wrong basins with pinned-looking intervals (L and H 28 % to 43 %
-/// off at 95 % half-widths of at most 1.10 %, with the offset declared). On the 240
-/// drive-simulated records of `examples/load_verdicts.rs`, the 95 % rule
-/// alone made 16 Table 1 records good with the offset fitted, 3 of them
-/// 1.57 % to 3.4 % off (2.4 to 6.7 standard errors), and 73 good with it
-/// declared, 1 of them 1.9 % off (docs/crank-angle.md, "In the service").
+/// more: its 99 % intervals ([`GOOD_Z`]) within [`PIN_FRACTION`], since
+/// its half-widths often sit near 1.5 % where a 95 % interval leaves one
+/// length in twenty beyond it, and its lever not Class III, whose
+/// intervals hold the truth less often than they say (89 % of 512 pairs
+/// with the offset declared). On the 240 drive-simulated records of
+/// `examples/load_verdicts.rs` with the offset declared, the 95 % rule
+/// alone made 73 Table 1 records good, one of them 1.96 % off (2.6
+/// standard errors); this rule makes 57 good and none off
+/// (docs/crank-angle.md, "In the service").
 pub fn may_be_good(found: &Found, id: &Identification) -> bool {
     let Some(h) = found.length_half_width else {
         return false;

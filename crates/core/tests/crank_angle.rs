@@ -269,7 +269,7 @@ mod sensorless {
     use bpu_ssp_core::identify::uncertainty::Z_95;
     use bpu_ssp_core::optimize::lm::LeastSquares;
     use bpu_ssp_core::sensorless::crb::{InformationSet, SensorNoise};
-    use bpu_ssp_core::sensorless::load::{from_load, LoadFit, LoadSettings, START_HUMPS};
+    use bpu_ssp_core::sensorless::load::{from_load, LoadFit, LoadSettings};
     use bpu_ssp_core::sensorless::time::{from_time, TimeSettings};
     use bpu_ssp_core::sensorless::{Record, SensorlessError};
 
@@ -424,10 +424,11 @@ mod sensorless {
     }
 
     #[test]
-    fn a_class_iii_record_whose_cost_still_falls_at_the_last_start_is_followed_to_larger_humps() {
-        // Seed 11 of the sweep (speed varying 14.7 %): the cost falls from
-        // each of the five starts to the next, and every one of them ended
-        // 96 % off in a length before the larger humps were tried.
+    fn a_class_iii_record_whose_speed_varies_by_15_percent_ends_within_three_times_its_bound() {
+        // Seed 11 of the sweep (speed varying 14.7 %): every start ended
+        // 96 % off in a length before the first sample's lag off the slip
+        // line was a parameter and the larger humps were tried; now the
+        // walk along the valley takes it there from the fifth start.
         let r = drive_record(1, 40_011);
         let d = r.generate().unwrap();
         let fit = from_load(
@@ -447,11 +448,6 @@ mod sensorless {
             e.map(|x| 100.0 * x),
             b.relative.map(|x| 100.0 * x)
         );
-        assert!(
-            fit.starts_tried > START_HUMPS.len(),
-            "{} starts",
-            fit.starts_tried
-        );
         for (j, (e, bound)) in e.iter().zip(&b.relative).enumerate() {
             assert!(
                 e.abs() < 3.0 * bound,
@@ -464,10 +460,11 @@ mod sensorless {
 
     #[test]
     fn a_class_iii_fit_stopped_short_along_the_valley_is_walked_to_the_lower_minimum_near_the_truth() {
-        // Seeds 23 and 35 of the sweep: every start stops along one valley,
-        // 74 % and 21 % off in L, at a cost 31 and 21 above a minimum
+        // Seeds 11 and 35 of the sweep (`examples/sensorless_sweep.rs
+        // --class-iii --no-walk`): every start stops along one valley, 88 %
+        // and 23 % off in a length, at a cost 89 and 15 above a minimum
         // within 1.5 % of every length.
-        for seed in [23u64, 35] {
+        for seed in [11u64, 35] {
             let r = drive_record(1, 40_000 + seed);
             let d = r.generate().unwrap();
             let rec = record(&d, r.synthetic.unit.linkage.crank_radius);

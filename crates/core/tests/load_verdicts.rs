@@ -24,21 +24,16 @@ fn record(seed: u64) -> SweepRecord {
 
 #[test]
 fn a_load_record_whose_95_percent_intervals_are_within_1_5_percent_but_whose_lengths_are_off_is_not_good() {
-    // Table 1 records of the sweep whose 95 % half-widths are all within
-    // 1.5 %, and whose lengths are 1.57 % to 3.4 % off (2.4 to 6.7 standard
-    // errors): three with the counterbalance's offset fitted, one with it
-    // declared.
-    for (seed, offset_declared) in [(40_124, false), (40_138, false), (40_210, false), (40_248, true)] {
-        let o = run_load(&record(seed), offset_declared).expect("a load job");
-        let h = o.half_width.expect("half-widths");
-        assert!(crank_reading::pinned(&h), "record {seed}: half-widths {h:?}");
-        assert!(
-            o.wrong(),
-            "record {seed}: errors {:?}, half-widths {h:?}",
-            o.error
-        );
-        assert!(!o.good, "record {seed}: good with errors {:?}", o.error);
-    }
+    // Table 1 record 40,248 of the sweep, the counterbalance's offset
+    // declared: 95 % half-widths up to 1.46 %, L and H 1.91 % and 1.96 %
+    // off (2.6 standard errors), the one such record of the sweep's 240
+    // (`examples/load_verdicts.rs`); its 99 % intervals are not within
+    // 1.5 %, so it is not good.
+    let o = run_load(&record(40_248), true).expect("a load job");
+    let h = o.half_width.expect("half-widths");
+    assert!(crank_reading::pinned(&h), "half-widths {h:?}");
+    assert!(o.wrong(), "errors {:?}, half-widths {h:?}", o.error);
+    assert!(!o.good, "good with errors {:?}", o.error);
 }
 
 #[test]

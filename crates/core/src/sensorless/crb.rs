@@ -13,8 +13,8 @@
 //! |---|---|---|
 //! | crank encoder | beam angle and crank reading, the errors-in-variables weight `sigma_theta^2 + rate^2 sigma_phi^2` | lengths, zero |
 //! | motor speed, motor power + nameplate | beam angle, phi known up to N and the zero | lengths, zero, N |
-//! | load + switch | [`super::load`]'s model, beam angle and firing times | lengths, phase, w0, c1-c3, tau, psi |
-//! | load + time | the same without the switch | lengths, phase, w0, c1-c3, tau |
+//! | load + switch | [`super::load`]'s model, beam angle and firing times | lengths, phase, w0, c1-c3, tau, e1, psi |
+//! | load + time | the same without the switch | lengths, phase, w0, c1-c3, tau, e1 |
 //! | switch only | K free harmonics of speed, beam angle and firing times | lengths, phase, w0, 2K, psi |
 //! | time only | the same without the switch | lengths, phase, w0, 2K |
 //!

@@ -50,9 +50,12 @@ pub enum SpeedModel {
     /// `d = c1 rate(phi) (W - SU) / W_ref + c2 sin phi + c3 cos phi`, `d`
     /// times `generating_slope` where it is positive (the motor
     /// generating), then lagged by the inertia's time constant tau when
-    /// `inertia` holds: 3 or 4 parameters.
+    /// `inertia` holds, the first sample's speed off the slip line by a
+    /// parameter of its own: 2 or 3 parameters, and 2 more with the
+    /// inertia.
     Torque {
-        /// Whether the time constant is a parameter (else 0).
+        /// Whether the time constant and the first sample's lag are
+        /// parameters (else the speed is on the slip line).
         inertia: bool,
         /// The slip line's slope while generating over its slope while
         /// driving: eta^2, eta the drive's efficiency.
@@ -75,7 +78,7 @@ impl SpeedModel {
                 inertia,
                 counterbalance_offset_rad,
                 ..
-            } => 1 + Self::counterbalance_len(*counterbalance_offset_rad) + usize::from(*inertia),
+            } => 1 + Self::counterbalance_len(*counterbalance_offset_rad) + 2 * usize::from(*inertia),
         }
     }
 
@@ -141,7 +144,7 @@ impl Joint {
     /// Index of the first speed parameter (after w0).
     pub const SPEED: usize = 6;
 
-    fn linkage(&self, x: &[f64]) -> Linkage {
+    pub(crate) fn linkage(&self, x: &[f64]) -> Linkage {
         Linkage {
             crank_radius: self.crank_radius,
             link_length: x[0],
@@ -171,9 +174,9 @@ impl Joint {
         let mut speed = Vec::with_capacity(n);
         let mut theta = Vec::with_capacity(n);
         let mut p = phase;
-        // The inertia's filter state: the quasi-static speed at the
-        // previous sample.
-        let mut u_prev = 0.0;
+        // The drive's linear target (the slip line's relative speed
+        // change while driving) at the previous sample.
+        let mut d_prev = 0.0;
         for i in 0..n {
             let b = fm.beam_angle_with_gradient(p);
             let w = match self.speed {
@@ -198,27 +201,30 @@ impl Joint {
                         }
                         Some(tau) => (c[1] * (self.sign * (p - twelve) + tau).sin(), 2),
                     };
-                    let mut d = c[0] * b.rate * load + cb;
-                    if d > 0.0 {
-                        d *= generating_slope;
-                    }
-                    let u = w0 * (1.0 + d);
+                    let d = c[0] * b.rate * load + cb;
                     let tau = if inertia { c[next] } else { 0.0 };
                     if !(0.0..=MAX_TIME_CONSTANT_S).contains(&tau) {
                         return None;
                     }
-                    let w = if i == 0 || tau == 0.0 {
-                        u
+                    // On the slip line: slope eta^2 while generating.
+                    let on_line = if d > 0.0 { d * generating_slope } else { d };
+                    let e = if i == 0 {
+                        // The first sample's speed lags the slip line by
+                        // a parameter of its own: a unit whose time
+                        // constant is a few percent of the stroke is up
+                        // to 4 % off it there, and starting on the line
+                        // shifts the whole record's phase by that
+                        // transient (0.5 deg on the drive-simulated
+                        // record 40,084, biasing its lengths by 5 %).
+                        on_line + if inertia { c[next + 1] } else { 0.0 }
+                    } else if tau == 0.0 {
+                        on_line
                     } else {
-                        // J dw/dt = slope (u - w): the exact response to
-                        // u linear between the samples.
                         let dt = self.time_s[i] - self.time_s[i - 1];
-                        let a = (-dt / tau).exp();
-                        let w_prev = speed[i - 1];
-                        a * w_prev + (1.0 - a) * u_prev + (1.0 - tau / dt * (1.0 - a)) * (u - u_prev)
+                        lagged_step(speed[i - 1] / w0 - 1.0, d_prev, d, dt, tau, generating_slope)
                     };
-                    u_prev = u;
-                    w
+                    d_prev = d;
+                    w0 * (1.0 + e)
                 }
             };
             if !(w > 0.0 && w.is_finite()) {
@@ -371,6 +377,54 @@ impl LeastSquares for Joint {
     }
 }
 
+/// One sample's step of the crank's relative speed `e` (`w = w0 (1 + e)`)
+/// under `J dw/dt = T_d(w) - T_net`: with the drive's torque linear in the
+/// slip, `de/dt = -(k / tau) (e - d / k)`, d the slip line's relative speed
+/// change while driving (linear in time between the samples, `d0` to
+/// `d1` over `dt`), tau the time constant while driving, and `k` 1 while
+/// the motor drives (`e < 0`) but `1 / eta^2` while it generates: the
+/// drive's torque is `eta N T_m` driving and `N T_m / eta` generating
+/// ([`crate::drive::Drive::crank_torque_n_m`]), so both the target and the
+/// time constant change where the speed crosses w0. Each regime's step is
+/// exact; a step that crosses w0 is split there (Newton on the first
+/// regime's solution), so the speed is continuous in the parameters.
+fn lagged_step(e0: f64, d0: f64, d1: f64, dt: f64, tau: f64, generating_slope: f64) -> f64 {
+    // Regime by the sign of e, or of its rate at e = 0.
+    let generating = |e: f64, d: f64| e > 0.0 || (e == 0.0 && d > 0.0);
+    let regime = |gen: bool| {
+        if gen {
+            (generating_slope, tau * generating_slope)
+        } else {
+            (1.0, tau)
+        }
+    };
+    // e(t) from e(0) = a, the target y = g d linear from y0 with slope
+    // sy, time constant T: y(t) - sy T + (a - y0 + sy T) exp(-t / T).
+    let solve = |a: f64, y0: f64, sy: f64, big_t: f64, t: f64| {
+        y0 + sy * t - sy * big_t + (a - y0 + sy * big_t) * (-t / big_t).exp()
+    };
+    let slope = (d1 - d0) / dt;
+    let gen0 = generating(e0, d0);
+    let (g, big_t) = regime(gen0);
+    let e1 = solve(e0, g * d0, g * slope, big_t, dt);
+    if generating(e1, d1) == gen0 || e0 == 0.0 && e1 == 0.0 {
+        return e1;
+    }
+    // The crossing: e's sign changed within the step.
+    let mut t = dt * e0 / (e0 - e1);
+    for _ in 0..4 {
+        let f = solve(e0, g * d0, g * slope, big_t, t);
+        let rate = g * slope - (e0 - g * d0 + g * slope * big_t) / big_t * (-t / big_t).exp();
+        if rate == 0.0 {
+            break;
+        }
+        t = (t - f / rate).clamp(0.0, dt);
+    }
+    let (g2, big_t2) = regime(!gen0);
+    let dc = d0 + slope * t;
+    solve(0.0, g2 * dc, g2 * slope, big_t2, dt - t)
+}
+
 /// The paper's phi (rad) at which the crank points straight up, `pi / 2 -
 /// theta1 - phi0` ([`crate::model::Kinematics::twelve_oclock_crank_angle`]):
 /// the API crank angle is `s (phi - this)`, s the paper's rotation sign.
@@ -430,10 +484,43 @@ mod tests {
             generating_slope: 0.9,
             counterbalance_offset_rad: None,
         });
-        let same = k.trajectory(&table1(&[0.0, 0.0, 0.0, 0.05])).unwrap();
+        let same = k.trajectory(&table1(&[0.0, 0.0, 0.0, 0.05, 0.0])).unwrap();
         assert_eq!(same.phi, tr.phi);
         // The wrong number of parameters is not evaluated.
         assert!(k.trajectory(&table1(&[0.0])).is_none());
+    }
+
+    #[test]
+    fn a_lagged_step_across_the_synchronous_speed_matches_a_fine_integration_of_the_drive() {
+        // de/dt = -(k / tau) (e - d / k), k = 1 driving, 1 / g generating,
+        // d linear in time: integrated by RK4 in 20,000 steps, apart from
+        // the closed forms and the split at the crossing.
+        let (tau, g, dt) = (0.3, 0.9, 0.05);
+        for (e0, d0, d1) in [
+            (-0.02, 0.04, 0.06),
+            (0.03, -0.05, -0.02),
+            (-0.01, -0.02, -0.03),
+            (0.0, 0.01, 0.02),
+        ] {
+            let rate = |t: f64, e: f64| {
+                let d = d0 + (d1 - d0) * t / dt;
+                let k = if e > 0.0 { 1.0 / g } else { 1.0 };
+                -(k / tau) * (e - d / k)
+            };
+            let n = 20_000;
+            let h = dt / n as f64;
+            let mut e = e0;
+            for i in 0..n {
+                let t = i as f64 * h;
+                let k1 = rate(t, e);
+                let k2 = rate(t + 0.5 * h, e + 0.5 * h * k1);
+                let k3 = rate(t + 0.5 * h, e + 0.5 * h * k2);
+                let k4 = rate(t + h, e + h * k3);
+                e += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            }
+            let step = lagged_step(e0, d0, d1, dt, tau, g);
+            assert!((step - e).abs() < 1e-9, "from {e0}: {step} against {e}");
+        }
     }
 
     #[test]

@@ -26,7 +26,9 @@
 //! generates (d > 0) is eta^2 times the one while it drives
 //! ([`super::DEFAULT_GENERATING_SLOPE`]). The rotating inertia J adds
 //! `J dw/dt = slope (w_qs - w)`: a first-order lag of time constant tau,
-//! integrated exactly between samples with w_qs linear there.
+//! integrated exactly between samples with w_qs linear there, its slope
+//! and target those of the regime the speed is in (a step that crosses w0
+//! split where it does).
 //!
 //! # The procedure
 //!
@@ -36,9 +38,13 @@
 //!    tilt sign, rotation, zero), the projected stage ([`Projected`]) and
 //!    the joint fit; until two successive starts agree on a fit of the
 //!    noise ([`AGREEING_COST`], [`NOISE_FIT_RATIO`]). The least cost wins.
-//! 2. The joint fit of `[L, P, H, L_B, phase, w0, c1, c2, c3, tau, psi]`
-//!    by Levenberg-Marquardt ([`super::fit`]) on the beam angles and the
-//!    switch's firing times.
+//! 2. The joint fit of `[L, P, H, L_B, phase, w0, c1, c2, c3, tau, e1,
+//!    psi]` (e1 the first sample's speed off the slip line: the lag's
+//!    state where the record begins) by Levenberg-Marquardt
+//!    ([`super::fit`]) on the beam angles and the switch's firing times.
+//!    With the counterbalance's offset declared, the starts still search
+//!    with it free and the declared model (c2 alone) is fitted from their
+//!    minimum.
 //! 3. From the best start's fit, [`walk_valley`]: steps of 2 standard
 //!    errors either way along the valley of its least-determined length,
 //!    the joint fit again from each, while one lowers the cost. On Class
@@ -251,6 +257,100 @@ pub fn from_load(record: &Record, settings: &LoadSettings) -> Result<LoadFit, Se
         channel: "polished_rod_load_n",
         rule: "is required by the load method".into(),
     })?;
+    // The starts search with the offset free even when it is declared:
+    // with one counterbalance coefficient, fits of Class III records
+    // stopped in basins 8 % to 150 % off (records 40,003, 40,023, 40,037)
+    // that the free offset passes by; its minimum then starts the
+    // declared model's fit.
+    let free = LoadSettings {
+        counterbalance_offset_deg: None,
+        ..settings.clone()
+    };
+    let mut found = search(record, load_n, &free)?;
+    if let Some(tau) = settings.counterbalance_offset_deg {
+        found = declared_from_free(record, load_n, settings, tau.to_radians(), found)?;
+    }
+    let Searched {
+        cost: best_cost,
+        start: s,
+        joint,
+        w_ref,
+        x,
+        starts_tried,
+    } = found;
+    let (x, valley_walks) = walk_valley(
+        &joint,
+        x,
+        best_cost,
+        &settings.identify,
+        record.crank_radius_m,
+        settings.valley_walks,
+    );
+    finish(record, settings, s, joint, w_ref, x, starts_tried, valley_walks)
+}
+
+/// The least-cost fit of the starts ([`START_HUMPS`], [`FURTHER_HUMPS`]).
+struct Searched {
+    cost: f64,
+    start: super::Start,
+    joint: Joint,
+    w_ref: f64,
+    x: Vec<f64>,
+    starts_tried: usize,
+}
+
+/// The fit of the declared offset `tau` (rad) from the free offset's
+/// minimum `free`: the free counterbalance term `c2 sin phi + c3 cos phi`
+/// is `A sin(theta_api + tau_free)`, whose projection on `sin(theta_api +
+/// tau)` starts the one coefficient. Should that fit fail, the starts
+/// search again with the offset declared.
+fn declared_from_free(
+    record: &Record,
+    load_n: &[f64],
+    settings: &LoadSettings,
+    tau: f64,
+    free: Searched,
+) -> Result<Searched, SensorlessError> {
+    let (joint, w_ref) = torque_joint(&free.start.joint, load_n, settings)?;
+    let x0 = declared_start(&free.joint, &free.x, tau);
+    let refined = joint
+        .solve(&x0, MAX_ITERATIONS)
+        .filter(|x| within_search(&settings.identify, record.crank_radius_m, x))
+        .and_then(|x| Some((joint.cost(&x)?, x)));
+    match refined {
+        Some((cost, x)) => Ok(Searched {
+            cost,
+            joint,
+            w_ref,
+            x,
+            ..free
+        }),
+        None => search(record, load_n, settings),
+    }
+}
+
+/// The declared model's parameters from the free model's `x` (see
+/// [`declared_from_free`]): `[.., c1, c2, c3, ..]` becomes `[.., c1, c,
+/// ..]`.
+fn declared_start(free: &Joint, x: &[f64], tau: f64) -> Vec<f64> {
+    let k = Joint::SPEED;
+    let (c2, c3) = (x[k + 1], x[k + 2]);
+    let twelve = super::fit::twelve_oclock(&crate::model::ForwardModel::new(&free.linkage(x)));
+    // theta_api = sign (phi - twelve), so A sin(theta_api + tau_free) is
+    // c2 sin phi + c3 cos phi with these.
+    let tau_free = if free.sign > 0.0 {
+        twelve + c3.atan2(c2)
+    } else {
+        c3.atan2(-c2) - twelve
+    };
+    let mut v = x[..k + 1].to_vec();
+    v.push(c2.hypot(c3) * (tau_free - tau).cos());
+    v.extend_from_slice(&x[k + 3..]);
+    v
+}
+
+/// The starts' search of [`from_load`] under `settings`.
+fn search(record: &Record, load_n: &[f64], settings: &LoadSettings) -> Result<Searched, SensorlessError> {
     // The constant-speed start, then starts whose speed carries the rod's
     // torque humps; the fit of least cost wins.
     let base = super::baseline(record, settings.switch_jitter_s)?;
@@ -314,17 +414,31 @@ pub fn from_load(record: &Record, settings: &LoadSettings) -> Result<LoadFit, Se
             break;
         }
     }
-    let Some((best_cost, s, joint, w_ref, x)) = best else {
+    let Some((cost, start, joint, w_ref, x)) = best else {
         return Err(first_error.unwrap_or(SensorlessError::NoStart));
     };
-    let (x, valley_walks) = walk_valley(
-        &joint,
+    Ok(Searched {
+        cost,
+        start,
+        joint,
+        w_ref,
         x,
-        best_cost,
-        &settings.identify,
-        record.crank_radius_m,
-        settings.valley_walks,
-    );
+        starts_tried,
+    })
+}
+
+/// The fit's summary: the estimate, the drive's coefficients.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    record: &Record,
+    settings: &LoadSettings,
+    s: super::Start,
+    joint: Joint,
+    w_ref: f64,
+    x: Vec<f64>,
+    starts_tried: usize,
+    valley_walks: usize,
+) -> Result<LoadFit, SensorlessError> {
     let est = estimate(&joint, &x, record)?;
     let at = |i: usize| Estimate {
         value: x[i],
@@ -509,7 +623,9 @@ pub fn projected_start(joint: &Joint, x0: &[f64], inertia: bool) -> Option<(Vec<
     x.push(w0);
     x.extend((1..m).map(|k| c[k] / w0));
     if inertia {
+        // The time constant, and the first sample on the slip line.
         x.push(x6[5]);
+        x.push(0.0);
     }
     if let Some(first) = joint.marks.first() {
         let k = joint.time_s.partition_point(|t| t <= first).clamp(1, n - 1) - 1;
