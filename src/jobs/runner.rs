@@ -858,10 +858,19 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
         Method::Time => None,
         _ => crank_reading::relative_half_widths(id),
     };
-    if found.method == Method::Load && input.load_offset_from_designation() {
+    let offset_used = found.load.as_ref().map(|l| l.drive.counterbalance_cos.is_none());
+    if offset_used == Some(true) && input.load_offset_from_designation() {
         id.warnings.push(
             "The load method took the counterbalance's offset as 0 deg, a conventional unit's by its \
              api_designation: declare counterbalance.offset_deg if its cranks are phased."
+                .to_string(),
+        );
+    }
+    if offset_used == Some(false) && input.load_counterbalance_offset_deg().is_some() {
+        id.warnings.push(
+            "The load method estimated the counterbalance's offset rather than take the one given: on a \
+             Class III lever its fits with the offset given hold the truth in their intervals less often \
+             than they say (docs/crank-angle.md)."
                 .to_string(),
         );
     }

@@ -598,6 +598,12 @@ async fn a_mark_ii_load_record_whose_bound_does_not_pin_the_lengths_is_not_good_
         ),
         "{r}"
     );
+    // The offset declared (180 deg) is not taken on a Class III lever,
+    // and the result says so.
+    assert!(
+        warned(r, &["estimated the counterbalance's offset", "Class III"]),
+        "{r}"
+    );
     eprintln!(
         "load, Mark II: errors {:?} %, half-widths {:?} %",
         errors(r, &unit),

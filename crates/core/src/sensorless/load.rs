@@ -132,7 +132,7 @@ pub struct LoadSettings {
     pub inertia: bool,
     /// The counterbalance's offset tau (deg, API Spec 11E's), if known:
     /// 0 for a conventional unit whose cranks are not phased. Estimated
-    /// when absent.
+    /// when absent, and on a Class III lever (see [`from_load`]).
     pub counterbalance_offset_deg: Option<f64>,
     /// The identification of the start.
     pub identify: IdentifyConfig,
@@ -267,7 +267,12 @@ pub fn from_load(record: &Record, settings: &LoadSettings) -> Result<LoadFit, Se
         ..settings.clone()
     };
     let mut found = search(record, load_n, &free)?;
-    if let Some(tau) = settings.counterbalance_offset_deg {
+    // On a Class III lever the declared model's intervals hold the truth
+    // less often than they say (520 of 600 pairs of the sweep's Mark II
+    // records, against 558 with the offset estimated), so its offset
+    // stays estimated there, declared or not.
+    let class_iii = found.start.lever.class == Some(crate::model::LeverClass::III);
+    if let Some(tau) = settings.counterbalance_offset_deg.filter(|_| !class_iii) {
         found = declared_from_free(record, load_n, settings, tau.to_radians(), found)?;
     }
     let Searched {
@@ -445,7 +450,13 @@ fn finish(
         std_error: est.covariance[i][i].sqrt(),
     };
     let k = Joint::SPEED;
-    let free = settings.counterbalance_offset_deg.is_none();
+    let free = matches!(
+        joint.speed,
+        SpeedModel::Torque {
+            counterbalance_offset_rad: None,
+            ..
+        }
+    );
     let drive = DriveCoefficients {
         zero_torque_speed_rad_s: at(5),
         load_coefficient: at(k),
