@@ -800,31 +800,33 @@ pub fn compute(
 /// found by the best method its channels allow, for a record without one
 /// (the measured one as it is otherwise). The `load` method's joint fit
 /// starts from an identification by the job's `config` (its seed and
-/// preset); it cannot be stopped midway, so `observer` is asked before and
-/// after it, and a stop there fails the job as a cancelled identification.
+/// preset); `observer` is asked before each of its starts and walks along
+/// the valley, and a stop there fails the job as a cancelled
+/// identification.
 pub fn crank_angle_stage<'a>(
     input: &'a JobInput,
     config: &IdentifyConfig,
     observer: &mut impl FnMut(&IdentifyProgress) -> ControlFlow<()>,
 ) -> Result<(Cow<'a, Measurements>, Option<Found>), ComputeFailure> {
-    let fits = input.with_crank_channels(crank_reading::method_for) == Some(Method::Load);
-    let mut go_on = || {
-        let start = IdentifyProgress {
-            restart: 0,
-            iteration: 0,
-            best_objective_deg: f64::INFINITY,
-        };
-        match fits && observer(&start).is_break() {
-            true => Err(ComputeFailure::Identify(IdentifyError::Cancelled)),
-            false => Ok(()),
-        }
+    // The `load` method's fit asks the job's observer before each of its
+    // starts and walks (a few milliseconds apart), so a cancel reaches
+    // inside it.
+    let start = IdentifyProgress {
+        restart: 0,
+        iteration: 0,
+        best_objective_deg: f64::INFINITY,
     };
-    go_on()?;
-    let Some(found) = input.with_crank_channels(|c| crank_reading::find_with(c, config)) else {
+    let mut keep_going = || observer(&start).is_continue();
+    let Some(found) = input.with_crank_channels(|c| crank_reading::find_observed(c, config, &mut keep_going))
+    else {
         return Ok((Cow::Borrowed(&input.measurements), None));
     };
-    go_on()?;
-    let (found, reading) = found?;
+    let (found, reading) = match found {
+        Err(CrankAngleError::Identify(IdentifyError::Cancelled)) => {
+            return Err(ComputeFailure::Identify(IdentifyError::Cancelled))
+        }
+        other => other?,
+    };
     let measurements = input
         .measurements
         .clone()

@@ -39,10 +39,10 @@ use crate::crank_angle::{
 use crate::drive::InductionMotor;
 use crate::identify::beam_fit::{fit, BeamData, FitStart};
 use crate::identify::uncertainty::{horizontal_offset_variance, Z_95};
-use crate::identify::{Identification, IdentifyConfig};
+use crate::identify::{Identification, IdentifyConfig, IdentifyError};
 use crate::sensorless::crb::{InformationSet, SensorNoise};
-use crate::sensorless::load::{from_load, DriveCoefficients, LoadSettings};
-use crate::sensorless::Record;
+use crate::sensorless::load::{from_load_observed, DriveCoefficients, LoadSettings};
+use crate::sensorless::{Record, SensorlessError};
 
 /// The fastest motor speed a record may carry (rpm): the fastest
 /// synchronous speed [`InductionMotor::check`] accepts.
@@ -391,9 +391,20 @@ pub fn find(c: &CrankChannels) -> Result<(Found, Vec<f64>), CrankAngleError> {
 /// seed and preset), so that the same request with the same seed finds the
 /// same reading.
 pub fn find_with(c: &CrankChannels, config: &IdentifyConfig) -> Result<(Found, Vec<f64>), CrankAngleError> {
+    find_observed(c, config, &mut || true)
+}
+
+/// [`find_with`], asking `keep_going` within the `load` method's fit
+/// ([`crate::sensorless::load::from_load_observed`]): when it answers
+/// false the search stops with [`IdentifyError::Cancelled`].
+pub fn find_observed(
+    c: &CrankChannels,
+    config: &IdentifyConfig,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<(Found, Vec<f64>), CrankAngleError> {
     let method = method_for(c);
     if method == Method::Load {
-        return find_by_load(c, config);
+        return find_by_load(c, config, keep_going);
     }
     let Some(speed) = motor_speed(c, method)? else {
         return find_by_time(c);
@@ -436,11 +447,15 @@ pub fn find_with(c: &CrankChannels, config: &IdentifyConfig) -> Result<(Found, V
     Ok((found, r))
 }
 
-/// The `load` method ([`from_load`] with its defaults, the offset of the
+/// The `load` method ([`crate::sensorless::load::from_load`] with its defaults, the offset of the
 /// counterbalance and SU the unit data's when declared, the start's
 /// identification by `config`); the time method's reading, with
 /// [`Found::load_failure`] saying why, when its fit fails.
-fn find_by_load(c: &CrankChannels, config: &IdentifyConfig) -> Result<(Found, Vec<f64>), CrankAngleError> {
+fn find_by_load(
+    c: &CrankChannels,
+    config: &IdentifyConfig,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<(Found, Vec<f64>), CrankAngleError> {
     let record = Record {
         time_s: c.time_s,
         beam_angle_deg: c.beam_angle_deg,
@@ -455,8 +470,12 @@ fn find_by_load(c: &CrankChannels, config: &IdentifyConfig) -> Result<(Found, Ve
         identify: config.clone(),
         ..LoadSettings::default()
     };
-    let fit = match from_load(&record, &settings) {
+    let fit = match from_load_observed(&record, &settings, keep_going) {
         Ok(f) => f,
+        // A cancel is not a failed fit: nothing falls back.
+        Err(SensorlessError::Identify(IdentifyError::Cancelled)) => {
+            return Err(IdentifyError::Cancelled.into());
+        }
         Err(e) => {
             let (found, r) = find_by_time(c)?;
             let found = Found {

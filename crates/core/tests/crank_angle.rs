@@ -616,6 +616,35 @@ mod sensorless {
     }
 
     #[test]
+    fn a_load_fit_asks_its_observer_within_the_fit_and_stops_when_told() {
+        use bpu_ssp_core::identify::IdentifyError;
+        use bpu_ssp_core::sensorless::load::from_load_observed;
+        let r = drive_record(0, 40_000);
+        let d = r.generate().unwrap();
+        let rec = record(&d, r.synthetic.unit.linkage.crank_radius);
+        let settings = LoadSettings::default();
+        let mut asked = 0;
+        let whole = from_load_observed(&rec, &settings, &mut || {
+            asked += 1;
+            true
+        })
+        .unwrap();
+        // Asked at each start and walk, and answering on changes nothing.
+        assert!(asked >= 2, "asked {asked} times");
+        assert_eq!(whole, from_load(&rec, &settings).unwrap());
+        let mut calls = 0;
+        let stopped = from_load_observed(&rec, &settings, &mut || {
+            calls += 1;
+            calls < 2
+        });
+        assert!(
+            matches!(stopped, Err(SensorlessError::Identify(IdentifyError::Cancelled))),
+            "{stopped:?}"
+        );
+        assert_eq!(calls, 2, "asked again after it said stop");
+    }
+
+    #[test]
     fn the_load_method_without_a_load_channel_is_a_typed_error() {
         let r = drive_record(0, 40_000);
         let d = r.generate().unwrap();

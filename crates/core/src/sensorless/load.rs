@@ -57,7 +57,7 @@
 
 use super::fit::{Joint, SpeedModel};
 use super::{estimate, start_with_humps, JointEstimate, Record, SensorlessError};
-use crate::identify::{Identification, IdentifyConfig, LeverFinding};
+use crate::identify::{Identification, IdentifyConfig, IdentifyError, LeverFinding};
 use crate::model::Rotation;
 use crate::optimize::lm::{LeastSquares, LevenbergMarquardt, NormalEquations};
 
@@ -253,6 +253,18 @@ pub fn torque_joint(
 /// The `load` method on `record` (see the module's documentation). Needs
 /// the polished-rod load; uses the switch when it fired within the record.
 pub fn from_load(record: &Record, settings: &LoadSettings) -> Result<LoadFit, SensorlessError> {
+    from_load_observed(record, settings, &mut || true)
+}
+
+/// [`from_load`], asking `keep_going` before each start and each walk
+/// along the valley (a few milliseconds apart): when it answers false the
+/// fit stops with [`IdentifyError::Cancelled`], so a job's cancel reaches
+/// inside the fit.
+pub fn from_load_observed(
+    record: &Record,
+    settings: &LoadSettings,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<LoadFit, SensorlessError> {
     let load_n = record.polished_rod_load_n.ok_or(SensorlessError::Channel {
         channel: "polished_rod_load_n",
         rule: "is required by the load method".into(),
@@ -266,14 +278,14 @@ pub fn from_load(record: &Record, settings: &LoadSettings) -> Result<LoadFit, Se
         counterbalance_offset_deg: None,
         ..settings.clone()
     };
-    let mut found = search(record, load_n, &free)?;
+    let mut found = search(record, load_n, &free, keep_going)?;
     // On a Class III lever the declared model's intervals hold the truth
     // less often than they say (520 of 600 pairs of the sweep's Mark II
     // records, against 558 with the offset estimated), so its offset
     // stays estimated there, declared or not.
     let class_iii = found.start.lever.class == Some(crate::model::LeverClass::III);
     if let Some(tau) = settings.counterbalance_offset_deg.filter(|_| !class_iii) {
-        found = declared_from_free(record, load_n, settings, tau.to_radians(), found)?;
+        found = declared_from_free(record, load_n, settings, tau.to_radians(), found, keep_going)?;
     }
     let Searched {
         cost: best_cost,
@@ -283,14 +295,15 @@ pub fn from_load(record: &Record, settings: &LoadSettings) -> Result<LoadFit, Se
         x,
         starts_tried,
     } = found;
-    let (x, valley_walks) = walk_valley(
+    let (x, valley_walks) = walk_valley_observed(
         &joint,
         x,
         best_cost,
         &settings.identify,
         record.crank_radius_m,
         settings.valley_walks,
-    );
+        keep_going,
+    )?;
     finish(record, settings, s, joint, w_ref, x, starts_tried, valley_walks)
 }
 
@@ -315,6 +328,7 @@ fn declared_from_free(
     settings: &LoadSettings,
     tau: f64,
     free: Searched,
+    keep_going: &mut dyn FnMut() -> bool,
 ) -> Result<Searched, SensorlessError> {
     let (joint, w_ref) = torque_joint(&free.start.joint, load_n, settings)?;
     let x0 = declared_start(&free.joint, &free.x, tau);
@@ -330,7 +344,7 @@ fn declared_from_free(
             x,
             ..free
         }),
-        None => search(record, load_n, settings),
+        None => search(record, load_n, settings, keep_going),
     }
 }
 
@@ -355,7 +369,12 @@ fn declared_start(free: &Joint, x: &[f64], tau: f64) -> Vec<f64> {
 }
 
 /// The starts' search of [`from_load`] under `settings`.
-fn search(record: &Record, load_n: &[f64], settings: &LoadSettings) -> Result<Searched, SensorlessError> {
+fn search(
+    record: &Record,
+    load_n: &[f64],
+    settings: &LoadSettings,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<Searched, SensorlessError> {
     // The constant-speed start, then starts whose speed carries the rod's
     // torque humps; the fit of least cost wins.
     let base = super::baseline(record, settings.switch_jitter_s)?;
@@ -370,6 +389,9 @@ fn search(record: &Record, load_n: &[f64], settings: &LoadSettings) -> Result<Se
     for (i, &humps) in START_HUMPS.iter().chain(&FURTHER_HUMPS).enumerate() {
         if i >= START_HUMPS.len() && !improving {
             break;
+        }
+        if !keep_going() {
+            return Err(IdentifyError::Cancelled.into());
         }
         improving = false;
         starts_tried += 1;
@@ -496,14 +518,32 @@ pub const VALLEY_WALKS: usize = 3;
 /// `max_walks` times. Returns the fit and the walks taken.
 pub fn walk_valley(
     joint: &Joint,
+    x: Vec<f64>,
+    cost: f64,
+    config: &IdentifyConfig,
+    r: f64,
+    max_walks: usize,
+) -> (Vec<f64>, usize) {
+    // An observer that always goes on never stops the walk.
+    let from = x.clone();
+    walk_valley_observed(joint, x, cost, config, r, max_walks, &mut || true).unwrap_or((from, 0))
+}
+
+/// [`walk_valley`], asking `keep_going` before each walk.
+fn walk_valley_observed(
+    joint: &Joint,
     mut x: Vec<f64>,
     mut cost: f64,
     config: &IdentifyConfig,
     r: f64,
     max_walks: usize,
-) -> (Vec<f64>, usize) {
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<(Vec<f64>, usize), SensorlessError> {
     let mut walks = 0;
     'walk: while walks < max_walks {
+        if !keep_going() {
+            return Err(IdentifyError::Cancelled.into());
+        }
         let Some((_, jac)) = joint.jacobian(&x) else { break };
         let Some(cov) = super::fit::inverse_spd(&(jac.transpose() * &jac)) else {
             break;
@@ -538,7 +578,7 @@ pub fn walk_valley(
         }
         break;
     }
-    (x, walks)
+    Ok((x, walks))
 }
 
 /// The time constant's index in the joint model's parameters, if it is
