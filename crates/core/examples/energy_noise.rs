@@ -1,0 +1,194 @@
+//! What the noise alone gives the torque analysis' energy identity (the
+//! motor's work through the fitted efficiency against the static net
+//! torque's work and the change of `J w^2 / 2` over the record,
+//! `no_sensor::energy_misfit`), to tell the identity's misses from an
+//! error of the analysis.
+//!
+//! Without a crank sensor (the default): each record of
+//! `no_sensor::sweep_records` is made again without the power meter's
+//! noise, its unit identified once from the motor's speed, and `K` draws
+//! of that noise (2 % of the largest |power|, white, as the simulator
+//! draws it) added back; the torque analysis runs on each draw. Per record
+//! it prints the misfit of the sweep's own record, the rms misfit over the
+//! draws and the share of draws at 0.5 % or over; at the end, how many
+//! records the meter's noise alone is expected to put at 0.5 % or over
+//! (the sum of those shares) against how many the sweep's records put
+//! there.
+//!
+//! With `--measured`: the measured crank angle's records of
+//! `examples/rotary_sweep.rs` (`common::drive::drive_outcome`, the
+//! encoder's angle with 0.2 deg of noise), with the misfit recomputed with
+//! the record's two ends made exact: the encoder's noise at the first and
+//! the last samples taken out of the net torque's work (its trapezoid
+//! rule's end terms), the simulator's crank speeds at the first and last
+//! samples in the kinetic term, and both.
+//!
+//! `cargo run --release -p bpu-ssp-core --example energy_noise -- 300 10`
+//! (records, draws a record; `--quiet` without a line a record);
+//! `cargo run --release -p bpu-ssp-core --example energy_noise -- 120 --measured`.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use bpu_ssp_core::crank_reading::Method;
+use bpu_ssp_core::torque::{analyse, crank_motion, Card, CounterbalanceSource, MotorPower, TorqueInput};
+use common::drive::drive_record;
+use common::no_sensor::{energy_misfit, run, sweep_records, tilt_of, torque, SweepRecord};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let numbers: Vec<usize> = args.iter().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let n = numbers.first().copied().unwrap_or(300);
+    let quiet = args.iter().any(|a| a == "--quiet");
+    if args.iter().any(|a| a == "--measured") {
+        measured(n);
+    } else {
+        without_sensor(n, numbers.get(1).copied().unwrap_or(10), quiet);
+    }
+}
+
+fn without_sensor(n: usize, draws: usize, quiet: bool) {
+    let (mut expected, mut observed, mut records) = (0.0, 0, 0);
+    for r in sweep_records(n) {
+        let (seed, which) = (r.seed, r.which);
+        let Some(own) = run(&r, Method::MotorSpeed)
+            .and_then(|o| torque(&r.cycle, &o))
+            .and_then(|a| energy_misfit(&r.cycle, &a))
+        else {
+            continue;
+        };
+        let mut rec = drive_record(which, seed);
+        rec.synthetic.tilt = tilt_of(seed);
+        let fraction = rec.load.power_noise_fraction;
+        rec.load.power_noise_fraction = 0.0;
+        let Ok(cycle) = rec.generate() else { continue };
+        let clean = SweepRecord { seed, which, cycle };
+        let Some(o) = run(&clean, Method::MotorSpeed) else {
+            continue;
+        };
+        let power = clean.cycle.motor_power_w.clone();
+        let largest = power.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+        let noise = Normal::new(0.0, fraction * largest).expect("a finite standard deviation");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x00e0_e0e0);
+        let misfits: Vec<f64> = (0..draws)
+            .filter_map(|_| {
+                let mut d = clean.cycle.clone();
+                d.motor_power_w = power.iter().map(|p| p + noise.sample(&mut rng)).collect();
+                torque(&d, &o).and_then(|a| energy_misfit(&d, &a))
+            })
+            .collect();
+        if misfits.is_empty() {
+            continue;
+        }
+        let rms = (misfits.iter().map(|e| e * e).sum::<f64>() / misfits.len() as f64).sqrt();
+        let share = misfits.iter().filter(|e| **e >= 0.005).count() as f64 / misfits.len() as f64;
+        records += 1;
+        expected += share;
+        observed += (own >= 0.005) as usize;
+        if !quiet {
+            println!(
+                "{seed}: the record's misfit {own:.2e}; over {} draws of the power meter's noise rms {rms:.2e}, at 0.5 % or over {:.0} %",
+                misfits.len(),
+                100.0 * share
+            );
+        }
+    }
+    println!(
+        "{records} records, motor speed: at 0.5 % or over {observed}; the power meter's noise alone ({draws} draws a record) puts {expected:.1} there"
+    );
+}
+
+fn measured(n: usize) {
+    let (mut count, mut seed) = (0, 70_000u64);
+    let mut over = [0usize; 4];
+    while count < n {
+        seed += 1;
+        let which = (seed % 2) as usize;
+        let rec = drive_record(which, seed);
+        let Ok(d) = rec.generate() else { continue };
+        if !(0.03..=0.15).contains(&d.speed_variation) {
+            continue;
+        }
+        // The card of `common::drive::drive_outcome_of`: the same noise draws.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, 0.2).expect("a finite standard deviation");
+        let angles: Vec<f64> = d
+            .api_crank_angle_deg
+            .iter()
+            .map(|a| (a + noise.sample(&mut rng)).rem_euclid(360.0))
+            .collect();
+        let Ok(card) = Card::new(d.polished_rod_load_n.clone(), angles, Some(d.time_s.clone())) else {
+            continue;
+        };
+        let Ok(a) = analyse(&TorqueInput {
+            unit: d.torque_unit,
+            designation: None,
+            gearbox_rating_n_m: Some(200_000.0),
+            structure_rating_n: None,
+            card: card.clone(),
+            counterbalance: CounterbalanceSource::MotorPower {
+                power: MotorPower::new(d.motor_power_w.clone(), 0.85).expect("a valid power channel"),
+                fit_unbalance: false,
+                efficiency_declared: false,
+            },
+            geometry_covariance: None,
+            load_noise_n: None,
+            crank_angle_noise_deg: None,
+            articulating_inertia_kg_m2: None,
+            rotary_inertia_kg_m2: None,
+            strokes_per_minute: None,
+            counterweights: None,
+        }) else {
+            continue;
+        };
+        let (Some(fit), Some(rotary), Some(motion)) = (&a.counterbalance.fit, &a.rotary, crank_motion(&card))
+        else {
+            continue;
+        };
+        count += 1;
+        let (eta, j) = (fit.efficiency.efficiency, rotary.inertia_kg_m2);
+        let t = &d.time_s;
+        let motor: f64 = (1..t.len())
+            .map(|i| {
+                let shaft = |p: f64| if p >= 0.0 { p * eta } else { p / eta };
+                0.5 * (shaft(d.motor_power_w[i]) + shaft(d.motor_power_w[i - 1])) * (t[i] - t[i - 1])
+            })
+            .sum();
+        let deg = card.unwrapped_deg();
+        let stat: Vec<f64> = a
+            .samples
+            .iter()
+            .map(|s| s.net_torque_n_m - s.rotary_inertia_torque_n_m.unwrap_or(0.0))
+            .collect();
+        let m = stat.len();
+        let net: f64 = (1..m)
+            .map(|i| 0.5 * (stat[i] + stat[i - 1]) * (deg[i] - deg[i - 1]).to_radians())
+            .sum();
+        // The trapezoid rule's end terms carry the encoder's noise at the
+        // first and last samples, `(T_0 + T_1) / 2 n_0` and `(T_m-2 +
+        // T_m-1) / 2 n_m-1`.
+        let wrap = |x: f64| (x + 540.0).rem_euclid(360.0) - 180.0;
+        let error = |i: usize| wrap(card.crank_angle_deg()[i] - d.api_crank_angle_deg[i]).to_radians();
+        let ends = 0.5 * (stat[m - 1] + stat[m - 2]) * error(m - 1) - 0.5 * (stat[0] + stat[1]) * error(0);
+        let kinetic = |w: &[f64]| 0.5 * j * (w[w.len() - 1].powi(2) - w[0].powi(2));
+        let (smoothed, exact) = (kinetic(&motion.speed_rad_s), kinetic(&d.crank_speed_rad_s));
+        for (k, (work, kin)) in [
+            (net, smoothed),
+            (net - ends, smoothed),
+            (net, exact),
+            (net - ends, exact),
+        ]
+        .iter()
+        .enumerate()
+        {
+            over[k] += ((motor - work - kin).abs() / motor.abs() >= 0.005) as usize;
+        }
+    }
+    println!(
+        "{count} measured-angle records at 0.5 % or over: {} as analysed; {} with the encoder's noise at the ends out of the \
+         net torque's work; {} with the exact end speeds in the kinetic term; {} with both",
+        over[0], over[1], over[2], over[3]
+    );
+}
