@@ -23,8 +23,13 @@
 //! rule's end terms), the simulator's crank speeds at the first and last
 //! samples in the kinetic term, and both.
 //!
+//! Per record it also prints the efficiency fitted on the record (the
+//! simulator's, motor times drive, beside it), its standard error with the
+//! prior and without, and the efficiency's scatter over the draws.
+//!
 //! `cargo run --release -p bpu-ssp-core --example energy_noise -- 300 10`
-//! (records, draws a record; `--quiet` without a line a record);
+//! (records, draws a record; `--quiet` without a line a record; `--only
+//! 40079,40189` those records alone);
 //! `cargo run --release -p bpu-ssp-core --example energy_noise -- 120 --measured`.
 
 #[path = "../tests/common/mod.rs"]
@@ -42,23 +47,39 @@ fn main() {
     let numbers: Vec<usize> = args.iter().skip(1).filter_map(|a| a.parse().ok()).collect();
     let n = numbers.first().copied().unwrap_or(300);
     let quiet = args.iter().any(|a| a == "--quiet");
+    let only: Vec<u64> = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+        .map(|s| s.split(',').filter_map(|v| v.parse().ok()).collect())
+        .unwrap_or_default();
     if args.iter().any(|a| a == "--measured") {
         measured(n);
     } else {
-        without_sensor(n, numbers.get(1).copied().unwrap_or(10), quiet);
+        without_sensor(n, numbers.get(1).copied().unwrap_or(10), quiet, &only);
     }
 }
 
-fn without_sensor(n: usize, draws: usize, quiet: bool) {
+fn without_sensor(n: usize, draws: usize, quiet: bool, only: &[u64]) {
     let (mut expected, mut observed, mut records) = (0.0, 0, 0);
     for r in sweep_records(n) {
         let (seed, which) = (r.seed, r.which);
-        let Some(own) = run(&r, Method::MotorSpeed)
-            .and_then(|o| torque(&r.cycle, &o))
-            .and_then(|a| energy_misfit(&r.cycle, &a))
-        else {
+        if !only.is_empty() && !only.contains(&seed) {
+            continue;
+        }
+        let Some(analysis) = run(&r, Method::MotorSpeed).and_then(|o| torque(&r.cycle, &o)) else {
             continue;
         };
+        let Some(own) = energy_misfit(&r.cycle, &analysis) else {
+            continue;
+        };
+        let efficiency = analysis
+            .analysis
+            .counterbalance
+            .fit
+            .as_ref()
+            .map(|f| f.efficiency)
+            .expect("a fit from motor power");
         let mut rec = drive_record(which, seed);
         rec.synthetic.tilt = tilt_of(seed);
         let fraction = rec.load.power_noise_fraction;
@@ -72,13 +93,15 @@ fn without_sensor(n: usize, draws: usize, quiet: bool) {
         let largest = power.iter().fold(0.0f64, |m, p| m.max(p.abs()));
         let noise = Normal::new(0.0, fraction * largest).expect("a finite standard deviation");
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x00e0_e0e0);
-        let misfits: Vec<f64> = (0..draws)
+        let (misfits, etas): (Vec<f64>, Vec<f64>) = (0..draws)
             .filter_map(|_| {
                 let mut d = clean.cycle.clone();
                 d.motor_power_w = power.iter().map(|p| p + noise.sample(&mut rng)).collect();
-                torque(&d, &o).and_then(|a| energy_misfit(&d, &a))
+                let a = torque(&d, &o)?;
+                let eta = a.analysis.counterbalance.fit.as_ref()?.efficiency.efficiency;
+                Some((energy_misfit(&d, &a)?, eta))
             })
-            .collect();
+            .unzip();
         if misfits.is_empty() {
             continue;
         }
@@ -88,8 +111,17 @@ fn without_sensor(n: usize, draws: usize, quiet: bool) {
         expected += share;
         observed += (own >= 0.005) as usize;
         if !quiet {
+            let mean = etas.iter().sum::<f64>() / etas.len() as f64;
+            let scatter = (etas.iter().map(|e| (e - mean).powi(2)).sum::<f64>()
+                / (etas.len().max(2) - 1) as f64)
+                .sqrt();
             println!(
-                "{seed}: the record's misfit {own:.2e}; over {} draws of the power meter's noise rms {rms:.2e}, at 0.5 % or over {:.0} %",
+                "{seed}: the record's misfit {own:.2e}, efficiency {:.4} (simulated {:.4}) +- {:.4} ({:.4} without the prior); \
+                 over {} draws of the power meter's noise misfit rms {rms:.2e}, at 0.5 % or over {:.0} %, efficiency's scatter {scatter:.4}",
+                efficiency.efficiency,
+                rec.drive.efficiency * clean.cycle.drive.motor.efficiency,
+                efficiency.std_error.unwrap_or(f64::NAN),
+                efficiency.data_std_error.unwrap_or(f64::NAN),
                 misfits.len(),
                 100.0 * share
             );
