@@ -145,6 +145,14 @@ fn the_torque_of_a_unit_identified_without_a_crank_sensor_passes_the_energy_iden
             "{}: energy identity within 0.5 % on {within} of {n}, worst {worst:.2e}",
             method.as_str()
         );
+        // Most, not all: the power meter's noise (2 % of the largest
+        // |power|) in the samples past the whole turns, which the
+        // efficiency's energy balance leaves out, and the efficiency's own
+        // error from the whole turns' noise weigh most where the motor
+        // generates heavily, its net work a small difference of driving and
+        // generating. Drawn again 20 times on each of the sweep's 300
+        // records, that noise alone puts 2.5 of them at 0.5 % or over
+        // (`examples/energy_noise.rs -- 300 20`); the records put 2 there.
         assert!(within >= 98, "{within}");
         assert!(worst < 0.01, "{worst}");
     }

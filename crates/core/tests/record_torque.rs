@@ -187,6 +187,9 @@ fn on_drive_simulated_records_the_counterbalance_from_motor_power_with_the_rotar
     // on a corner of the speed that the smoother rounds, the change of
     // kinetic energy is off by J w^2 times the speed's error there (1.2 %
     // at seed 60018 moves it by 2 % of the work), so the bar is on most.
+    // Of `examples/rotary_sweep.rs`'s 120 records 12 miss 0.5 %, and 1
+    // with the simulator's speeds at the two ends in the kinetic term
+    // (`examples/energy_noise.rs --measured`).
     assert!(balanced >= n - 4, "{balanced} of {n}");
     assert!(worst_energy < 0.025, "{worst_energy}");
     // The 1 % lower tail of the binomial at 95 %: 20 of 24.
