@@ -36,7 +36,7 @@
 mod common;
 
 use bpu_ssp_core::crank_reading::Method;
-use bpu_ssp_core::torque::{analyse, crank_motion, Card, CounterbalanceSource, MotorPower, TorqueInput};
+use bpu_ssp_core::torque::{analyse, crank_motion, Card};
 use common::drive::drive_record;
 use common::no_sensor::{energy_misfit, run, sweep_records, tilt_of, torque, SweepRecord};
 use rand::SeedableRng;
@@ -154,25 +154,7 @@ fn measured(n: usize) {
         let Ok(card) = Card::new(d.polished_rod_load_n.clone(), angles, Some(d.time_s.clone())) else {
             continue;
         };
-        let Ok(a) = analyse(&TorqueInput {
-            unit: d.torque_unit,
-            designation: None,
-            gearbox_rating_n_m: Some(200_000.0),
-            structure_rating_n: None,
-            card: card.clone(),
-            counterbalance: CounterbalanceSource::MotorPower {
-                power: MotorPower::new(d.motor_power_w.clone(), 0.85).expect("a valid power channel"),
-                fit_unbalance: false,
-                efficiency_declared: false,
-            },
-            geometry_covariance: None,
-            load_noise_n: None,
-            crank_angle_noise_deg: None,
-            articulating_inertia_kg_m2: None,
-            rotary_inertia_kg_m2: None,
-            strokes_per_minute: None,
-            counterweights: None,
-        }) else {
+        let Ok(a) = analyse(&common::drive::motor_power_input(&d, card.clone())) else {
             continue;
         };
         let (Some(fit), Some(rotary), Some(motion)) = (&a.counterbalance.fit, &a.rotary, crank_motion(&card))
@@ -181,23 +163,14 @@ fn measured(n: usize) {
         };
         count += 1;
         let (eta, j) = (fit.efficiency.efficiency, rotary.inertia_kg_m2);
-        let t = &d.time_s;
-        let motor: f64 = (1..t.len())
-            .map(|i| {
-                let shaft = |p: f64| if p >= 0.0 { p * eta } else { p / eta };
-                0.5 * (shaft(d.motor_power_w[i]) + shaft(d.motor_power_w[i - 1])) * (t[i] - t[i - 1])
-            })
-            .sum();
-        let deg = card.unwrapped_deg();
+        let motor = common::drive::motor_work_j(&d, eta);
+        let net = common::drive::static_net_work_j(&a, &card);
         let stat: Vec<f64> = a
             .samples
             .iter()
             .map(|s| s.net_torque_n_m - s.rotary_inertia_torque_n_m.unwrap_or(0.0))
             .collect();
         let m = stat.len();
-        let net: f64 = (1..m)
-            .map(|i| 0.5 * (stat[i] + stat[i - 1]) * (deg[i] - deg[i - 1]).to_radians())
-            .sum();
         // The trapezoid rule's end terms carry the encoder's noise at the
         // first and last samples, `(T_0 + T_1) / 2 n_0` and `(T_m-2 +
         // T_m-1) / 2 n_m-1`.

@@ -178,7 +178,7 @@ pub fn drive_outcome_of(
     seed: u64,
     variation: std::ops::RangeInclusive<f64>,
 ) -> Option<DriveOutcome> {
-    use bpu_ssp_core::torque::{analyse, crank_motion, Card, CounterbalanceSource, MotorPower, TorqueInput};
+    use bpu_ssp_core::torque::{analyse, crank_motion, Card, MotorPower};
     use rand_distr::{Distribution, Normal};
     let d = rec.generate().ok()?;
     if !variation.contains(&d.speed_variation) {
@@ -193,51 +193,14 @@ pub fn drive_outcome_of(
         .collect();
     let card = Card::new(d.polished_rod_load_n.clone(), angles, Some(d.time_s.clone())).unwrap();
     let truth = rec.load.counterbalance.max_moment_n_m();
-    let a = analyse(&TorqueInput {
-        unit: d.torque_unit,
-        designation: None,
-        gearbox_rating_n_m: Some(200_000.0),
-        structure_rating_n: None,
-        card: card.clone(),
-        counterbalance: CounterbalanceSource::MotorPower {
-            power: MotorPower::new(d.motor_power_w.clone(), 0.85).unwrap(),
-            fit_unbalance: false,
-            efficiency_declared: false,
-        },
-        geometry_covariance: None,
-        load_noise_n: None,
-        crank_angle_noise_deg: None,
-        articulating_inertia_kg_m2: None,
-        rotary_inertia_kg_m2: None,
-        strokes_per_minute: None,
-        counterweights: None,
-    })
-    .unwrap();
+    let a = analyse(&motor_power_input(&d, card.clone())).unwrap();
     let fit = a.counterbalance.fit.clone().unwrap();
     let rotary = a.rotary.unwrap();
     let eta = fit.efficiency.efficiency;
-    // Motor work through the efficiency, by the trapezoid rule in time.
-    let shaft: Vec<f64> = d
-        .motor_power_w
-        .iter()
-        .map(|p| if *p >= 0.0 { p * eta } else { p / eta })
-        .collect();
-    let t = &d.time_s;
-    let motor: f64 = (1..t.len())
-        .map(|i| 0.5 * (shaft[i] + shaft[i - 1]) * (t[i] - t[i - 1]))
-        .sum();
-    // Net-torque work (the static net torque, rotary term out) over the
-    // same samples, by the trapezoid rule in the crank angle, and the
-    // change of the rotating masses' kinetic energy.
-    let deg = card.unwrapped_deg();
-    let stat: Vec<f64> = a
-        .samples
-        .iter()
-        .map(|s| s.net_torque_n_m - s.rotary_inertia_torque_n_m.unwrap_or(0.0))
-        .collect();
-    let net: f64 = (1..deg.len())
-        .map(|i| 0.5 * (stat[i] + stat[i - 1]) * (deg[i] - deg[i - 1]).to_radians())
-        .sum();
+    // The motor's work, the static net torque's over the same samples,
+    // and the change of the rotating masses' kinetic energy.
+    let motor = motor_work_j(&d, eta);
+    let net = static_net_work_j(&a, &card);
     let w = crank_motion(&card).unwrap().speed_rad_s;
     let kinetic = 0.5 * rotary.inertia_kg_m2 * (w[w.len() - 1].powi(2) - w[0].powi(2));
     let m = fit.counterbalance.max_moment_n_m();
@@ -265,4 +228,59 @@ pub fn drive_outcome_of(
             d.drive.inertia_kg_m2,
         ),
     })
+}
+
+/// The torque analysis' input of record `d` on `card` (its true unit),
+/// the counterbalance and the efficiency fitted from the motor's power
+/// (0.85 to start), a reducer of 200,000 N m.
+pub fn motor_power_input(
+    d: &DriveCycle,
+    card: bpu_ssp_core::torque::Card,
+) -> bpu_ssp_core::torque::TorqueInput {
+    use bpu_ssp_core::torque::{CounterbalanceSource, MotorPower, TorqueInput};
+    TorqueInput {
+        unit: d.torque_unit,
+        designation: None,
+        gearbox_rating_n_m: Some(200_000.0),
+        structure_rating_n: None,
+        card,
+        counterbalance: CounterbalanceSource::MotorPower {
+            power: MotorPower::new(d.motor_power_w.clone(), 0.85).expect("a valid power channel"),
+            fit_unbalance: false,
+            efficiency_declared: false,
+        },
+        geometry_covariance: None,
+        load_noise_n: None,
+        crank_angle_noise_deg: None,
+        articulating_inertia_kg_m2: None,
+        rotary_inertia_kg_m2: None,
+        strokes_per_minute: None,
+        counterweights: None,
+    }
+}
+
+/// The motor's work over record `d` (J): its input power through the
+/// efficiency `eta` (`p eta` driving, `p / eta` generating), by the
+/// trapezoid rule in time.
+pub fn motor_work_j(d: &DriveCycle, eta: f64) -> f64 {
+    let shaft = |p: f64| if p >= 0.0 { p * eta } else { p / eta };
+    let (t, p) = (&d.time_s, &d.motor_power_w);
+    (1..t.len())
+        .map(|i| 0.5 * (shaft(p[i]) + shaft(p[i - 1])) * (t[i] - t[i - 1]))
+        .sum()
+}
+
+/// The static net torque's work (J) of analysis `a` of `card`: the net
+/// torque less its rotary-inertia term, by the trapezoid rule in the
+/// card's unwrapped crank angle.
+pub fn static_net_work_j(a: &bpu_ssp_core::torque::TorqueAnalysis, card: &bpu_ssp_core::torque::Card) -> f64 {
+    let deg = card.unwrapped_deg();
+    let stat: Vec<f64> = a
+        .samples
+        .iter()
+        .map(|s| s.net_torque_n_m - s.rotary_inertia_torque_n_m.unwrap_or(0.0))
+        .collect();
+    (1..deg.len().min(stat.len()))
+        .map(|i| 0.5 * (stat[i] + stat[i - 1]) * (deg[i] - deg[i - 1]).to_radians())
+        .sum()
 }

@@ -186,25 +186,8 @@ pub fn energy_misfit(d: &DriveCycle, a: &RecordAnalysis) -> Option<f64> {
     let fit = a.analysis.counterbalance.fit.as_ref()?;
     let inertia = a.analysis.rotary.as_ref().map_or(0.0, |r| r.inertia_kg_m2);
     let eta = fit.efficiency.efficiency;
-    let t = &d.time_s;
-    let shaft: Vec<f64> = d
-        .motor_power_w
-        .iter()
-        .map(|p| if *p >= 0.0 { p * eta } else { p / eta })
-        .collect();
-    let motor: f64 = (1..t.len())
-        .map(|i| 0.5 * (shaft[i] + shaft[i - 1]) * (t[i] - t[i - 1]))
-        .sum();
-    let deg = a.card.unwrapped_deg();
-    let stat: Vec<f64> = a
-        .analysis
-        .samples
-        .iter()
-        .map(|s| s.net_torque_n_m - s.rotary_inertia_torque_n_m.unwrap_or(0.0))
-        .collect();
-    let net: f64 = (1..deg.len())
-        .map(|i| 0.5 * (stat[i] + stat[i - 1]) * (deg[i] - deg[i - 1]).to_radians())
-        .sum();
+    let motor = super::drive::motor_work_j(d, eta);
+    let net = super::drive::static_net_work_j(&a.analysis, &a.card);
     let w = crank_motion(&a.card)?.speed_rad_s;
     let kinetic = 0.5 * inertia * (w[w.len() - 1].powi(2) - w[0].powi(2));
     Some((motor - net - kinetic).abs() / motor.abs())
