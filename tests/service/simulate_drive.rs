@@ -220,6 +220,12 @@ async fn bad_drive_fields_are_422s_naming_the_field() {
             "load.motor_efficiency",
         ),
         (with(json!({"drive": null})), "sensors"),
+        // A rule of the simulated record itself, checked as the drive
+        // runs it: named as sent, not under `load.`.
+        (
+            with(json!({"spikes": {"count": 138, "size_deg": {"min": 1.0, "max": 2.0}}})),
+            "spikes.count",
+        ),
     ];
     for (b, field) in cases {
         let r = app.post("/v1/simulate", &b).await;

@@ -31,12 +31,35 @@ fn records(n: usize) -> &'static [SweepRecord] {
     &RECORDS_MADE.get_or_init(|| sweep_records(RECORDS).collect())[..n]
 }
 
+/// Each record of [`records`] read by `method` (the motor's speed, its
+/// power, or time), computed once for all the tests that use them.
+fn outcomes(method: Method) -> &'static [MethodOutcome] {
+    static SPEED: OnceLock<Vec<MethodOutcome>> = OnceLock::new();
+    static POWER: OnceLock<Vec<MethodOutcome>> = OnceLock::new();
+    static TIME: OnceLock<Vec<MethodOutcome>> = OnceLock::new();
+    let cell = match method {
+        Method::MotorSpeed => &SPEED,
+        Method::MotorPower => &POWER,
+        Method::Time => &TIME,
+        other => panic!("the sweep does not read records by {}", other.as_str()),
+    };
+    // On the rayon pool, so that a test waiting for another's records
+    // does not leave a core idle; each record's reading is seeded, so the
+    // order does not matter.
+    cell.get_or_init(|| {
+        use rayon::prelude::*;
+        records(RECORDS)
+            .par_iter()
+            .map(|r| run(r, method).unwrap_or_else(|| panic!("record {} identified", r.seed)))
+            .collect()
+    })
+}
+
 /// The pairs (record, length) whose interval holds the truth, of how many,
 /// the worst error (%) and the pairs beyond 3 standard errors.
 fn coverage(method: Method, n: usize) -> (usize, usize, f64, usize) {
     let (mut held, mut pairs, mut worst, mut beyond) = (0, 0, 0.0f64, 0);
-    for r in records(n) {
-        let o: MethodOutcome = run(r, method).unwrap_or_else(|| panic!("record {} identified", r.seed));
+    for o in &outcomes(method)[..n] {
         held += o.held().iter().filter(|h| **h).count();
         pairs += 4;
         worst = worst.max(o.worst_percent());
@@ -77,8 +100,7 @@ fn a_record_read_at_constant_crank_speed_is_never_graded_good_by_the_identificat
     // The service makes every `time` record poor; the identification's
     // own verdict, before that rule, must not contradict it.
     let (mut good, mut off) = (0, 0);
-    for r in records(RECORDS) {
-        let o = run(r, Method::Time).unwrap_or_else(|| panic!("record {} identified", r.seed));
+    for o in outcomes(Method::Time) {
         good += (o.verdict() == Verdict::Good) as usize;
         off += (o.worst_percent() > 1.5 || o.held().contains(&false)) as usize;
     }
@@ -98,11 +120,10 @@ fn intervals_of_a_constant_speed_reading_either_miss_its_lengths_or_span_a_third
     // a length of use.
     let (mut pairs, mut own, mut bound, mut shifted) = (0, 0, 0, 0);
     let mut widths = Vec::new();
-    for r in records(RECORDS) {
-        let o = run(r, Method::Time).unwrap_or_else(|| panic!("record {} identified", r.seed));
+    for (r, o) in records(RECORDS).iter().zip(outcomes(Method::Time)) {
         pairs += 4;
         own += o.held().iter().filter(|h| **h).count();
-        let Some(w) = time_widened(r, &o) else { continue };
+        let Some(w) = time_widened(r, o) else { continue };
         let truth = drive_units()[r.which].1.linkage.to_vector();
         let f = o.identification.linkage.to_vector();
         for j in 0..4 {
@@ -134,9 +155,8 @@ fn the_torque_of_a_unit_identified_without_a_crank_sensor_passes_the_energy_iden
     let n = 100;
     for method in [Method::MotorSpeed, Method::MotorPower] {
         let (mut within, mut worst) = (0, 0.0f64);
-        for r in records(n) {
-            let o = run(r, method).unwrap_or_else(|| panic!("record {} identified", r.seed));
-            let a = torque(&r.cycle, &o).unwrap_or_else(|| panic!("record {}'s torque", r.seed));
+        for (r, o) in records(n).iter().zip(outcomes(method)) {
+            let a = torque(&r.cycle, o).unwrap_or_else(|| panic!("record {}'s torque", r.seed));
             let e = energy_misfit(&r.cycle, &a).expect("a fit from motor power");
             within += (e < 0.005) as usize;
             worst = worst.max(e);

@@ -1213,6 +1213,18 @@ pub fn sensor_set_name(set: SensorSetName) -> &'static str {
     }
 }
 
+/// Whether `field`, as the core's simulator names it, is already the
+/// request's name: the record's own fields (`Synthetic::check`, its
+/// noise) and the load model's already under `load.`.
+fn is_record_field(field: &str) -> bool {
+    matches!(
+        field,
+        "samples" | "start_phase_deg" | "speed_variation" | "second_harmonic" | "dropout" | "turns" | "ssp"
+    ) || ["spikes.", "noise.", "ssp.", "load."]
+        .iter()
+        .any(|p| field.starts_with(p))
+}
+
 /// A drive simulator's error as the request's field.
 fn drive_error(e: DriveError) -> ApiError {
     match e {
@@ -1231,6 +1243,10 @@ fn drive_error(e: DriveError) -> ApiError {
             };
             ApiError::invalid(name, rule)
         }
+        // The simulated record's own fields (its unit, samples, noise,
+        // spikes) keep their names, which are the request's; a name the
+        // load model gives is mapped to `load.`'s.
+        DriveError::Input(e) if is_record_field(e.field) => ApiError::invalid(e.field, e.rule),
         DriveError::Input(e) => from_core(e),
         stalled @ DriveError::Stalled { .. } => ApiError::invalid("drive.rated_power_w", stalled.to_string()),
     }
