@@ -519,9 +519,11 @@ mod sensorless {
 
     #[test]
     fn a_walk_from_a_fit_whose_time_constant_sits_at_its_bound_stays_in_the_model_and_reaches_the_truth() {
-        // Seed 13 of the sweep: the best start's time constant is 0 (1.9e-7
-        // s) and it is 21 % off in L; a step along the valley would take the
-        // time constant below 0, out of the model, unless held at the bound.
+        // Seed 13 of the sweep: the best start is 14 % off in L
+        // (`examples/sensorless_sweep.rs --class-iii --no-walk`); its time
+        // constant was at its bound, 0, when this test was written, where a
+        // step along the valley would take it below 0, out of the model,
+        // unless held at the bound.
         let r = drive_record(1, 40_013);
         let d = r.generate().unwrap();
         let fit = from_load(
