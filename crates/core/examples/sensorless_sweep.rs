@@ -29,7 +29,7 @@ use bpu_ssp_core::sensorless::crb::{InformationSet, SensorNoise};
 use bpu_ssp_core::sensorless::load::{from_load, LoadSettings};
 use bpu_ssp_core::sensorless::time::{from_time, TimeSettings};
 use bpu_ssp_core::sensorless::{JointEstimate, Record};
-use common::drive::drive_record;
+use common::drive::{drive_record, load_switch_record};
 
 #[derive(Default)]
 struct Tally {
@@ -109,14 +109,7 @@ fn main() {
         r.synthetic.turns = 1.0;
         r.synthetic.samples = 511;
         let d = r.generate().expect("a record");
-        let rec = Record {
-            time_s: &d.time_s,
-            beam_angle_deg: &d.cycle.beam_angle_deg,
-            displacement_m: Some(&d.cycle.displacement_m),
-            polished_rod_load_n: Some(&d.polished_rod_load_n),
-            switch_times_s: Some(&d.switch_times_s),
-            crank_radius_m: r.synthetic.unit.linkage.crank_radius,
-        };
+        let rec = load_switch_record(&d, r.synthetic.unit.linkage.crank_radius);
         let f = from_load(&rec, &LoadSettings::default()).expect("a fit");
         println!("lengths {:?}, {} starts", f.estimate.linkage, f.starts_tried);
         return;
@@ -158,20 +151,13 @@ fn main() {
             r.drive.efficiency = 1.0;
         }
         let d = r.generate().expect("a record");
-        let rec = Record {
-            time_s: &d.time_s,
-            beam_angle_deg: &d.cycle.beam_angle_deg,
-            displacement_m: Some(&d.cycle.displacement_m),
-            polished_rod_load_n: Some(&d.polished_rod_load_n),
-            switch_times_s: Some(&d.switch_times_s),
-            crank_radius_m: r.synthetic.unit.linkage.crank_radius,
-        };
+        let rec = load_switch_record(&d, r.synthetic.unit.linkage.crank_radius);
         let truth = r.synthetic.unit.linkage.to_vector();
         let class = if which == 0 { "I" } else { "III" };
         let settings = LoadSettings {
             // The simulated counterbalances' offsets: 0 for the Class I
             // unit, 180 deg for the Mark II.
-            counterbalance_offset_deg: offset_known.then_some(if which == 0 { 0.0 } else { 180.0 }),
+            counterbalance_offset_deg: offset_known.then_some(simulated_offset_deg(which)),
             inertia: !quasi_static,
             valley_walks: if no_walk {
                 0
@@ -261,6 +247,16 @@ fn main() {
             "time only: {} lengths claimed pinned, {} of them more than 1.5 % off",
             time_claims.0, time_claims.1
         );
+    }
+}
+
+/// The counterbalance's offset the records of unit `which` are simulated
+/// with (deg): 0 for the Class I unit, 180 for the Mark II.
+fn simulated_offset_deg(which: usize) -> f64 {
+    if which == 0 {
+        0.0
+    } else {
+        180.0
     }
 }
 
@@ -365,17 +361,10 @@ fn diagnose(seed: u64, no_walk: bool, offset_known: bool, noiseless: bool) {
         make_noiseless(&mut r);
     }
     let d = r.generate().expect("a record");
-    let rec = Record {
-        time_s: &d.time_s,
-        beam_angle_deg: &d.cycle.beam_angle_deg,
-        displacement_m: Some(&d.cycle.displacement_m),
-        polished_rod_load_n: Some(&d.polished_rod_load_n),
-        switch_times_s: Some(&d.switch_times_s),
-        crank_radius_m: r.synthetic.unit.linkage.crank_radius,
-    };
+    let rec = load_switch_record(&d, r.synthetic.unit.linkage.crank_radius);
     let truth = r.synthetic.unit.linkage.to_vector();
     let settings = LoadSettings {
-        counterbalance_offset_deg: offset_known.then_some(if which == 0 { 0.0 } else { 180.0 }),
+        counterbalance_offset_deg: offset_known.then_some(simulated_offset_deg(which)),
         valley_walks: if no_walk {
             0
         } else {

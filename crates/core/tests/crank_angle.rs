@@ -264,25 +264,13 @@ mod sensorless {
     //! truth and their Cramer-Rao bound, the time method's honesty about
     //! what it cannot pin.
 
-    use super::common::drive::drive_record;
-    use bpu_ssp_core::drive::record::DriveCycle;
+    use super::common::drive::{drive_record, load_switch_record as record};
     use bpu_ssp_core::identify::uncertainty::Z_95;
     use bpu_ssp_core::optimize::lm::LeastSquares;
     use bpu_ssp_core::sensorless::crb::{InformationSet, SensorNoise};
     use bpu_ssp_core::sensorless::load::{from_load, LoadFit, LoadSettings};
     use bpu_ssp_core::sensorless::time::{from_time, TimeSettings};
     use bpu_ssp_core::sensorless::{Record, SensorlessError};
-
-    fn record(d: &DriveCycle, crank_radius_m: f64) -> Record<'_> {
-        Record {
-            time_s: &d.time_s,
-            beam_angle_deg: &d.cycle.beam_angle_deg,
-            displacement_m: Some(&d.cycle.displacement_m),
-            polished_rod_load_n: Some(&d.polished_rod_load_n),
-            switch_times_s: Some(&d.switch_times_s),
-            crank_radius_m,
-        }
-    }
 
     /// Relative errors of `[L, P, H, L_B]`.
     fn errors(fit: &LoadFit, truth: &[f64; 5]) -> [f64; 4] {

@@ -284,3 +284,16 @@ pub fn static_net_work_j(a: &bpu_ssp_core::torque::TorqueAnalysis, card: &bpu_ss
         .map(|i| 0.5 * (stat[i] + stat[i - 1]) * (deg[i] - deg[i - 1]).to_radians())
         .sum()
 }
+
+/// The channels of record `d` that the sensorless methods read: time, the
+/// beam angle, displacement, the load and the switch, no crank angle.
+pub fn load_switch_record(d: &DriveCycle, crank_radius_m: f64) -> bpu_ssp_core::sensorless::Record<'_> {
+    bpu_ssp_core::sensorless::Record {
+        time_s: &d.time_s,
+        beam_angle_deg: &d.cycle.beam_angle_deg,
+        displacement_m: Some(&d.cycle.displacement_m),
+        polished_rod_load_n: Some(&d.polished_rod_load_n),
+        switch_times_s: Some(&d.switch_times_s),
+        crank_radius_m,
+    }
+}
