@@ -43,8 +43,10 @@ use std::borrow::Cow;
 
 use bpu_ssp_core::crank_angle::CrankAngleError;
 use bpu_ssp_core::crank_reading::{self, Found, Method};
+use bpu_ssp_core::identify::uncertainty::Z_95;
 use bpu_ssp_core::identify::{Measurements, Verdict};
 use bpu_ssp_core::sensorless::crb::InformationSet;
+use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
 
 use super::changes::{with_changes, Subject};
 pub use super::model::Computed;
@@ -876,6 +878,7 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
                 .to_string(),
         );
     }
+    declared_counterbalance_findings(id, input, found);
     if let Some(why) = &found.load_failure {
         id.warnings.push(format!(
             "The load method's joint fit of the lengths and the crank's speed failed ({why}): the crank \
@@ -939,6 +942,41 @@ const PINNING_CHANNELS: [(InformationSet, &str); 3] = [
 /// `load` method's estimate, the sets whose bound pins every length; the
 /// motor's speed and power (which pinned every length of the simulated
 /// records) for the others. The time method is `poor` already.
+/// The declared counterbalance's moment against the one the `load`
+/// method's fit implies ([`bpu_ssp_core::sensorless::load::Counterbalance`]):
+/// beyond [`DECLARED_MOMENT_Z`] standard errors apart, the result, whose
+/// torque analysis takes the declared one, is at most questionable.
+fn declared_counterbalance_findings(id: &mut Identification, input: &JobInput, found: &Found) {
+    let (Some(m), Some(declared)) = (
+        found
+            .load
+            .as_ref()
+            .and_then(|l| l.drive.counterbalance_moment_n_m),
+        input.torque.as_ref().and_then(|t| t.data().counterbalance),
+    ) else {
+        return;
+    };
+    let z = (declared.max_moment_n_m() - m.value) / m.std_error;
+    if z.abs() <= DECLARED_MOMENT_Z {
+        return;
+    }
+    let reason = format!(
+        "The load method's fit of this record implies a counterbalance of maximum moment {:.0} N m (95 % \
+         interval {:.0} to {:.0}), where counterbalance.max_moment_n_m declares {:.0}: {:.1} standard errors \
+         apart. The torque analysis takes the declared counterbalance, so its net torque is questionable: \
+         check the counterbalance data (weights moved since it was measured, the offset, or a moment in \
+         other units).",
+        m.value,
+        m.value - Z_95 * m.std_error,
+        m.value + Z_95 * m.std_error,
+        declared.max_moment_n_m(),
+        z.abs()
+    );
+    let before = id.quality.reasons.len();
+    id.quality.flag(Verdict::Questionable, reason.clone());
+    id.warnings.insert(before.min(id.warnings.len()), reason);
+}
+
 fn pin_findings(id: &mut Identification, found: &Found) {
     if found.method == Method::Time {
         return;

@@ -533,6 +533,46 @@ async fn a_load_record_pinned_by_its_95_percent_intervals_but_not_its_99_percent
 }
 
 #[tokio::test]
+async fn a_declared_counterbalance_the_load_contradicts_makes_the_result_questionable_and_says_what_the_record_implies(
+) {
+    // The load method's fit implies the counterbalance's moment (its term
+    // of the slip line over the load's): the simulated moment lies within
+    // its interval, a declaration 10 % off does not, and the lengths do
+    // not depend on the declared moment.
+    let app = spawn_app().await;
+    let (unit, d, (moment, offset)) = drive_record_and_counterbalance(false, 40_006);
+    let mut right = body(&unit, &d, LOAD_AND_SWITCH, 6);
+    right["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
+    let mut wrong = right.clone();
+    wrong["counterbalance"]["max_moment_n_m"] = json!(1.1 * moment);
+    let jobs = run_all(&app, &[right, wrong]).await;
+    let [r, w] = [0, 1].map(|i| &jobs[i]["result"]);
+    let implied = &r["crank_angle"]["drive"]["counterbalance_max_moment_n_m"];
+    let (m, se) = (
+        implied["value"].as_f64().unwrap(),
+        implied["std_error"].as_f64().unwrap(),
+    );
+    eprintln!("implied moment {m:.0} +- {se:.0} N m, simulated {moment:.0}");
+    assert!((m - moment).abs() < 3.0 * se, "{implied} against {moment}");
+    assert!(se < 0.03 * moment, "{implied}");
+    // The offset was declared: it is not estimated.
+    assert!(
+        r["crank_angle"]["drive"]["counterbalance_offset_deg"].is_null(),
+        "{r}"
+    );
+    let says = [
+        "implies a counterbalance",
+        "counterbalance.max_moment_n_m declares",
+    ];
+    assert!(!warned(r, &says), "{r}");
+    assert!(warned(w, &says), "{w}");
+    assert_eq!(r["quality"], "good", "{r}");
+    assert_eq!(w["quality"], "questionable", "{w}");
+    assert_eq!(r["ssp"], w["ssp"]);
+    app.stop().await;
+}
+
+#[tokio::test]
 async fn a_load_record_sent_twice_with_the_same_seed_gives_the_same_result() {
     let app = spawn_app().await;
     let (unit, d, (moment, offset)) = drive_record_and_counterbalance(false, 40_014);

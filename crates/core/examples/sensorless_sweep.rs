@@ -4,7 +4,9 @@
 //! of 511 samples a turn; beam 0.05 deg, displacement 5 mm, load 200 N,
 //! switch jitter 2 ms): per method, how often the 95 % intervals hold the
 //! true length over (record, length) pairs, and the worst and median
-//! errors, by class.
+//! errors, by class; for the load method also the counterbalance moment it
+//! implies against the simulated one (error, standard error, whether its
+//! 95 % interval holds it) and the offset it implies when estimated.
 //!
 //! Run with `cargo run --release -p bpu-ssp-core --example sensorless_sweep -- 300`
 //! (`--from K` starts at record K; `--job` runs one job of 511 samples, for callgrind, with `--class-iii` on the Mark II, which elsewhere runs the Mark II's records alone, `--class-i` the Table 1 unit's; `--crb` prints each record's Cramer-Rao bounds per information set at
@@ -37,6 +39,11 @@ struct Tally {
     held: usize,
     worst: Vec<f64>,
     failed: usize,
+    /// Records with the counterbalance's moment implied, and how many of
+    /// its 95 % intervals hold the simulated moment; its errors (%).
+    moments: usize,
+    moment_held: usize,
+    moment_errors: Vec<f64>,
 }
 
 impl Tally {
@@ -59,7 +66,29 @@ impl Tally {
         (worst, held)
     }
 
+    /// The implied moment's error (%) against the simulated `truth`, and
+    /// whether its 95 % interval holds it.
+    fn add_moment(&mut self, m: &bpu_ssp_core::sensorless::load::Estimate, truth: f64) -> (f64, bool) {
+        let err = m.value - truth;
+        let held = err.abs() <= Z_95 * m.std_error;
+        self.moments += 1;
+        self.moment_held += held as usize;
+        self.moment_errors.push(100.0 * err.abs() / truth);
+        (100.0 * err / truth, held)
+    }
+
     fn report(&mut self, name: &str) {
+        if self.moments > 0 {
+            self.moment_errors.sort_by(f64::total_cmp);
+            println!(
+                "{name}: the implied counterbalance moment's 95 % intervals hold {}/{} = {:.1} %, median error {:.2} %, worst {:.2} %",
+                self.moment_held,
+                self.moments,
+                100.0 * self.moment_held as f64 / self.moments as f64,
+                self.moment_errors[self.moments / 2],
+                self.moment_errors[self.moments - 1]
+            );
+        }
         self.worst.sort_by(f64::total_cmp);
         let n = self.worst.len();
         if n == 0 {
@@ -196,6 +225,16 @@ fn main() {
                     "{seed} {class} var {:.1} % load+switch worst {w:.2} % held {held}/4",
                     100.0 * d.speed_variation
                 );
+                if let Some(m) = &f.drive.counterbalance_moment_n_m {
+                    let (e, held) = load[which].add_moment(m, r.load.counterbalance.max_moment_n_m());
+                    print!(
+                        ", M {e:+.2} % (se {:.2} %) held {held}",
+                        100.0 * m.std_error / m.value.abs()
+                    );
+                }
+                if let Some(o) = &f.drive.counterbalance_offset_deg {
+                    print!(", offset {:.1} +- {:.1} deg", o.value, o.std_error);
+                }
             }
             Err(_) if skip_load => print!("{seed} {class}"),
             Err(e) => {

@@ -346,6 +346,47 @@ mod sensorless {
     }
 
     #[test]
+    fn the_counterbalance_the_load_method_implies_is_the_simulated_one_within_its_interval_on_most_records() {
+        // The slip line's counterbalance term over the load's is M / (L_A
+        // W_ref): the 60 Table 1 records of the sweep (40,000 to 40,118),
+        // the offset declared as the unit data would, against the moment
+        // the drive simulator turned. 55 of 60 intervals held when this
+        // test was written, the worst error 5.13 standard errors: a
+        // declared moment is questioned beyond 6
+        // (`load::DECLARED_MOMENT_Z`).
+        use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
+        use rayon::prelude::*;
+        let out: Vec<(f64, f64)> = (0..60u64)
+            .into_par_iter()
+            .map(|i| {
+                let r = drive_record(0, 40_000 + 2 * i);
+                let d = r.generate().unwrap();
+                let settings = LoadSettings {
+                    counterbalance_offset_deg: Some(0.0),
+                    ..LoadSettings::default()
+                };
+                let fit = from_load(&record(&d, r.synthetic.unit.linkage.crank_radius), &settings).unwrap();
+                let m = fit.drive.counterbalance_moment_n_m.expect("an implied moment");
+                let truth = r.load.counterbalance.max_moment_n_m();
+                ((m.value - truth) / truth, (m.value - truth) / m.std_error)
+            })
+            .collect();
+        let held = out.iter().filter(|(_, z)| z.abs() <= Z_95).count();
+        let mut errors: Vec<f64> = out.iter().map(|(e, _)| e.abs()).collect();
+        errors.sort_by(f64::total_cmp);
+        let worst_z = out.iter().fold(0.0f64, |m, (_, z)| m.max(z.abs()));
+        println!(
+            "implied moment: {held} of 60 intervals hold, median error {:.2} %, worst {:.2} %, worst {worst_z:.2} \
+             standard errors",
+            100.0 * errors[30],
+            100.0 * errors[59]
+        );
+        assert!(held >= 54, "{held} of 60");
+        assert!(errors[30] < 0.01, "median {} %", 100.0 * errors[30]);
+        assert!(worst_z < DECLARED_MOMENT_Z, "{worst_z}");
+    }
+
+    #[test]
     fn time_only_never_claims_a_pinned_length_it_does_not_have() {
         let mut claimed = 0;
         for seed in [0u64, 1, 3] {

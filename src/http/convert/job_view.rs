@@ -337,6 +337,8 @@ fn crank_angle_view(f: &Found) -> CrankAngleView {
                 load_coefficient: est(&d.load_coefficient, 1.0),
                 time_constant_s: d.time_constant_s.as_ref().map(|e| est(e, 1.0)),
                 reference_load_n: d.reference_load_n,
+                counterbalance_max_moment_n_m: d.counterbalance_moment_n_m.as_ref().map(|e| est(e, 1.0)),
+                counterbalance_offset_deg: d.counterbalance_offset_deg.as_ref().map(|e| est(e, 1.0)),
             }
         }),
         length_half_width_pct: f.length_half_width.map(|h| lengths_pct(&h)),

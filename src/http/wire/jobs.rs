@@ -675,6 +675,16 @@ pub struct LoadDriveView {
     pub time_constant_s: Option<EstimateView>,
     /// W_ref (N): the mean of |W - SU|.
     pub reference_load_n: f64,
+    /// M, the counterbalance's maximum moment (N m, API Spec 11E's) that
+    /// the fit implies: its term of the slip line over the load's is `M /
+    /// (L_A W_ref)`. A declared `counterbalance.max_moment_n_m` more than
+    /// 6 standard errors from it makes the result questionable. Null
+    /// without `cycle.displacement_m` (no L_A).
+    pub counterbalance_max_moment_n_m: Option<EstimateView>,
+    /// tau, the counterbalance's offset (deg, API Spec 11E's) that the fit
+    /// implies, when estimated (no offset declared, or a Class III lever);
+    /// null when declared.
+    pub counterbalance_offset_deg: Option<EstimateView>,
 }
 
 /// The units and crank holes of the unit library nearest an identified

@@ -167,6 +167,13 @@ pub struct LoadReadingRecord {
     pub time_constant_s: Option<(f64, f64)>,
     /// W_ref (N).
     pub reference_load_n: f64,
+    /// M (N m) the fit implies, and its standard error; absent in records
+    /// from before it was reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterbalance_moment_n_m: Option<(f64, f64)>,
+    /// tau (deg) the fit implies, and its standard error, when estimated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterbalance_offset_deg: Option<(f64, f64)>,
     /// The Cramer-Rao bound per information set (its name): the 95 %
     /// half-width of `[L, P, H, L_B]` relative to each.
     pub bounds: Vec<(String, [f64; 4])>,
@@ -194,6 +201,8 @@ impl From<&LoadReading> for LoadReadingRecord {
             counterbalance_cos: d.counterbalance_cos.as_ref().map(pair),
             time_constant_s: d.time_constant_s.as_ref().map(pair),
             reference_load_n: d.reference_load_n,
+            counterbalance_moment_n_m: d.counterbalance_moment_n_m.as_ref().map(pair),
+            counterbalance_offset_deg: d.counterbalance_offset_deg.as_ref().map(pair),
             bounds: l
                 .bounds
                 .iter()
@@ -217,6 +226,8 @@ impl LoadReadingRecord {
                 counterbalance_cos: self.counterbalance_cos.map(estimate),
                 time_constant_s: self.time_constant_s.map(estimate),
                 reference_load_n: self.reference_load_n,
+                counterbalance_moment_n_m: self.counterbalance_moment_n_m.map(estimate),
+                counterbalance_offset_deg: self.counterbalance_offset_deg.map(estimate),
             },
             bounds: self
                 .bounds

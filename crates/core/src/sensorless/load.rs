@@ -183,6 +183,135 @@ pub struct DriveCoefficients {
     pub time_constant_s: Option<Estimate>,
     /// W_ref (N): the mean of |W - SU|.
     pub reference_load_n: f64,
+    /// M (N m), API Spec 11E's maximum counterbalance moment, as the fit
+    /// implies it ([`Counterbalance::implied`]); `None` without the
+    /// displacement (no L_A).
+    pub counterbalance_moment_n_m: Option<Estimate>,
+    /// The counterbalance's offset tau (deg, API Spec 11E's) the fit
+    /// implies, when estimated; `None` when declared.
+    pub counterbalance_offset_deg: Option<Estimate>,
+}
+
+/// The counterbalance the `load` method's fit implies: the slip line's
+/// counterbalance term is `k M` against the load's `k L_A W_ref` (the
+/// module's documentation), so
+///
+/// ```text
+/// M = |counterbalance term| L_A W_ref / |c1|
+/// ```
+///
+/// with the term's amplitude `c2` (the offset declared) or `hypot(c2,
+/// c3)` (estimated), and its standard error by the delta method from the
+/// fit's covariance and L_A's. The ratio is what the lengths' fit pins
+/// (the Table 1 unit's to about 1 % with the offset declared), so a
+/// declared moment can be checked against the record, which a torque
+/// analysis without the motor's power otherwise takes on trust. A
+/// negative M with the offset declared is a term of the wrong sign: an
+/// offset half a turn off.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Counterbalance {
+    /// M (N m).
+    pub moment_n_m: Estimate,
+    /// tau (deg), when estimated.
+    pub offset_deg: Option<Estimate>,
+}
+
+impl Counterbalance {
+    /// The counterbalance of the fit at `x` of `joint` with the
+    /// parameters' covariance `cov`, `w_ref` and the front arm L_A (m)
+    /// with its standard error; `None` for a speed model without a
+    /// counterbalance term.
+    pub fn implied(
+        joint: &Joint,
+        x: &[f64],
+        cov: &[Vec<f64>],
+        w_ref: f64,
+        front_arm: (f64, f64),
+    ) -> Option<Self> {
+        let SpeedModel::Torque {
+            counterbalance_offset_rad,
+            ..
+        } = joint.speed
+        else {
+            return None;
+        };
+        let k = Joint::SPEED;
+        let (c1, c2) = (x[k], x[k + 1]);
+        let c3 = if counterbalance_offset_rad.is_none() {
+            x[k + 2]
+        } else {
+            0.0
+        };
+        let (l_a, l_a_se) = front_arm;
+        let var = |i: usize, j: usize| cov[i][j];
+        // The term's amplitude A and its gradient in (c2, c3).
+        let (amplitude, ga) = match counterbalance_offset_rad {
+            Some(_) => (c2, [1.0, 0.0]),
+            None => {
+                let a = c2.hypot(c3);
+                (a, [c2 / a, c3 / a])
+            }
+        };
+        let var_a = match counterbalance_offset_rad {
+            Some(_) => var(k + 1, k + 1),
+            None => {
+                ga[0] * ga[0] * var(k + 1, k + 1)
+                    + 2.0 * ga[0] * ga[1] * var(k + 1, k + 2)
+                    + ga[1] * ga[1] * var(k + 2, k + 2)
+            }
+        };
+        let cov_a_c1 = match counterbalance_offset_rad {
+            Some(_) => var(k + 1, k),
+            None => ga[0] * var(k + 1, k) + ga[1] * var(k + 2, k),
+        };
+        let moment = amplitude * l_a * w_ref / c1.abs();
+        let relative_var = var_a / (amplitude * amplitude) + var(k, k) / (c1 * c1)
+            - 2.0 * cov_a_c1 / (amplitude * c1.abs()) * c1.signum()
+            + (l_a_se / l_a).powi(2);
+        if !(moment.is_finite() && relative_var.is_finite()) {
+            return None;
+        }
+        let offset_deg = counterbalance_offset_rad.is_none().then(|| {
+            let twelve = super::fit::twelve_oclock(&crate::model::ForwardModel::new(&joint.linkage(x)));
+            let tau = free_offset_rad(joint.sign, twelve, c2, c3);
+            let a2 = amplitude * amplitude;
+            let var_tau = (c2 * c2 * var(k + 2, k + 2) + c3 * c3 * var(k + 1, k + 1)
+                - 2.0 * c2 * c3 * var(k + 1, k + 2))
+                / (a2 * a2);
+            Estimate {
+                value: (tau.to_degrees() + 180.0).rem_euclid(360.0) - 180.0,
+                std_error: var_tau.max(0.0).sqrt().to_degrees(),
+            }
+        });
+        Some(Counterbalance {
+            moment_n_m: Estimate {
+                value: moment,
+                std_error: moment.abs() * relative_var.max(0.0).sqrt(),
+            },
+            offset_deg,
+        })
+    }
+}
+
+/// Standard errors between a declared counterbalance moment and the
+/// `load` method's beyond which the declared one is questioned. The
+/// implied moment's errors have longer tails than a normal's: on the
+/// drive-simulated sweep's 450 fits (Class I with the offset declared and
+/// estimated, Class III) they reach 5.1 standard errors
+/// (docs/crank-angle.md), so 6 leaves a correct declaration unquestioned
+/// and still catches one 10 % off on a Class I unit, whose moment the fit
+/// gives to about 1 % (1.3 % on the service's record 40,006).
+pub const DECLARED_MOMENT_Z: f64 = 6.0;
+
+/// The offset tau (rad) of the free counterbalance term `c2 sin phi + c3
+/// cos phi`, written `A sin(theta_api + tau)` with theta_api = `sign (phi
+/// - twelve)` (A = hypot(c2, c3)).
+fn free_offset_rad(sign: f64, twelve: f64, c2: f64, c3: f64) -> f64 {
+    if sign > 0.0 {
+        twelve + c3.atan2(c2)
+    } else {
+        c3.atan2(-c2) - twelve
+    }
 }
 
 /// The result of the `load` method.
@@ -355,13 +484,7 @@ fn declared_start(free: &Joint, x: &[f64], tau: f64) -> Vec<f64> {
     let k = Joint::SPEED;
     let (c2, c3) = (x[k + 1], x[k + 2]);
     let twelve = super::fit::twelve_oclock(&crate::model::ForwardModel::new(&free.linkage(x)));
-    // theta_api = sign (phi - twelve), so A sin(theta_api + tau_free) is
-    // c2 sin phi + c3 cos phi with these.
-    let tau_free = if free.sign > 0.0 {
-        twelve + c3.atan2(c2)
-    } else {
-        c3.atan2(-c2) - twelve
-    };
+    let tau_free = free_offset_rad(free.sign, twelve, c2, c3);
     let mut v = x[..k + 1].to_vec();
     v.push(c2.hypot(c3) * (tau_free - tau).cos());
     v.extend_from_slice(&x[k + 3..]);
@@ -486,6 +609,16 @@ fn finish(
         counterbalance_cos: free.then(|| at(k + 2)),
         time_constant_s: settings.inertia.then(|| at(k + 2 + usize::from(free))),
         reference_load_n: w_ref,
+        counterbalance_moment_n_m: None,
+        counterbalance_offset_deg: None,
+    };
+    let implied = est
+        .front_arm
+        .and_then(|l_a| Counterbalance::implied(&joint, &x, &est.covariance, w_ref, l_a));
+    let drive = DriveCoefficients {
+        counterbalance_moment_n_m: implied.map(|c| c.moment_n_m),
+        counterbalance_offset_deg: implied.and_then(|c| c.offset_deg),
+        ..drive
     };
     Ok(LoadFit {
         estimate: est,
