@@ -46,7 +46,7 @@ use bpu_ssp_core::crank_reading::{self, Found, Method};
 use bpu_ssp_core::identify::uncertainty::Z_95;
 use bpu_ssp_core::identify::{Measurements, Verdict};
 use bpu_ssp_core::sensorless::crb::InformationSet;
-use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
+use bpu_ssp_core::sensorless::load::{DECLARED_MOMENT_Z, DECLARED_OFFSET_DEG};
 
 use super::changes::{with_changes, Subject};
 pub use super::model::Computed;
@@ -942,35 +942,52 @@ const PINNING_CHANNELS: [(InformationSet, &str); 3] = [
 /// `load` method's estimate, the sets whose bound pins every length; the
 /// motor's speed and power (which pinned every length of the simulated
 /// records) for the others. The time method is `poor` already.
-/// The declared counterbalance's moment against the one the `load`
-/// method's fit implies ([`bpu_ssp_core::sensorless::load::Counterbalance`]):
-/// beyond [`DECLARED_MOMENT_Z`] standard errors apart, the result, whose
-/// torque analysis takes the declared one, is at most questionable.
+/// The declared counterbalance against the one the `load` method's fit
+/// implies ([`bpu_ssp_core::sensorless::load::Counterbalance`]): a moment
+/// beyond [`DECLARED_MOMENT_Z`] standard errors apart, or an estimated
+/// offset beyond [`DECLARED_OFFSET_DEG`], makes the result, whose torque
+/// analysis takes the declared counterbalance, at most questionable.
 fn declared_counterbalance_findings(id: &mut Identification, input: &JobInput, found: &Found) {
-    let (Some(m), Some(declared)) = (
-        found
-            .load
-            .as_ref()
-            .and_then(|l| l.drive.counterbalance_moment_n_m),
+    let (Some(load), Some(declared)) = (
+        &found.load,
         input.torque.as_ref().and_then(|t| t.data().counterbalance),
     ) else {
         return;
     };
-    let z = (declared.max_moment_n_m() - m.value) / m.std_error;
-    if z.abs() <= DECLARED_MOMENT_Z {
+    let mut apart = Vec::new();
+    if let Some(m) = &load.drive.counterbalance_moment_n_m {
+        let z = (declared.max_moment_n_m() - m.value) / m.std_error;
+        if z.abs() > DECLARED_MOMENT_Z {
+            apart.push(format!(
+                "a maximum moment of {:.0} N m (95 % interval {:.0} to {:.0}), where \
+                 counterbalance.max_moment_n_m declares {:.0}: {:.1} standard errors apart",
+                m.value,
+                m.value - Z_95 * m.std_error,
+                m.value + Z_95 * m.std_error,
+                declared.max_moment_n_m(),
+                z.abs()
+            ));
+        }
+    }
+    if let Some(o) = &load.drive.counterbalance_offset_deg {
+        let d = (declared.offset_deg() - o.value + 540.0).rem_euclid(360.0) - 180.0;
+        if d.abs() > DECLARED_OFFSET_DEG {
+            apart.push(format!(
+                "an offset of {:.1} deg, where counterbalance.offset_deg declares {:.1}: a fit this far from \
+                 the declared offset is most likely in the wrong minimum, its lengths far off",
+                o.value,
+                declared.offset_deg()
+            ));
+        }
+    }
+    if apart.is_empty() {
         return;
     }
     let reason = format!(
-        "The load method's fit of this record implies a counterbalance of maximum moment {:.0} N m (95 % \
-         interval {:.0} to {:.0}), where counterbalance.max_moment_n_m declares {:.0}: {:.1} standard errors \
-         apart. The torque analysis takes the declared counterbalance, so its net torque is questionable: \
-         check the counterbalance data (weights moved since it was measured, the offset, or a moment in \
-         other units).",
-        m.value,
-        m.value - Z_95 * m.std_error,
-        m.value + Z_95 * m.std_error,
-        declared.max_moment_n_m(),
-        z.abs()
+        "The load method's fit of this record implies a counterbalance with {}. The torque analysis takes \
+         the declared counterbalance, so its net torque is questionable too: check the counterbalance data \
+         (weights moved since it was measured, or a moment in other units).",
+        apart.join(", and ")
     );
     let before = id.quality.reasons.len();
     id.quality.flag(Verdict::Questionable, reason.clone());

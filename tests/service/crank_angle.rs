@@ -573,6 +573,28 @@ async fn a_declared_counterbalance_the_load_contradicts_makes_the_result_questio
 }
 
 #[tokio::test]
+async fn a_class_iii_fit_whose_offset_is_far_from_the_declared_one_says_so() {
+    // On a Class III lever the load method estimates the offset even when
+    // declared: a declaration 30 deg off the simulated 180 deg is told
+    // apart, the right one is not questioned.
+    let app = spawn_app().await;
+    let (unit, d, (moment, offset)) = drive_record_and_counterbalance(true, 40_001);
+    let mut right = body(&unit, &d, LOAD_AND_SWITCH, 1);
+    right["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
+    let mut wrong = right.clone();
+    wrong["counterbalance"]["offset_deg"] = json!(offset - 30.0);
+    let jobs = run_all(&app, &[right, wrong]).await;
+    let [r, w] = [0, 1].map(|i| &jobs[i]["result"]);
+    let implied = &r["crank_angle"]["drive"]["counterbalance_offset_deg"]["value"];
+    eprintln!("implied offset {implied}, simulated {offset}");
+    let says = ["implies a counterbalance", "counterbalance.offset_deg declares"];
+    assert!(!warned(r, &says), "{r}");
+    assert!(warned(w, &says), "{w}");
+    assert_eq!(r["ssp"], w["ssp"]);
+    app.stop().await;
+}
+
+#[tokio::test]
 async fn a_load_record_sent_twice_with_the_same_seed_gives_the_same_result() {
     let app = spawn_app().await;
     let (unit, d, (moment, offset)) = drive_record_and_counterbalance(false, 40_014);

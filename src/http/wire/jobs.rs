@@ -683,7 +683,8 @@ pub struct LoadDriveView {
     pub counterbalance_max_moment_n_m: Option<EstimateView>,
     /// tau, the counterbalance's offset (deg, API Spec 11E's) that the fit
     /// implies, when estimated (no offset declared, or a Class III lever);
-    /// null when declared.
+    /// null when declared. A declared `counterbalance.offset_deg` more than
+    /// 10 deg from it makes the result questionable.
     pub counterbalance_offset_deg: Option<EstimateView>,
 }
 

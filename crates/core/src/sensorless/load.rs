@@ -303,6 +303,15 @@ impl Counterbalance {
 /// gives to about 1 % (1.3 % on the service's record 40,006).
 pub const DECLARED_MOMENT_Z: f64 = 6.0;
 
+/// The offset (deg) between a declared counterbalance offset and the one
+/// the `load` method estimated (on a Class III lever, where it estimates
+/// it even when declared) beyond which the fit is questioned. Its
+/// intervals hold too seldom to judge by (127 of the sweep's 150 Class
+/// III fits), but its errors part cleanly: fits within 7.5 deg of the
+/// simulated 180 deg, and the three 23 deg to 150 deg off were 74 % to
+/// 219 % off in their lengths (docs/crank-angle.md).
+pub const DECLARED_OFFSET_DEG: f64 = 10.0;
+
 /// The offset tau (rad) of the free counterbalance term `c2 sin phi + c3
 /// cos phi`, written `A sin(theta_api + tau)` with theta_api = `sign (phi
 /// - twelve)` (A = hypot(c2, c3)).
