@@ -532,6 +532,30 @@ async fn a_load_record_pinned_by_its_95_percent_intervals_but_not_its_99_percent
     app.stop().await;
 }
 
+/// The results of two `load` jobs on record `seed` (of the Mark II when
+/// `class_iii`): one declaring the simulated counterbalance, one with
+/// `wrong` applied to that declaration; with the simulated moment and
+/// offset.
+async fn declared_right_and_wrong(
+    class_iii: bool,
+    seed: u64,
+    wrong: impl Fn(&mut Value),
+) -> (Value, Value, (f64, f64)) {
+    let app = spawn_app().await;
+    let (unit, d, (moment, offset)) = drive_record_and_counterbalance(class_iii, seed);
+    let mut right = body(&unit, &d, LOAD_AND_SWITCH, seed % 1000);
+    right["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
+    let mut off = right.clone();
+    wrong(&mut off["counterbalance"]);
+    let jobs = run_all(&app, &[right, off]).await;
+    app.stop().await;
+    (
+        jobs[0]["result"].clone(),
+        jobs[1]["result"].clone(),
+        (moment, offset),
+    )
+}
+
 #[tokio::test]
 async fn a_declared_counterbalance_the_load_contradicts_makes_the_result_questionable_and_says_what_the_record_implies(
 ) {
@@ -539,14 +563,10 @@ async fn a_declared_counterbalance_the_load_contradicts_makes_the_result_questio
     // of the slip line over the load's): the simulated moment lies within
     // its interval, a declaration 10 % off does not, and the lengths do
     // not depend on the declared moment.
-    let app = spawn_app().await;
-    let (unit, d, (moment, offset)) = drive_record_and_counterbalance(false, 40_006);
-    let mut right = body(&unit, &d, LOAD_AND_SWITCH, 6);
-    right["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
-    let mut wrong = right.clone();
-    wrong["counterbalance"]["max_moment_n_m"] = json!(1.1 * moment);
-    let jobs = run_all(&app, &[right, wrong]).await;
-    let [r, w] = [0, 1].map(|i| &jobs[i]["result"]);
+    let (r, w, (moment, _)) = declared_right_and_wrong(false, 40_006, |c| {
+        c["max_moment_n_m"] = json!(1.1 * c["max_moment_n_m"].as_f64().unwrap())
+    })
+    .await;
     let implied = &r["crank_angle"]["drive"]["counterbalance_max_moment_n_m"];
     let (m, se) = (
         implied["value"].as_f64().unwrap(),
@@ -564,12 +584,11 @@ async fn a_declared_counterbalance_the_load_contradicts_makes_the_result_questio
         "implies a counterbalance",
         "counterbalance.max_moment_n_m declares",
     ];
-    assert!(!warned(r, &says), "{r}");
-    assert!(warned(w, &says), "{w}");
+    assert!(!warned(&r, &says), "{r}");
+    assert!(warned(&w, &says), "{w}");
     assert_eq!(r["quality"], "good", "{r}");
     assert_eq!(w["quality"], "questionable", "{w}");
     assert_eq!(r["ssp"], w["ssp"]);
-    app.stop().await;
 }
 
 #[tokio::test]
@@ -577,21 +596,16 @@ async fn a_class_iii_fit_whose_offset_is_far_from_the_declared_one_says_so() {
     // On a Class III lever the load method estimates the offset even when
     // declared: a declaration 30 deg off the simulated 180 deg is told
     // apart, the right one is not questioned.
-    let app = spawn_app().await;
-    let (unit, d, (moment, offset)) = drive_record_and_counterbalance(true, 40_001);
-    let mut right = body(&unit, &d, LOAD_AND_SWITCH, 1);
-    right["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
-    let mut wrong = right.clone();
-    wrong["counterbalance"]["offset_deg"] = json!(offset - 30.0);
-    let jobs = run_all(&app, &[right, wrong]).await;
-    let [r, w] = [0, 1].map(|i| &jobs[i]["result"]);
+    let (r, w, (_, offset)) = declared_right_and_wrong(true, 40_001, |c| {
+        c["offset_deg"] = json!(c["offset_deg"].as_f64().unwrap() - 30.0)
+    })
+    .await;
     let implied = &r["crank_angle"]["drive"]["counterbalance_offset_deg"]["value"];
     eprintln!("implied offset {implied}, simulated {offset}");
     let says = ["implies a counterbalance", "counterbalance.offset_deg declares"];
-    assert!(!warned(r, &says), "{r}");
-    assert!(warned(w, &says), "{w}");
+    assert!(!warned(&r, &says), "{r}");
+    assert!(warned(&w, &says), "{w}");
     assert_eq!(r["ssp"], w["ssp"]);
-    app.stop().await;
 }
 
 #[tokio::test]
