@@ -957,7 +957,19 @@ fn declared_counterbalance_findings(id: &mut Identification, input: &JobInput, f
     let mut apart = Vec::new();
     if let Some(m) = &load.drive.counterbalance_moment_n_m {
         let z = (declared.max_moment_n_m() - m.value) / m.std_error;
-        if z.abs() > DECLARED_MOMENT_Z {
+        // The declared offset's term with the sign reversed is the same
+        // model half a turn on: the lengths are unchanged, the torque
+        // analysis is not.
+        if m.value < 0.0 && (m.value / m.std_error).abs() > DECLARED_MOMENT_Z {
+            apart.push(format!(
+                "an offset of {:.0} deg, where counterbalance.offset_deg declares {:.0} (most likely half a turn \
+                 off: the counterbalance's torque has the opposite sign to the declared one's), and a maximum \
+                 moment of {:.0} N m",
+                (declared.offset_deg() + 360.0).rem_euclid(360.0) - 180.0,
+                declared.offset_deg(),
+                -m.value
+            ));
+        } else if z.abs() > DECLARED_MOMENT_Z {
             apart.push(format!(
                 "a maximum moment of {:.0} N m (95 % interval {:.0} to {:.0}), where \
                  counterbalance.max_moment_n_m declares {:.0}: {:.1} standard errors apart",

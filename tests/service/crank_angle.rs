@@ -592,6 +592,23 @@ async fn a_declared_counterbalance_the_load_contradicts_makes_the_result_questio
 }
 
 #[tokio::test]
+async fn an_offset_declared_half_a_turn_off_is_named_as_such() {
+    // Class III's usual offset on a Class I unit: the declared model is
+    // the same with its term's sign reversed, so the lengths are the same
+    // and the moment comes out negative.
+    let (r, w, _) = declared_right_and_wrong(false, 40_006, |c| c["offset_deg"] = json!(180.0)).await;
+    let says = ["counterbalance.offset_deg declares 180", "half a turn"];
+    assert!(!warned(&r, &says), "{r}");
+    assert!(warned(&w, &says), "{w}");
+    assert_eq!(w["quality"], "questionable", "{w}");
+    // The same minimum, reached along another path.
+    for (k, v) in r["ssp"].as_object().unwrap() {
+        let (a, b) = (f(v), f(&w["ssp"][k]));
+        assert!((a - b).abs() < 1e-5 * a, "{k}: {a} against {b}");
+    }
+}
+
+#[tokio::test]
 async fn a_class_iii_fit_whose_offset_is_far_from_the_declared_one_says_so() {
     // On a Class III lever the load method estimates the offset even when
     // declared: a declaration 30 deg off the simulated 180 deg is told
