@@ -932,16 +932,6 @@ const PINNING_CHANNELS: [(InformationSet, &str); 3] = [
     ),
 ];
 
-/// The verdict of a record without a crank sensor by how well its
-/// information set pins the lengths: never `good` unless the 95 %
-/// half-width of every length, from the covariance that carries the crank
-/// reading's uncertainty, is within [`crank_reading::PIN_FRACTION`] of it
-/// (the project's target for a field identification; docs/crank-angle.md,
-/// "The Cramer-Rao bound per information set"). Otherwise `questionable`,
-/// with the channel that would pin them: by the Cramer-Rao bound at the
-/// `load` method's estimate, the sets whose bound pins every length; the
-/// motor's speed and power (which pinned every length of the simulated
-/// records) for the others. The time method is `poor` already.
 /// The declared counterbalance against the one the `load` method's fit
 /// implies ([`bpu_ssp_core::sensorless::load::Counterbalance`]): a moment
 /// beyond [`DECLARED_MOMENT_Z`] standard errors apart, or an estimated
@@ -1006,6 +996,16 @@ fn declared_counterbalance_findings(id: &mut Identification, input: &JobInput, f
     id.warnings.insert(before.min(id.warnings.len()), reason);
 }
 
+/// The verdict of a record without a crank sensor by how well its
+/// information set pins the lengths: never `good` unless the 95 %
+/// half-width of every length, from the covariance that carries the crank
+/// reading's uncertainty, is within [`crank_reading::PIN_FRACTION`] of it
+/// (the project's target for a field identification; docs/crank-angle.md,
+/// "The Cramer-Rao bound per information set"). Otherwise `questionable`,
+/// with the channel that would pin them: by the Cramer-Rao bound at the
+/// `load` method's estimate, the sets whose bound pins every length; the
+/// motor's speed and power (which pinned every length of the simulated
+/// records) for the others. The time method is `poor` already.
 fn pin_findings(id: &mut Identification, found: &Found) {
     if found.method == Method::Time {
         return;

@@ -197,12 +197,12 @@ pub struct DriveCoefficients {
 /// module's documentation), so
 ///
 /// ```text
-/// M = |counterbalance term| L_A W_ref / |c1|
+/// M = A L_A W_ref / |c1|
 /// ```
 ///
-/// with the term's amplitude `c2` (the offset declared) or `hypot(c2,
-/// c3)` (estimated), and its standard error by the delta method from the
-/// fit's covariance and L_A's. The ratio is what the lengths' fit pins
+/// with A the term's amplitude, `c2` with the offset declared or
+/// `hypot(c2, c3)` with it estimated, and its standard error by the delta
+/// method from the fit's covariance and L_A's. The ratio is what the lengths' fit pins
 /// (the Table 1 unit's to about 1 % with the offset declared), so a
 /// declared moment can be checked against the record, which a torque
 /// analysis without the motor's power otherwise takes on trust. A
