@@ -25,6 +25,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use bpu_ssp_core::changes::{compare, grade, ChangeKind, Snapshot};
+use bpu_ssp_core::crank_reading::Found;
 use chrono::{DateTime, Utc};
 
 use super::model::{Computed, Job, JobId, JobResult, JobTorque, WellChange};
@@ -67,11 +68,19 @@ fn torque(t: &Option<JobTorque>) -> Option<&bpu_ssp_core::torque::TorqueAnalysis
     }
 }
 
+/// The counterbalance's moment and its standard error that the `load`
+/// method implied, if the crank angle was found by it.
+fn implied_moment(found: &Option<Found>) -> Option<(f64, f64)> {
+    let m = found.as_ref()?.load.as_ref()?.drive.counterbalance_moment_n_m?;
+    Some((m.value, m.std_error))
+}
+
 fn snapshot(r: &JobResult) -> Snapshot<'_> {
     Snapshot {
         identification: &r.identification,
         torque: torque(&r.torque),
         crank_measured: r.crank_angle.is_none(),
+        implied_moment_n_m: implied_moment(&r.crank_angle),
     }
 }
 
@@ -88,6 +97,7 @@ pub fn with_changes(mut computed: Computed, store: &dyn JobStore, subject: &Subj
         identification: &computed.identification,
         torque: torque(&computed.torque),
         crank_measured: computed.crank_angle.is_none(),
+        implied_moment_n_m: implied_moment(&computed.crank_angle),
     };
     if !current.usable() {
         return computed;
@@ -347,6 +357,7 @@ mod tests {
             identification: &c.identification,
             torque: None,
             crank_measured: true,
+            implied_moment_n_m: None,
         }
     }
 

@@ -51,6 +51,14 @@ fn drive_record(class_iii: bool, seed: u64) -> (PumpingUnit, DriveCycle) {
 /// [`drive_record`] and its counterbalance's max moment (N m) and offset
 /// (deg).
 fn drive_record_and_counterbalance(class_iii: bool, seed: u64) -> (PumpingUnit, DriveCycle, (f64, f64)) {
+    let (unit, record, offset) = drive_settings(class_iii, seed);
+    let cb = (record.load.counterbalance.max_moment_n_m(), offset);
+    (unit, record.generate().unwrap(), cb)
+}
+
+/// The unit, the drive simulator's settings and the counterbalance's
+/// offset of [`drive_record_and_counterbalance`]'s record.
+fn drive_settings(class_iii: bool, seed: u64) -> (PumpingUnit, DriveRecord, f64) {
     let (unit, class) = if class_iii {
         (mark_ii(), LeverClass::III)
     } else {
@@ -96,8 +104,7 @@ fn drive_record_and_counterbalance(class_iii: bool, seed: u64) -> (PumpingUnit, 
         switch_deg: rng.random_range(0.0..360.0),
         settle_turns: 4.0,
     };
-    let cb = (record.load.counterbalance.max_moment_n_m(), offset);
-    (unit, record.generate().unwrap(), cb)
+    (unit, record, offset)
 }
 
 /// The channels a record's body may carry.
@@ -606,6 +613,60 @@ async fn an_offset_declared_half_a_turn_off_is_named_as_such() {
         let (a, b) = (f(v), f(&w["ssp"][k]));
         assert!((a - b).abs() < 1e-5 * a, "{k}: {a} against {b}");
     }
+}
+
+#[tokio::test]
+async fn counterweights_moved_between_two_load_jobs_of_a_well_are_a_counterbalance_change() {
+    // The same unit recorded again (other noise) with its counterweights'
+    // moment 15 % up; both jobs declare the old counterbalance, as a
+    // well's stale data would.
+    let app = spawn_app().await;
+    let (unit, mut rec, offset) = drive_settings(false, 40_006);
+    let moment = rec.load.counterbalance.max_moment_n_m();
+    let before = rec.generate().unwrap();
+    rec.load.counterbalance = rec.load.counterbalance.with_moment(1.15 * moment);
+    rec.synthetic.seed += 1;
+    let after = rec.generate().unwrap();
+    let job = |d: &DriveCycle| {
+        let mut b = body(&unit, d, LOAD_AND_SWITCH, 6);
+        b["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
+        b["well_id"] = json!("moved-weights");
+        b
+    };
+    let first = run_all(&app, &[job(&before)]).await;
+    let again = run_all(&app, &[job(&before)]).await;
+    let moved = run_all(&app, &[job(&after)]).await;
+    let kinds = |j: &Value| -> Vec<String> {
+        j["result"]["changes"]
+            .as_array()
+            .unwrap_or_else(|| panic!("changes in {j}"))
+            .iter()
+            .map(|c| c["kind"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert!(first[0]["result"]["changes"].is_null(), "{}", first[0]);
+    assert!(
+        !kinds(&again[0]).contains(&"counterbalance".to_string()),
+        "{}",
+        again[0]
+    );
+    assert!(
+        kinds(&moved[0]).contains(&"counterbalance".to_string()),
+        "{}",
+        moved[0]
+    );
+    let change = moved[0]["result"]["changes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["kind"] == "counterbalance")
+        .unwrap();
+    eprintln!("{change}");
+    let m = &change["moved"][0];
+    assert_eq!(m["name"], "max_moment_n_m", "{change}");
+    let ratio = f(&m["after"]) / f(&m["before"]);
+    assert!((ratio - 1.15).abs() < 0.05, "{change}");
+    app.stop().await;
 }
 
 #[tokio::test]

@@ -29,6 +29,12 @@
 //! - The counterbalance fitted from motor power: M and tau, each by its
 //!   standard error (which holds the identified lengths' share), their
 //!   squares summed, 2 degrees of freedom.
+//! - The counterbalance's moment that the `load` method implies (a crank
+//!   angle found from the polished-rod load,
+//!   [`crate::sensorless::load::Counterbalance`]): `z = d / sqrt(se_1^2 +
+//!   se_2^2)` beyond [`crate::sensorless::load::DECLARED_MOMENT_Z`] rather
+//!   than at [`SIGNIFICANCE`], since its errors have longer tails than a
+//!   normal's (docs/crank-angle.md).
 //! - The gearbox loading (% of the rating) against the well's first job:
 //!   one-sided (only growth is reported), `z = d / sqrt(se_1^2 + se_2^2)`
 //!   with the loading's standard error that of the larger extreme.
@@ -69,6 +75,10 @@ pub struct Snapshot<'a> {
     /// says nothing of the sensor's mounting, and its lengths carry
     /// errors of another kind.
     pub crank_measured: bool,
+    /// The counterbalance's maximum moment (N m) and its standard error
+    /// that the `load` method's fit implies, when the crank angle was
+    /// found by it.
+    pub implied_moment_n_m: Option<(f64, f64)>,
 }
 
 impl Snapshot<'_> {
@@ -283,6 +293,9 @@ pub fn compare(earlier: &Snapshot, current: &Snapshot, first: Option<&Snapshot>)
     }
     if let (Some(ta), Some(tb)) = (earlier.torque, current.torque) {
         changes.extend(counterbalance(ta, tb));
+    }
+    if let (Some(ma), Some(mb)) = (earlier.implied_moment_n_m, current.implied_moment_n_m) {
+        changes.extend(implied_counterbalance(ma, mb));
     }
     if let (Some(f), Some(tb)) = (first.and_then(|f| f.torque), current.torque) {
         changes.extend(loading(f, tb));
@@ -588,6 +601,34 @@ fn counterbalance(a: &TorqueAnalysis, b: &TorqueAnalysis) -> Option<Change> {
     })
 }
 
+/// The counterbalance's moment the `load` method implied, `(M, se)` before
+/// and after: a change beyond
+/// [`crate::sensorless::load::DECLARED_MOMENT_Z`] standard errors of the
+/// difference. Its p-value is the normal tail's, which its long tails make
+/// an underestimate; the threshold allows for them.
+fn implied_counterbalance((ma, sa): (f64, f64), (mb, sb): (f64, f64)) -> Option<Change> {
+    let se = sa.hypot(sb);
+    let dm = mb - ma;
+    let z = dm / se;
+    if !(se > 0.0 && z.abs() > crate::sensorless::load::DECLARED_MOMENT_Z) {
+        return None;
+    }
+    Some(Change {
+        kind: ChangeKind::Counterbalance,
+        moved: vec![numeric("max_moment_n_m", ma, mb, dm, se)],
+        statistic: Some(z * z),
+        degrees_of_freedom: Some(1),
+        p_value: Some(chi_square_tail(z * z, 1)),
+        crank_radius: None,
+        check: format!(
+            "The counterbalance the polished-rod load implies moved: its moment by {dm:.0} N m ({:.1} %). Were \
+             the counterweights moved, added or removed? Check their positions on the cranks against the last \
+             record and update the declared counterbalance; if they were not touched, check the load cell.",
+            100.0 * dm / ma
+        ),
+    })
+}
+
 /// The loading (%) and its standard error: that of the larger extreme.
 fn loading_of(t: &TorqueAnalysis) -> Option<(f64, f64)> {
     let l = &t.loading;
@@ -632,6 +673,22 @@ fn loading(first: &TorqueAnalysis, current: &TorqueAnalysis) -> Option<Change> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_implied_moment_is_a_change_only_beyond_six_standard_errors_of_the_difference() {
+        // se of the difference 500 hypot 500 = 707 N m: 6 of them 4243.
+        assert!(implied_counterbalance((50_000.0, 500.0), (54_000.0, 500.0)).is_none());
+        let c = implied_counterbalance((50_000.0, 500.0), (54_500.0, 500.0)).expect("a change");
+        assert_eq!(c.kind, ChangeKind::Counterbalance);
+        let m = &c.moved[0];
+        assert_eq!(
+            (m.name, m.before, m.after),
+            ("max_moment_n_m", 50_000.0, 54_500.0)
+        );
+        assert!((m.std_errors.unwrap() - 4_500.0 / 500f64.hypot(500.0)).abs() < 1e-12);
+        assert!(c.check.contains("9.0 %"), "{}", c.check);
+        assert!(implied_counterbalance((50_000.0, 0.0), (60_000.0, 0.0)).is_none());
+    }
 
     #[test]
     fn an_angle_difference_is_wrapped_to_the_half_turn_either_side() {

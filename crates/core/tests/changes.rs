@@ -54,6 +54,7 @@ fn snapshot<'a>(id: &'a Identification, torque: Option<&'a TorqueAnalysis>) -> S
         identification: id,
         torque,
         crank_measured: true,
+        implied_moment_n_m: None,
     }
 }
 

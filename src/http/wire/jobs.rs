@@ -741,7 +741,8 @@ pub enum ChangeKindName {
     /// The lever class changed (makes the verdict at least
     /// `questionable`).
     LeverClass,
-    /// The counterbalance fitted from motor power moved: weights moved.
+    /// The counterbalance fitted from motor power, or implied by the
+    /// `load` method, moved: weights moved.
     Counterbalance,
     /// The gearbox loading grew since the well's first comparable job.
     Loading,
