@@ -387,6 +387,39 @@ mod sensorless {
     }
 
     #[test]
+    fn the_implied_moments_of_two_records_of_an_unchanged_unit_are_within_six_standard_errors() {
+        // The well history's rule for a `counterbalance` change between
+        // two load jobs (`changes::compare`): 40 Table 1 units, each
+        // recorded twice with its own noise, the offset declared.
+        use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
+        use rayon::prelude::*;
+        let z: Vec<f64> = (0..40u64)
+            .into_par_iter()
+            .map(|i| {
+                let mut r = drive_record(0, 40_000 + 2 * i);
+                let settings = LoadSettings {
+                    counterbalance_offset_deg: Some(0.0),
+                    ..LoadSettings::default()
+                };
+                let implied = |r: &bpu_ssp_core::drive::record::DriveRecord| {
+                    let d = r.generate().unwrap();
+                    let fit =
+                        from_load(&record(&d, r.synthetic.unit.linkage.crank_radius), &settings).unwrap();
+                    fit.drive.counterbalance_moment_n_m.expect("an implied moment")
+                };
+                let a = implied(&r);
+                r.synthetic.seed += 1_000_000;
+                let b = implied(&r);
+                (b.value - a.value) / a.std_error.hypot(b.std_error)
+            })
+            .collect();
+        let worst = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let beyond_3 = z.iter().filter(|v| v.abs() > 3.0).count();
+        println!("unchanged pairs: worst {worst:.2} standard errors, {beyond_3} of 40 beyond 3");
+        assert!(worst < DECLARED_MOMENT_Z, "{worst}");
+    }
+
+    #[test]
     fn time_only_never_claims_a_pinned_length_it_does_not_have() {
         let mut claimed = 0;
         for seed in [0u64, 1, 3] {
