@@ -1287,8 +1287,10 @@ mod tests {
         use bpu_ssp_core::identify::Algorithm;
         use bpu_ssp_core::optimize::{Cepso, SwarmConfig};
         // Long enough (well over a heartbeat interval) that the lease
-        // keeper's beat comes while the swarm is still iterating.
-        const ITERATIONS: usize = 500;
+        // keeper's beat comes while the swarm is still iterating: 500
+        // iterations took 0.25 s on a fast machine, close enough to the
+        // 200 ms interval that a job once finished before its first beat.
+        const ITERATIONS: usize = 2_000;
         let swarm = Cepso::new()
             .with_population(100)
             .unwrap()
