@@ -618,19 +618,12 @@ mod tests {
         let s = simulate(&unit, &rods, &well, &sim).unwrap();
         let card = Card::new(s.polished_rod_load_n, s.crank_angle_deg, s.time_s).unwrap();
         let input = TorqueInput {
-            unit,
             designation: Some(Designation::parse("C-320D-256-120").unwrap()),
-            gearbox_rating_n_m: None,
-            structure_rating_n: None,
-            card: card.clone(),
-            counterbalance: CounterbalanceSource::Declared(Counterbalance::new(moment_n_m, 0.0).unwrap()),
-            geometry_covariance: None,
-            load_noise_n: None,
-            crank_angle_noise_deg: None,
-            articulating_inertia_kg_m2: None,
-            rotary_inertia_kg_m2: None,
-            strokes_per_minute: None,
-            counterweights: None,
+            ..TorqueInput::new(
+                unit,
+                card.clone(),
+                CounterbalanceSource::Declared(Counterbalance::new(moment_n_m, 0.0).unwrap()),
+            )
         };
         let analysis = analyse(&input).unwrap();
         (unit, card, analysis)

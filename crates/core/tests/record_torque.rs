@@ -81,19 +81,13 @@ fn one(seed: u64) -> Outcome {
         angles.push(next);
     }
     let truth = analyse(&TorqueInput {
-        unit,
-        designation: None,
         gearbox_rating_n_m: Some(120_000.0),
-        structure_rating_n: None,
-        card: Card::new(clean.polished_rod_load_n, angles, Some(l.time_s)).unwrap(),
-        counterbalance: CounterbalanceSource::Declared(Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap()),
-        geometry_covariance: None,
         load_noise_n: Some(0.0),
-        crank_angle_noise_deg: None,
-        articulating_inertia_kg_m2: None,
-        rotary_inertia_kg_m2: None,
-        strokes_per_minute: None,
-        counterweights: None,
+        ..TorqueInput::new(
+            unit,
+            Card::new(clean.polished_rod_load_n, angles, Some(l.time_s)).unwrap(),
+            CounterbalanceSource::Declared(Counterbalance::new(MOMENT_N_M, OFFSET_DEG).unwrap()),
+        )
     })
     .unwrap();
     Outcome {

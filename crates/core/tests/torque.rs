@@ -98,19 +98,8 @@ fn simulated(case: &Case) -> SimulatedCard {
 
 fn input(case: &Case, card: Card, counterbalance: CounterbalanceSource) -> TorqueInput {
     TorqueInput {
-        unit: case.unit,
         designation: Some(Designation::parse(case.designation).unwrap()),
-        gearbox_rating_n_m: None,
-        structure_rating_n: None,
-        card,
-        counterbalance,
-        geometry_covariance: None,
-        load_noise_n: None,
-        crank_angle_noise_deg: None,
-        articulating_inertia_kg_m2: None,
-        rotary_inertia_kg_m2: None,
-        strokes_per_minute: None,
-        counterweights: None,
+        ..TorqueInput::new(case.unit, card, counterbalance)
     }
 }
 

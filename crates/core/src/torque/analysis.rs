@@ -107,6 +107,30 @@ pub struct TorqueInput {
     pub counterweights: Option<CounterweightLayout>,
 }
 
+impl TorqueInput {
+    /// The input of `card` on `unit` with `counterbalance` and nothing
+    /// else known: no designation or ratings, the lengths exact, the load's
+    /// noise estimated from the card, the crank angles exact, no inertia,
+    /// speed or counterweights declared. Callers set the fields they know.
+    pub fn new(unit: TorqueUnit, card: Card, counterbalance: CounterbalanceSource) -> Self {
+        TorqueInput {
+            unit,
+            designation: None,
+            gearbox_rating_n_m: None,
+            structure_rating_n: None,
+            card,
+            counterbalance,
+            geometry_covariance: None,
+            load_noise_n: None,
+            crank_angle_noise_deg: None,
+            articulating_inertia_kg_m2: None,
+            rotary_inertia_kg_m2: None,
+            strokes_per_minute: None,
+            counterweights: None,
+        }
+    }
+}
+
 /// The counterbalance the analysis used and what it says.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CounterbalanceReport {

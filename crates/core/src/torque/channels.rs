@@ -246,23 +246,17 @@ mod tests {
         )
         .unwrap();
         let input = TorqueInput {
-            unit,
-            designation: None,
             gearbox_rating_n_m: Some(60_000.0),
-            structure_rating_n: None,
-            card,
-            counterbalance: CounterbalanceSource::MotorPower {
-                power: MotorPower::new(channels.motor_power_w.clone(), 0.9).unwrap(),
-                fit_unbalance: false,
-                efficiency_declared: true,
-            },
-            geometry_covariance: None,
             load_noise_n: Some(1.0),
-            crank_angle_noise_deg: None,
-            articulating_inertia_kg_m2: None,
-            rotary_inertia_kg_m2: None,
-            strokes_per_minute: None,
-            counterweights: None,
+            ..TorqueInput::new(
+                unit,
+                card,
+                CounterbalanceSource::MotorPower {
+                    power: MotorPower::new(channels.motor_power_w.clone(), 0.9).unwrap(),
+                    fit_unbalance: false,
+                    efficiency_declared: true,
+                },
+            )
         };
         let a = analyse(&input).unwrap();
         let moment = a.counterbalance.used.max_moment_n_m();

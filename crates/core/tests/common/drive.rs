@@ -239,23 +239,16 @@ pub fn motor_power_input(
 ) -> bpu_ssp_core::torque::TorqueInput {
     use bpu_ssp_core::torque::{CounterbalanceSource, MotorPower, TorqueInput};
     TorqueInput {
-        unit: d.torque_unit,
-        designation: None,
         gearbox_rating_n_m: Some(200_000.0),
-        structure_rating_n: None,
-        card,
-        counterbalance: CounterbalanceSource::MotorPower {
-            power: MotorPower::new(d.motor_power_w.clone(), 0.85).expect("a valid power channel"),
-            fit_unbalance: false,
-            efficiency_declared: false,
-        },
-        geometry_covariance: None,
-        load_noise_n: None,
-        crank_angle_noise_deg: None,
-        articulating_inertia_kg_m2: None,
-        rotary_inertia_kg_m2: None,
-        strokes_per_minute: None,
-        counterweights: None,
+        ..TorqueInput::new(
+            d.torque_unit,
+            card,
+            CounterbalanceSource::MotorPower {
+                power: MotorPower::new(d.motor_power_w.clone(), 0.85).expect("a valid power channel"),
+                fit_unbalance: false,
+                efficiency_declared: false,
+            },
+        )
     }
 }
 
