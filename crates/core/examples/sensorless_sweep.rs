@@ -33,17 +33,52 @@ use bpu_ssp_core::sensorless::time::{from_time, TimeSettings};
 use bpu_ssp_core::sensorless::{JointEstimate, Record};
 use common::drive::{drive_record, load_switch_record};
 
+/// An implied quantity's estimates against the simulated truth: how many,
+/// how many of their 95 % intervals hold it, their errors (%).
+#[derive(Default)]
+struct Implied {
+    n: usize,
+    held: usize,
+    errors: Vec<f64>,
+}
+
+impl Implied {
+    /// The estimate's error (%) against `truth`, and whether its 95 %
+    /// interval holds it.
+    fn add(&mut self, m: &bpu_ssp_core::sensorless::load::Estimate, truth: f64) -> (f64, bool) {
+        let err = m.value - truth;
+        let held = err.abs() <= Z_95 * m.std_error;
+        self.n += 1;
+        self.held += held as usize;
+        self.errors.push(100.0 * err.abs() / truth);
+        (100.0 * err / truth, held)
+    }
+
+    fn report(&mut self, name: &str, what: &str) {
+        if self.n > 0 {
+            self.errors.sort_by(f64::total_cmp);
+            println!(
+                "{name}: the implied {what}'s 95 % intervals hold {}/{} = {:.1} %, median error {:.2} %, worst {:.2} %",
+                self.held,
+                self.n,
+                100.0 * self.held as f64 / self.n as f64,
+                self.errors[self.n / 2],
+                self.errors[self.n - 1]
+            );
+        }
+    }
+}
+
 #[derive(Default)]
 struct Tally {
     pairs: usize,
     held: usize,
     worst: Vec<f64>,
     failed: usize,
-    /// Records with the counterbalance's moment implied, and how many of
-    /// its 95 % intervals hold the simulated moment; its errors (%).
-    moments: usize,
-    moment_held: usize,
-    moment_errors: Vec<f64>,
+    /// The counterbalance's moment the load method implies.
+    moment: Implied,
+    /// The rotating inertia it implies.
+    inertia: Implied,
 }
 
 impl Tally {
@@ -66,29 +101,9 @@ impl Tally {
         (worst, held)
     }
 
-    /// The implied moment's error (%) against the simulated `truth`, and
-    /// whether its 95 % interval holds it.
-    fn add_moment(&mut self, m: &bpu_ssp_core::sensorless::load::Estimate, truth: f64) -> (f64, bool) {
-        let err = m.value - truth;
-        let held = err.abs() <= Z_95 * m.std_error;
-        self.moments += 1;
-        self.moment_held += held as usize;
-        self.moment_errors.push(100.0 * err.abs() / truth);
-        (100.0 * err / truth, held)
-    }
-
     fn report(&mut self, name: &str) {
-        if self.moments > 0 {
-            self.moment_errors.sort_by(f64::total_cmp);
-            println!(
-                "{name}: the implied counterbalance moment's 95 % intervals hold {}/{} = {:.1} %, median error {:.2} %, worst {:.2} %",
-                self.moment_held,
-                self.moments,
-                100.0 * self.moment_held as f64 / self.moments as f64,
-                self.moment_errors[self.moments / 2],
-                self.moment_errors[self.moments - 1]
-            );
-        }
+        self.moment.report(name, "counterbalance moment");
+        self.inertia.report(name, "rotary inertia");
         self.worst.sort_by(f64::total_cmp);
         let n = self.worst.len();
         if n == 0 {
@@ -226,10 +241,17 @@ fn main() {
                     100.0 * d.speed_variation
                 );
                 if let Some(m) = &f.drive.counterbalance_moment_n_m {
-                    let (e, held) = load[which].add_moment(m, r.load.counterbalance.max_moment_n_m());
+                    let (e, held) = load[which].moment.add(m, r.load.counterbalance.max_moment_n_m());
                     print!(
                         ", M {e:+.2} % (se {:.2} %) held {held}",
                         100.0 * m.std_error / m.value.abs()
+                    );
+                }
+                if let Some(j) = &f.drive.rotary_inertia_kg_m2 {
+                    let (e, held) = load[which].inertia.add(j, r.drive.inertia_kg_m2);
+                    print!(
+                        ", J {e:+.1} % (se {:.1} % of the true J) held {held}",
+                        100.0 * j.std_error / r.drive.inertia_kg_m2
                     );
                 }
                 if let Some(o) = &f.drive.counterbalance_offset_deg {

@@ -190,6 +190,10 @@ pub struct DriveCoefficients {
     /// The counterbalance's offset tau (deg, API Spec 11E's) the fit
     /// implies, when estimated; `None` when declared.
     pub counterbalance_offset_deg: Option<Estimate>,
+    /// J (kg m^2), the rotating inertia reduced to the crank, as the fit
+    /// implies it ([`implied_rotary_inertia`]); `None` without the lag or
+    /// the displacement.
+    pub rotary_inertia_kg_m2: Option<Estimate>,
 }
 
 /// The counterbalance the `load` method's fit implies: the slip line's
@@ -291,6 +295,54 @@ impl Counterbalance {
             offset_deg,
         })
     }
+}
+
+/// The rotating inertia reduced to the crank (kg m^2) the fit at `x` of
+/// `joint` implies, with its standard error by the delta method from the
+/// parameters' covariance `cov` and L_A's (`front_arm`, m). On the slip line
+/// the motor's torque falls by `1 / (w0 k)` per unit of crank speed, so the
+/// lag `J dw/dt = (w_qs - w) / (w0 k)` has the time constant `tau = J w0
+/// k`, and with `k = |c1| / (L_A W_ref)`
+///
+/// ```text
+/// J = tau L_A W_ref / (w0 |c1|)
+/// ```
+///
+/// (`tau` the driving regime's). `None` for a speed model without the lag.
+pub fn implied_rotary_inertia(
+    joint: &Joint,
+    x: &[f64],
+    cov: &[Vec<f64>],
+    w_ref: f64,
+    front_arm: (f64, f64),
+) -> Option<Estimate> {
+    let SpeedModel::Torque {
+        inertia: true,
+        counterbalance_offset_rad,
+        ..
+    } = joint.speed
+    else {
+        return None;
+    };
+    let k = Joint::SPEED;
+    let t = k + 2 + usize::from(counterbalance_offset_rad.is_none());
+    let (tau, w0, c1) = (x[t], x[5], x[k]);
+    let (l_a, l_a_se) = front_arm;
+    let per_tau = l_a * w_ref / (w0 * c1.abs());
+    let j = tau * per_tau;
+    // The gradient in (tau, w0, c1), finite where the lag's tau sits at 0.
+    let idx = [t, 5, k];
+    let g = [per_tau, -j / w0, -j / c1];
+    let mut var = (j * l_a_se / l_a).powi(2);
+    for a in 0..3 {
+        for b in 0..3 {
+            var += g[a] * g[b] * cov[idx[a]][idx[b]];
+        }
+    }
+    (j.is_finite() && var.is_finite()).then(|| Estimate {
+        value: j,
+        std_error: var.max(0.0).sqrt(),
+    })
 }
 
 /// Standard errors between a declared counterbalance moment and the
@@ -620,6 +672,7 @@ fn finish(
         reference_load_n: w_ref,
         counterbalance_moment_n_m: None,
         counterbalance_offset_deg: None,
+        rotary_inertia_kg_m2: None,
     };
     let implied = est
         .front_arm
@@ -627,6 +680,9 @@ fn finish(
     let drive = DriveCoefficients {
         counterbalance_moment_n_m: implied.map(|c| c.moment_n_m),
         counterbalance_offset_deg: implied.and_then(|c| c.offset_deg),
+        rotary_inertia_kg_m2: est
+            .front_arm
+            .and_then(|l_a| implied_rotary_inertia(&joint, &x, &est.covariance, w_ref, l_a)),
         ..drive
     };
     Ok(LoadFit {
