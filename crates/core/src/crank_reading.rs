@@ -43,6 +43,7 @@ use crate::identify::{Identification, IdentifyConfig, IdentifyError};
 use crate::sensorless::crb::{InformationSet, SensorNoise};
 use crate::sensorless::load::{from_load_observed, DriveCoefficients, LoadSettings};
 use crate::sensorless::{Record, SensorlessError};
+use crate::torque::{ImpliedCounterbalance, ImpliedDrive};
 
 /// The fastest motor speed a record may carry (rpm): the fastest
 /// synchronous speed [`InductionMotor::check`] accepts.
@@ -353,19 +354,55 @@ impl Found {
         load_failure: None,
         length_half_width: None,
     };
+
+    /// What the `load` method's fit implies about the drive, with standard
+    /// errors: the counterbalance at the offset it estimated, or at
+    /// `declared_offset_deg` where it took that one, and J. Nothing for
+    /// the other methods or a failed fit.
+    pub fn implied_drive(&self, declared_offset_deg: Option<f64>) -> ImpliedDrive {
+        let Some(drive) = self.load.as_ref().map(|l| &l.drive) else {
+            return ImpliedDrive::default();
+        };
+        let counterbalance = drive.counterbalance_moment_n_m.and_then(|m| {
+            let (offset, offset_se) = match drive.counterbalance_offset_deg {
+                Some(o) => (o.value, Some(o.std_error)),
+                None => (declared_offset_deg?, None),
+            };
+            ImpliedCounterbalance::new(m.value, m.std_error, offset, offset_se).ok()
+        });
+        ImpliedDrive {
+            counterbalance,
+            rotary_inertia_kg_m2: drive
+                .rotary_inertia_kg_m2
+                .map(|j| (j.value.max(0.0), j.std_error)),
+        }
+    }
 }
 
 /// The best method the channels allow (never `Measured`: a record with
 /// a crank angle skips the stage).
 pub fn method_for(c: &CrankChannels) -> Method {
-    if c.motor_speed_rpm.is_some() {
-        Method::MotorSpeed
-    } else if c.motor_power_w.is_some() && c.motor.is_some() {
-        Method::MotorPower
-    } else if c.polished_rod_load_n.is_some() {
-        Method::Load
-    } else {
-        Method::Time
+    Method::allowed(
+        c.motor_speed_rpm.is_some(),
+        c.motor_power_w.is_some() && c.motor.is_some(),
+        c.polished_rod_load_n.is_some(),
+    )
+}
+
+impl Method {
+    /// The best method for a record without a crank angle that has the
+    /// motor's speed, the motor's power with its nameplate, the load: in
+    /// that order, else time.
+    pub fn allowed(motor_speed: bool, motor_power_with_nameplate: bool, load: bool) -> Method {
+        if motor_speed {
+            Method::MotorSpeed
+        } else if motor_power_with_nameplate {
+            Method::MotorPower
+        } else if load {
+            Method::Load
+        } else {
+            Method::Time
+        }
     }
 }
 

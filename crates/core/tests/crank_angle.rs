@@ -346,17 +346,18 @@ mod sensorless {
     }
 
     #[test]
-    fn the_counterbalance_the_load_method_implies_is_the_simulated_one_within_its_interval_on_most_records() {
+    fn the_counterbalance_and_the_inertia_the_load_method_implies_are_the_simulated_ones_within_their_intervals() {
         // The slip line's counterbalance term over the load's is M / (L_A
-        // W_ref): the 60 Table 1 records of the sweep (40,000 to 40,118),
-        // the offset declared as the unit data would, against the moment
-        // the drive simulator turned. 55 of 60 intervals held when this
-        // test was written, the worst error 5.13 standard errors: a
-        // declared moment is questioned beyond 6
-        // (`load::DECLARED_MOMENT_Z`).
+        // W_ref), and its lag's time constant is J w0 k with k = |c1| /
+        // (L_A W_ref): the 60 Table 1 records of the sweep (40,000 to
+        // 40,118), the offset declared as the unit data would, against the
+        // moment and the inertia the drive simulator turned. For the
+        // moment 55 of 60 intervals held when this test was written, the
+        // worst error 5.13 standard errors: a declared moment is questioned
+        // beyond 6 (`load::DECLARED_MOMENT_Z`).
         use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
         use rayon::prelude::*;
-        let out: Vec<(f64, f64)> = (0..60u64)
+        let out: Vec<[(f64, f64); 2]> = (0..60u64)
             .into_par_iter()
             .map(|i| {
                 let r = drive_record(0, 40_000 + 2 * i);
@@ -367,23 +368,39 @@ mod sensorless {
                 };
                 let fit = from_load(&record(&d, r.synthetic.unit.linkage.crank_radius), &settings).unwrap();
                 let m = fit.drive.counterbalance_moment_n_m.expect("an implied moment");
-                let truth = r.load.counterbalance.max_moment_n_m();
-                ((m.value - truth) / truth, (m.value - truth) / m.std_error)
+                let j = fit.drive.rotary_inertia_kg_m2.expect("an implied inertia");
+                let off = |e: bpu_ssp_core::sensorless::load::Estimate, truth: f64| {
+                    ((e.value - truth) / truth, (e.value - truth) / e.std_error)
+                };
+                [
+                    off(m, r.load.counterbalance.max_moment_n_m()),
+                    off(j, r.drive.inertia_kg_m2),
+                ]
             })
             .collect();
-        let held = out.iter().filter(|(_, z)| z.abs() <= Z_95).count();
-        let mut errors: Vec<f64> = out.iter().map(|(e, _)| e.abs()).collect();
-        errors.sort_by(f64::total_cmp);
-        let worst_z = out.iter().fold(0.0f64, |m, (_, z)| m.max(z.abs()));
-        println!(
-            "implied moment: {held} of 60 intervals hold, median error {:.2} %, worst {:.2} %, worst {worst_z:.2} \
-             standard errors",
-            100.0 * errors[30],
-            100.0 * errors[59]
-        );
-        assert!(held >= 54, "{held} of 60");
-        assert!(errors[30] < 0.01, "median {} %", 100.0 * errors[30]);
-        assert!(worst_z < DECLARED_MOMENT_Z, "{worst_z}");
+        let summary = |k: usize| {
+            let held = out.iter().filter(|o| o[k].1.abs() <= Z_95).count();
+            let mut errors: Vec<f64> = out.iter().map(|o| o[k].0.abs()).collect();
+            errors.sort_by(f64::total_cmp);
+            let worst_z = out.iter().fold(0.0f64, |m, o| m.max(o[k].1.abs()));
+            (held, errors[30], errors[59], worst_z)
+        };
+        for (k, what) in [(0, "moment"), (1, "inertia")] {
+            let (held, median, worst, worst_z) = summary(k);
+            println!(
+                "implied {what}: {held} of 60 intervals hold, median error {:.2} %, worst {:.2} %, worst {worst_z:.2} \
+                 standard errors",
+                100.0 * median,
+                100.0 * worst
+            );
+        }
+        let (held, median, _, worst_z) = summary(0);
+        assert!(held >= 54, "moment: {held} of 60");
+        assert!(median < 0.01, "moment: median {} %", 100.0 * median);
+        assert!(worst_z < DECLARED_MOMENT_Z, "moment: {worst_z}");
+        let (held, median, _, _) = summary(1);
+        assert!(held >= 54, "inertia: {held} of 60");
+        assert!(median < 0.15, "inertia: median {} %", 100.0 * median);
     }
 
     #[test]

@@ -11,7 +11,7 @@ use super::card::Card;
 use super::counterbalance::{
     counterbalance_effect_n, counterbalance_effect_std_error_n, counterbalance_from_effect,
     fit_from_motor_power, ideal_counterbalance, CounterbalanceFit, CounterweightLayout, IdealCounterbalance,
-    MotorPower, DEFAULT_MOTOR_EFFICIENCY,
+    ImpliedCounterbalance, MotorPower, DEFAULT_MOTOR_EFFICIENCY,
 };
 use super::designation::{Designation, DESIGNATION_FIELD};
 use super::envelope::{permissible_load, PermissibleLoad};
@@ -66,6 +66,9 @@ pub enum CounterbalanceSource {
         /// tau (deg).
         offset_deg: f64,
     },
+    /// Implied by another fit of the record, with its uncertainty: the
+    /// `load` method's fit of the crank's speed.
+    Implied(ImpliedCounterbalance),
 }
 
 /// Everything the analysis of one card needs.
@@ -105,6 +108,10 @@ pub struct TorqueInput {
     pub strokes_per_minute: Option<f64>,
     /// The counterweights' layout, to say where to move them.
     pub counterweights: Option<CounterweightLayout>,
+    /// J and its standard error (kg m^2) as another fit of the record
+    /// implies it (the `load` method's lag), taken with time stamps when
+    /// J is neither declared nor fitted from the motor's power.
+    pub implied_rotary_inertia_kg_m2: Option<(f64, f64)>,
 }
 
 impl TorqueInput {
@@ -127,6 +134,7 @@ impl TorqueInput {
             rotary_inertia_kg_m2: None,
             strokes_per_minute: None,
             counterweights: None,
+            implied_rotary_inertia_kg_m2: None,
         }
     }
 }
@@ -138,6 +146,8 @@ pub struct CounterbalanceReport {
     pub used: Counterbalance,
     /// The fit, when estimated from motor power.
     pub fit: Option<CounterbalanceFit>,
+    /// The implied counterbalance, when it is the one used.
+    pub implied: Option<ImpliedCounterbalance>,
     /// SU used (N): the unit's, or the fitted one.
     pub structural_unbalance_n: f64,
     /// The counterbalance effect, the polished-rod load the counterweights
@@ -177,6 +187,9 @@ pub struct RotaryReport {
     /// The crank's speed variation, (largest - smallest) / (2 mean), of
     /// the smoothed speed.
     pub speed_variation: f64,
+    /// Whether J is the one another fit of the record implies
+    /// ([`TorqueInput::implied_rotary_inertia_kg_m2`]).
+    pub implied: bool,
 }
 
 /// The analysis of one card.
@@ -260,7 +273,15 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
             work.polished_rod_power_w = Some(work.polished_rod_work_per_stroke_j * spm / 60.0);
         }
     }
-    let Balance { unit, used, fit } = balance;
+    let effect_std_error_n = balance
+        .covariance()
+        .and_then(|c| counterbalance_effect_std_error_n(&balance.unit, &c));
+    let Balance {
+        unit,
+        used,
+        fit,
+        implied,
+    } = balance;
     Ok(TorqueAnalysis {
         samples: net.samples,
         table: net.table,
@@ -272,10 +293,9 @@ pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
         counterbalance: CounterbalanceReport {
             used,
             effect_n: counterbalance_effect_n(&unit, &used),
-            effect_std_error_n: fit
-                .as_ref()
-                .and_then(|f| counterbalance_effect_std_error_n(&unit, f)),
+            effect_std_error_n,
             fit,
+            implied,
             structural_unbalance_n: unit.structural_unbalance_n(),
             layout_moment_n_m: input.counterweights.as_ref().map(CounterweightLayout::moment_n_m),
         },
@@ -400,6 +420,8 @@ struct Drive {
     rotary: Option<(f64, Option<f64>)>,
     /// J's covariance with `(M cos tau, M sin tau, SU)`, when fitted.
     rotary_covariance: [f64; 3],
+    /// Whether J is the implied one.
+    rotary_implied: bool,
 }
 
 impl Drive {
@@ -440,20 +462,31 @@ impl Drive {
                 );
                 None
             }
-            (None, Some(_)) if !fitted => {
-                warnings.push(
-                    "The rotary-inertia torque is omitted: no rotary_inertia_kg_m2 was declared, and without motor \
-                     power it cannot be estimated."
-                        .into(),
-                );
-                None
-            }
+            (None, Some(_)) if !fitted => match input.implied_rotary_inertia_kg_m2 {
+                Some((j, se)) => {
+                    warnings.push(format!(
+                        "No rotary_inertia_kg_m2 was declared and the record has no motor power: the rotary-inertia \
+                         torque takes J = {j:.0} +- {se:.0} kg m^2, which the load method's fit of the crank's speed \
+                         implies (its lag's time constant), its uncertainty in the net torque's intervals."
+                    ));
+                    Some((j, Some(se)))
+                }
+                None => {
+                    warnings.push(
+                        "The rotary-inertia torque is omitted: no rotary_inertia_kg_m2 was declared, and without \
+                         motor power it cannot be estimated."
+                            .into(),
+                    );
+                    None
+                }
+            },
             _ => None,
         };
         Drive {
             speed,
             inertia,
             motion,
+            rotary_implied: rotary.is_some() && input.rotary_inertia_kg_m2.is_none(),
             rotary,
             rotary_covariance: [0.0; 3],
         }
@@ -466,13 +499,35 @@ struct Balance {
     used: Counterbalance,
     /// The fit, when estimated from motor power.
     fit: Option<CounterbalanceFit>,
+    /// The implied counterbalance, when it is the one used.
+    implied: Option<ImpliedCounterbalance>,
 }
 
 impl Balance {
     fn of(input: &TorqueInput, drive: &mut Drive, warnings: &mut Vec<String>) -> Result<Self, InputError> {
         let mut unit = input.unit;
+        let implied = match &input.counterbalance {
+            CounterbalanceSource::Implied(i) => Some(*i),
+            _ => None,
+        };
         let (used, fit) = match &input.counterbalance {
             CounterbalanceSource::Declared(c) => (*c, None),
+            CounterbalanceSource::Implied(i) => {
+                let (lo, hi) = i.interval_moment_n_m();
+                warnings.push(format!(
+                    "No counterbalance was declared and the record has no motor power: the torque takes the one the \
+                     load method's fit of the crank's speed implies, a maximum moment of {:.0} N m (95 % interval \
+                     {lo:.0} to {hi:.0}) at an offset of {:.1} deg ({}), its uncertainty in the net torque's \
+                     intervals. Declare counterbalance if it is measured.",
+                    i.counterbalance.max_moment_n_m(),
+                    i.counterbalance.offset_deg(),
+                    match i.std_error_offset_deg {
+                        Some(se) => format!("+- {se:.1} deg, estimated"),
+                        None => "declared".to_string(),
+                    }
+                ));
+                (i.counterbalance, None)
+            }
             CounterbalanceSource::Effect { effect_n, offset_deg } => {
                 (counterbalance_from_effect(&unit, *effect_n, *offset_deg)?, None)
             }
@@ -561,7 +616,20 @@ impl Balance {
                 ));
             }
         }
-        Ok(Balance { unit, used, fit })
+        Ok(Balance {
+            unit,
+            used,
+            fit,
+            implied,
+        })
+    }
+
+    /// The covariance of `(M cos tau, M sin tau, SU)`, when estimated.
+    fn covariance(&self) -> Option<[[f64; 3]; 3]> {
+        self.fit
+            .as_ref()
+            .map(|f| f.covariance)
+            .or(self.implied.map(|i| i.covariance()))
     }
 }
 
@@ -607,6 +675,7 @@ impl Net {
                     largest_torque_n_m: largest,
                     share_percent: if peak > 0.0 { 100.0 * largest / peak } else { 0.0 },
                     speed_variation: crank_speed_variation(m),
+                    implied: drive.rotary_implied,
                 })
             }
             _ => None,
@@ -615,6 +684,7 @@ impl Net {
             Some(n) => (n, false),
             None => (card.load_noise_n(), true),
         };
+        let counterbalance_covariance = balance.covariance();
         let uncertainty = TorqueUncertainty {
             geometry: input.geometry_covariance.as_ref(),
             load_noise_n,
@@ -622,7 +692,7 @@ impl Net {
                 .crank_angle_noise_deg
                 .filter(|n| n.is_finite() && *n > 0.0)
                 .map(|std_dev_deg| CrankAngleNoise { std_dev_deg }),
-            counterbalance: balance.fit.as_ref().map(|f| &f.covariance),
+            counterbalance: counterbalance_covariance.as_ref(),
             rotary: match (drive.rotary, &drive.motion) {
                 (Some((_, Some(se))), Some(m)) => Some(RotaryUncertainty {
                     acceleration_rad_s2: &m.acceleration_rad_s2,

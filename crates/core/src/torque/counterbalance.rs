@@ -285,6 +285,75 @@ pub struct EfficiencyFit {
     pub data_std_error: Option<f64>,
 }
 
+/// A counterbalance implied by another fit of the record with its
+/// uncertainty: the one the `load` method's fit of the crank's speed
+/// implies (`sensorless::load::Counterbalance`), for a record whose torque
+/// analysis has neither a declared counterbalance nor the motor's power.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpliedCounterbalance {
+    /// M and tau.
+    pub counterbalance: Counterbalance,
+    /// M's standard error (N m).
+    pub std_error_moment_n_m: f64,
+    /// tau's standard error (deg) when tau was estimated with M; `None`
+    /// when it was declared.
+    pub std_error_offset_deg: Option<f64>,
+}
+
+impl ImpliedCounterbalance {
+    /// The counterbalance of moment `moment_n_m` (N m) at `offset_deg`,
+    /// with their standard errors. A negative moment is the same term half
+    /// a turn on (a declared offset half a turn off): M's magnitude at the
+    /// offset turned by 180 deg.
+    pub fn new(
+        moment_n_m: f64,
+        std_error_moment_n_m: f64,
+        offset_deg: f64,
+        std_error_offset_deg: Option<f64>,
+    ) -> Result<Self, InputError> {
+        let (m, tau) = if moment_n_m < 0.0 {
+            (-moment_n_m, offset_deg + 180.0)
+        } else {
+            (moment_n_m, offset_deg)
+        };
+        let tau = (tau + 180.0).rem_euclid(360.0) - 180.0;
+        Ok(ImpliedCounterbalance {
+            counterbalance: Counterbalance::new(m, tau)?,
+            std_error_moment_n_m,
+            std_error_offset_deg,
+        })
+    }
+
+    /// M's 95 % interval (N m).
+    pub fn interval_moment_n_m(&self) -> (f64, f64) {
+        let (m, se) = (self.counterbalance.max_moment_n_m(), self.std_error_moment_n_m);
+        (m - Z_95 * se, m + Z_95 * se)
+    }
+
+    /// The covariance of `(M cos tau, M sin tau, SU)` by the delta method,
+    /// M and tau taken as uncorrelated (their gradients in the fit's two
+    /// counterbalance coefficients are orthogonal), SU's row and column
+    /// zero: SU is the unit's, not estimated.
+    pub fn covariance(&self) -> [[f64; 3]; 3] {
+        let (m, tau) = (
+            self.counterbalance.max_moment_n_m(),
+            self.counterbalance.offset_deg().to_radians(),
+        );
+        let var_m = self.std_error_moment_n_m.powi(2);
+        let var_tau = self.std_error_offset_deg.map_or(0.0, |s| s.to_radians().powi(2));
+        let (c, s) = (tau.cos(), tau.sin());
+        // d(M cos tau) = cos dM - M sin dtau; d(M sin tau) = sin dM + M cos dtau.
+        let g = [[c, -m * s], [s, m * c]];
+        let mut cov = [[0.0; 3]; 3];
+        for i in 0..2 {
+            for j in 0..2 {
+                cov[i][j] = g[i][0] * g[j][0] * var_m + g[i][1] * g[j][1] * var_tau;
+            }
+        }
+        cov
+    }
+}
+
 /// A counterbalance estimated from motor power.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CounterbalanceFit {
@@ -851,15 +920,16 @@ fn golden_section(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
     0.5 * (a + b)
 }
 
-/// The standard error (N) of the counterbalance effect of a fitted
-/// counterbalance: `CBE = SU + a / TF(90 deg)`, so its gradient in `(a, b,
-/// SU)` is `(1 / TF(90 deg), 0, 1)`.
-pub fn counterbalance_effect_std_error_n(unit: &TorqueUnit, fit: &CounterbalanceFit) -> Option<f64> {
+/// The standard error (N) of the counterbalance effect of an estimated
+/// counterbalance whose `(a, b, SU) = (M cos tau, M sin tau, SU)` have
+/// `covariance`: `CBE = SU + a / TF(90 deg)`, so its gradient is `(1 /
+/// TF(90 deg), 0, 1)`.
+pub fn counterbalance_effect_std_error_n(unit: &TorqueUnit, covariance: &[[f64; 3]; 3]) -> Option<f64> {
     let tf = unit.torque_factor(90.0);
     (tf.abs() > 1e-9).then(|| {
         let g = [1.0 / tf, 0.0, 1.0];
         let v: f64 = (0..3)
-            .map(|i| (0..3).map(|j| g[i] * g[j] * fit.covariance[i][j]).sum::<f64>())
+            .map(|i| (0..3).map(|j| g[i] * g[j] * covariance[i][j]).sum::<f64>())
             .sum();
         v.max(0.0).sqrt()
     })
@@ -1375,7 +1445,7 @@ mod tests {
         );
         assert!((fit.structural_unbalance_n + 2_300.0).abs() < 4.0 * se, "{fit:?}");
         assert!((fit.counterbalance.max_moment_n_m() / 85_000.0 - 1.0).abs() < 0.02);
-        let effect_se = counterbalance_effect_std_error_n(&u, &fit).unwrap();
+        let effect_se = counterbalance_effect_std_error_n(&u, &fit.covariance).unwrap();
         assert!(effect_se > 0.0 && effect_se.is_finite());
     }
 

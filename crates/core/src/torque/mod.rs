@@ -115,7 +115,7 @@ pub use card::Card;
 pub use channels::{load_channels, LoadChannels, LoadCurve, LoadModel};
 pub use counterbalance::{
     counterbalance_effect_n, fit_from_motor_power, ideal_counterbalance, CounterbalanceFit, Counterweight,
-    CounterweightLayout, Cranks, IdealCounterbalance, MotorPower,
+    CounterweightLayout, Cranks, IdealCounterbalance, ImpliedCounterbalance, MotorPower,
 };
 pub use designation::{Designation, DesignationError, DesignationPart};
 pub use envelope::{load_limits, permissible_load, LoadLimits, PermissibleLoad};
@@ -125,7 +125,8 @@ pub use peak::{
     extremes, gearbox_loading, CrankAngleNoise, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty,
 };
 pub use record::{
-    analyse_record, grade, record_samples, LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData,
+    analyse_record, analyse_record_with, grade, record_samples, CounterbalanceFallback, ImpliedDrive, LoadChannelsRecord,
+    RecordAnalysis, RecordTorque, UnitData,
 };
 pub use rod_string::{simulate, static_card, RodSection, RodString, SimulatedCard, Simulation, Well};
 pub use work::{articulating_inertia_torque, crank_motion, work, CrankMotion, Work};

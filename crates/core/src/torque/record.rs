@@ -9,6 +9,7 @@
 //! source are given); [`analyse_record`] runs [`analyse`] once the
 //! identification has given the unit and the API crank angles.
 
+use crate::crank_reading::Method;
 use crate::identify::quality::{Quality, Verdict};
 use crate::identify::{Identification, InputError};
 
@@ -18,7 +19,8 @@ use super::analysis::{
 };
 use super::card::{Card, LOAD_FIELD, MAX_LOAD_N, MAX_TIME_S, TIME_FIELD};
 use super::counterbalance::{
-    check_efficiency, fit_from_motor_power, CounterbalanceFit, CounterweightLayout, MotorPower, POWER_FIELD,
+    check_efficiency, fit_from_motor_power, CounterbalanceFit, CounterweightLayout, ImpliedCounterbalance, MotorPower,
+    POWER_FIELD,
 };
 use super::designation::Designation;
 use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
@@ -79,6 +81,44 @@ pub struct LoadChannelsRecord {
 pub struct RecordTorque {
     channels: LoadChannelsRecord,
     data: UnitData,
+    fallback: CounterbalanceFallback,
+}
+
+/// Where a record's counterbalance may come from when its unit data
+/// declare none and it has no motor power.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CounterbalanceFallback {
+    /// Nowhere: the record is refused.
+    Refused,
+    /// The `load` method, which finds the record's crank angle from the
+    /// load, implies it with its fit of the crank's speed (the slip line's
+    /// counterbalance term, `sensorless::load::Counterbalance`).
+    LoadMethod,
+}
+
+/// What the fit that found a record's crank angle implies about its drive
+/// (the `load` method's: `sensorless::load::DriveCoefficients`), which the
+/// torque analysis takes where the unit's data and the motor's power say
+/// nothing.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ImpliedDrive {
+    /// The counterbalance, for a record declaring none and without the
+    /// motor's power ([`CounterbalanceFallback::LoadMethod`]).
+    pub counterbalance: Option<ImpliedCounterbalance>,
+    /// J and its standard error (kg m^2), for a record declaring none
+    /// whose J is not fitted from the motor's power.
+    pub rotary_inertia_kg_m2: Option<(f64, f64)>,
+}
+
+impl CounterbalanceFallback {
+    /// The fallback of a record whose crank angle is found by `method`,
+    /// `None` for a measured one.
+    pub fn of(method: Option<Method>) -> Self {
+        match method {
+            Some(Method::Load) => CounterbalanceFallback::LoadMethod,
+            _ => CounterbalanceFallback::Refused,
+        }
+    }
 }
 
 fn check_channel(
@@ -118,6 +158,17 @@ impl RecordTorque {
     /// (declared or designated) and a counterbalance (declared, or motor
     /// power with times or a declared speed) to analyse with.
     pub fn new(samples: usize, channels: LoadChannelsRecord, data: UnitData) -> Result<Self, InputError> {
+        Self::with_fallback(samples, channels, data, CounterbalanceFallback::Refused)
+    }
+
+    /// The same, with a counterbalance that may come from `fallback` when
+    /// neither the data nor the motor's power give one.
+    pub fn with_fallback(
+        samples: usize,
+        channels: LoadChannelsRecord,
+        data: UnitData,
+        fallback: CounterbalanceFallback,
+    ) -> Result<Self, InputError> {
         check_channel(
             LOAD_FIELD,
             &channels.polished_rod_load_n,
@@ -205,11 +256,12 @@ impl RecordTorque {
             ));
         }
         if data.counterbalance.is_none() {
-            if channels.motor_power_w.is_none() {
+            if channels.motor_power_w.is_none() && fallback == CounterbalanceFallback::Refused {
                 return Err(InputError::new(
                     "counterbalance",
                     "is needed with a load channel and no cycle.motor_power_w: give the cranks' max_moment_n_m and \
-                     offset_deg, or the motor's power with cycle.time_s to estimate them",
+                     offset_deg, or the motor's power with cycle.time_s to estimate them (a record whose crank angle \
+                     the load method finds, with neither cycle.crank_angle_deg nor a motor channel, implies them)",
                 ));
             }
             if channels.time_s.is_none() && data.strokes_per_minute.is_none() {
@@ -220,7 +272,11 @@ impl RecordTorque {
                 ));
             }
         }
-        Ok(RecordTorque { channels, data })
+        Ok(RecordTorque {
+            channels,
+            data,
+            fallback,
+        })
     }
 
     /// The channels.
@@ -258,6 +314,7 @@ impl RecordTorque {
         crank_api_deg: Vec<f64>,
         geometry_covariance: Option<LengthCovariance>,
         crank_angle_noise_deg: Option<f64>,
+        implied: ImpliedDrive,
     ) -> Result<RecordAnalysis, InputError> {
         let (data, channels) = (&self.data, &self.channels);
         let (unit, card) = self.card(unit, crank_api_deg)?;
@@ -271,13 +328,23 @@ impl RecordTorque {
                 fit_unbalance: false,
                 efficiency_declared: data.motor_efficiency.is_some(),
             },
-            // `RecordTorque::new` refuses a record with neither.
-            (None, None) => {
-                return Err(InputError::new(
-                    "counterbalance",
-                    "is needed without cycle.motor_power_w",
-                ))
-            }
+            (None, None) => match (implied.counterbalance, self.fallback) {
+                (Some(i), CounterbalanceFallback::LoadMethod) => CounterbalanceSource::Implied(i),
+                (None, CounterbalanceFallback::LoadMethod) => {
+                    return Err(InputError::new(
+                        "counterbalance",
+                        "is needed: the load method, whose fit of the crank's speed gives it for a record \
+                         without cycle.motor_power_w, did not fit this record (a warning says why)",
+                    ))
+                }
+                // `RecordTorque::new` refuses a record with neither.
+                (_, CounterbalanceFallback::Refused) => {
+                    return Err(InputError::new(
+                        "counterbalance",
+                        "is needed without cycle.motor_power_w",
+                    ))
+                }
+            },
         };
         let input = TorqueInput {
             unit,
@@ -293,6 +360,7 @@ impl RecordTorque {
             rotary_inertia_kg_m2: data.rotary_inertia_kg_m2,
             strokes_per_minute: data.strokes_per_minute,
             counterweights: data.counterweights.clone(),
+            implied_rotary_inertia_kg_m2: implied.rotary_inertia_kg_m2,
         };
         let analysis = analyse(&input)?;
         let unit = unit.with_structural_unbalance(analysis.counterbalance.structural_unbalance_n)?;
@@ -400,11 +468,22 @@ pub fn analyse_record(
     readings_deg: &[f64],
     record: &RecordTorque,
 ) -> Result<RecordAnalysis, NotAnalysable> {
+    analyse_record_with(id, readings_deg, record, ImpliedDrive::default())
+}
+
+/// The same, with what the fit that found the record's crank angle
+/// `implied` about its drive ([`ImpliedDrive`]).
+pub fn analyse_record_with(
+    id: &Identification,
+    readings_deg: &[f64],
+    record: &RecordTorque,
+    implied: ImpliedDrive,
+) -> Result<RecordAnalysis, NotAnalysable> {
     let unit = identified_unit(id, 0.0)?;
     let crank = api_crank_angles(id, &unit, readings_deg);
     let covariance = length_covariance(id);
     let mut analysed = record
-        .analyse(unit, crank, covariance, id.noise.map(|n| n.crank_angle_deg))
+        .analyse(unit, crank, covariance, id.noise.map(|n| n.crank_angle_deg), implied)
         .map_err(NotAnalysable::Input)?;
     if let (Some(fit), Some(cov)) = (analysed.analysis.counterbalance.fit.as_mut(), covariance) {
         widen_by_geometry(fit, id, readings_deg, record, cov.matrix())?;
