@@ -9,7 +9,7 @@ use std::borrow::Cow;
 
 use bpu_ssp_core::changes::Change;
 use bpu_ssp_core::crank_angle::CrankAngleError;
-use bpu_ssp_core::crank_reading::{self, CrankChannels, Found};
+use bpu_ssp_core::crank_reading::{self, CrankChannels, Found, Method};
 use bpu_ssp_core::drive::InductionMotor;
 use bpu_ssp_core::identify::uncertainty::Uncertainty;
 use bpu_ssp_core::identify::{Identification, IdentifyConfig, Measurements};
@@ -668,6 +668,16 @@ pub struct CrankInput {
 }
 
 impl CrankInput {
+    /// The method the crank angle will be found by, with the load or not
+    /// ([`Method::allowed`]).
+    pub fn method(&self, load: bool) -> Method {
+        Method::allowed(
+            self.motor_speed_rpm.is_some(),
+            self.motor_power_w.is_some() && self.motor.is_some(),
+            load,
+        )
+    }
+
     /// The stand-in crank angle of the record's checks (see
     /// [`JobInput::crank`]): one turn at constant speed over the time
     /// stamps.

@@ -57,7 +57,7 @@ use super::model::{
 use crate::jobs::store::{Cancelled, Claimed, Inserted, JobStore, Lease, StatusCounts, StoreError};
 use crate::observability::metrics;
 use bpu_ssp_core::identify::{Identification, IdentifyConfig};
-use bpu_ssp_core::torque::{analyse_record, grade};
+use bpu_ssp_core::torque::{analyse_record_with, grade};
 use bpu_ssp_core::unit_library::UnitLibrary;
 
 /// How often a running job renews its lease and writes its progress.
@@ -765,7 +765,11 @@ pub fn compute(
         identification.warnings.push(said);
     }
     let torque = input.torque.as_ref().map(|record| {
-        let outcome = analyse_record(&identification, measurements.crank_angle_deg(), record);
+        let implied = found
+            .as_ref()
+            .map(|f| f.implied_drive(input.load_counterbalance_offset_deg()))
+            .unwrap_or_default();
+        let outcome = analyse_record_with(&identification, measurements.crank_angle_deg(), record, implied);
         // The warnings start with the verdict's reasons; the torque's
         // join them there.
         let before = identification.quality.reasons.len();

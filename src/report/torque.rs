@@ -17,7 +17,7 @@
 
 use bpu_ssp_core::torque::units::inch_pounds;
 use bpu_ssp_core::torque::{
-    analyse_record, Card, Extreme, LoadLimits, NotAnalysable, TorqueAnalysis, TorqueUnit,
+    analyse_record_with, Card, Extreme, LoadLimits, NotAnalysable, TorqueAnalysis, TorqueUnit,
 };
 
 use crate::jobs::model::{Job, JobId, JobInput};
@@ -547,7 +547,12 @@ pub fn job_torque_plot_svg(job: &Job, input: &JobInput) -> Result<String, JobTor
     let measurements = input
         .measurements_as_run(r.crank_angle.as_ref())
         .map_err(|e| PlotError::CrankAngle(job.id, e))?;
-    let analysed = analyse_record(&r.identification, measurements.crank_angle_deg(), record)?;
+    let implied = r
+        .crank_angle
+        .as_ref()
+        .map(|f| f.implied_drive(input.load_counterbalance_offset_deg()))
+        .unwrap_or_default();
+    let analysed = analyse_record_with(&r.identification, measurements.crank_angle_deg(), record, implied)?;
     let well = job.well_id.as_deref().unwrap_or("unnamed well");
     let unit = match &record.data().designation {
         Some(d) => format!(" ({d})"),

@@ -9,7 +9,7 @@ use bpu_ssp_core::torque::counterbalance::{EfficiencyFit, RotaryFit};
 use bpu_ssp_core::torque::peak::{Bump, ErrorParts, ExtremeKind};
 use bpu_ssp_core::torque::{
     Counterbalance, CounterbalanceFit, CounterbalanceReport, Extreme, GearboxLoading, IdealCounterbalance,
-    IdealReport, LoadLimits, PermissibleLoad, TorqueAnalysis, TorqueSample, Work,
+    IdealReport, ImpliedCounterbalance, LoadLimits, PermissibleLoad, TorqueAnalysis, TorqueSample, Work,
 };
 use serde::{Deserialize, Serialize};
 
@@ -111,6 +111,11 @@ pub struct AnalysisRecord {
     /// M (N m) and tau (deg) used.
     counterbalance: (f64, f64),
     fit: Option<FitRecord>,
+    /// The implied counterbalance's M (N m), tau (deg), M's standard error
+    /// (N m) and tau's when estimated (deg); absent when it was not the one
+    /// used, and in records of builds before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    implied: Option<(f64, f64, f64, Option<f64>)>,
     structural_unbalance_n: f64,
     effect_n: Option<f64>,
     effect_std_error_n: Option<f64>,
@@ -137,6 +142,10 @@ pub struct AnalysisRecord {
     /// term and in records of builds before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     rotary: Option<(f64, Option<f64>, f64, f64, f64)>,
+    /// Whether J is the one the `load` method's fit implies; absent when
+    /// not, and in records of builds before it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    rotary_implied: bool,
     warnings: Vec<String>,
 }
 
@@ -244,6 +253,14 @@ impl From<&JobTorque> for TorqueRecord {
             structure_rating_n: a.structure_rating_n,
             structure_loading_percent: a.structure_loading_percent,
             counterbalance: (cb.used.max_moment_n_m(), cb.used.offset_deg()),
+            implied: cb.implied.map(|i| {
+                (
+                    i.counterbalance.max_moment_n_m(),
+                    i.counterbalance.offset_deg(),
+                    i.std_error_moment_n_m,
+                    i.std_error_offset_deg,
+                )
+            }),
             fit: cb.fit.as_ref().map(|f| FitRecord {
                 max_moment_n_m: f.counterbalance.max_moment_n_m(),
                 offset_deg: f.counterbalance.offset_deg(),
@@ -314,6 +331,7 @@ impl From<&JobTorque> for TorqueRecord {
                     r.speed_variation,
                 )
             }),
+            rotary_implied: a.rotary.is_some_and(|r| r.implied),
             warnings: a.warnings.clone(),
         }))
     }
@@ -377,6 +395,14 @@ impl TorqueRecord {
             counterbalance: CounterbalanceReport {
                 used: counterbalance("counterbalance", r.counterbalance)?,
                 fit,
+                implied: match r.implied {
+                    Some((m, tau, se_m, se_tau)) => Some(ImpliedCounterbalance {
+                        counterbalance: counterbalance("implied counterbalance", (m, tau))?,
+                        std_error_moment_n_m: se_m,
+                        std_error_offset_deg: se_tau,
+                    }),
+                    None => None,
+                },
                 structural_unbalance_n: r.structural_unbalance_n,
                 effect_n: r.effect_n,
                 effect_std_error_n: r.effect_std_error_n,
@@ -428,6 +454,7 @@ impl TorqueRecord {
                         largest_torque_n_m,
                         share_percent,
                         speed_variation,
+                        implied: r.rotary_implied,
                     }
                 },
             ),

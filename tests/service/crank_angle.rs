@@ -1145,3 +1145,63 @@ fn a_stored_record_without_a_crank_angle_reads_back_as_it_was_and_leaves_earlier
         ["time_s", "motor_power_w", "crank_switch_times_s"]
     );
 }
+
+#[tokio::test]
+async fn a_record_with_the_load_and_no_counterbalance_takes_the_counterbalance_and_inertia_the_load_method_implies(
+) {
+    // Most wells' controllers record the load, time and a switch, and
+    // their counterbalance is seldom measured: the load method's fit of
+    // the crank's speed implies the counterbalance (its slip-line term
+    // over the load's) and the rotating inertia (its lag's time
+    // constant), and the torque takes both, their uncertainty in its
+    // intervals. With the motor's speed the crank angle is not the load
+    // method's, and the counterbalance is still asked for.
+    let app = spawn_app().await;
+    let (unit, rec, _) = drive_settings(false, 40_006);
+    let (moment, inertia) = (rec.load.counterbalance.max_moment_n_m(), rec.drive.inertia_kg_m2);
+    let d = rec.generate().unwrap();
+    let with_speed = body(
+        &unit,
+        &d,
+        Sensors {
+            speed: true,
+            ..LOAD_AND_SWITCH
+        },
+        6,
+    );
+    let (status, e) = app.submit(&with_speed).await;
+    assert_eq!(status, 422, "{e}");
+    assert_eq!(e["error"]["field"], "counterbalance", "{e}");
+    let jobs = run_all(&app, &[body(&unit, &d, LOAD_AND_SWITCH, 6)]).await;
+    let r = &jobs[0]["result"];
+    assert_eq!(r["crank_angle_source"], "load", "{r}");
+    let cb = &r["torque"]["counterbalance"];
+    assert_eq!(cb["source"], "implied", "{cb}");
+    let [lo, hi] = [0, 1].map(|i| f(&cb["max_moment_interval_95_n_m"][i]));
+    assert!(lo <= moment && moment <= hi, "{moment} outside {cb}");
+    assert!(
+        (f(&cb["max_moment_n_m"]) / moment - 1.0).abs() < 0.02,
+        "{moment}: {cb}"
+    );
+    assert_eq!(
+        f(&cb["max_moment_n_m"]),
+        f(&r["crank_angle"]["drive"]["counterbalance_max_moment_n_m"]["value"])
+    );
+    let j = &r["torque"]["rotary_inertia"];
+    assert_eq!(j["source"], "implied", "{j}");
+    let (value, se) = (f(&j["inertia_kg_m2"]), f(&j["std_error_kg_m2"]));
+    // The crank's speed varies 2.6 % here: J is told to about half of it.
+    assert!((value - inertia).abs() <= 1.96 * se, "{inertia}: {j}");
+    assert!(se > 0.0 && se < inertia, "{j}");
+    for says in [
+        ["No counterbalance was declared", "implies"],
+        ["No rotary_inertia_kg_m2 was declared", "implies"],
+    ] {
+        assert!(warned(&r["torque"], &says), "{says:?}: {}", r["torque"]);
+    }
+    // The torque plot analyses the record again, with the same.
+    let id = jobs[0]["id"].as_str().unwrap();
+    let plot = app.get(&format!("/v1/jobs/{id}/torque.svg")).await;
+    assert_eq!(plot.status(), 200);
+    app.stop().await;
+}

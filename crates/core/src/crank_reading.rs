@@ -43,7 +43,7 @@ use crate::identify::{Identification, IdentifyConfig, IdentifyError};
 use crate::sensorless::crb::{InformationSet, SensorNoise};
 use crate::sensorless::load::{from_load_observed, DriveCoefficients, LoadSettings};
 use crate::sensorless::{Record, SensorlessError};
-use crate::torque::{ImpliedCounterbalance, ImpliedDrive};
+use crate::torque::{CounterbalanceFallback, ImpliedCounterbalance, ImpliedDrive};
 
 /// The fastest motor speed a record may carry (rpm): the fastest
 /// synchronous speed [`InductionMotor::check`] accepts.
@@ -387,6 +387,16 @@ pub fn method_for(c: &CrankChannels) -> Method {
         c.motor_power_w.is_some() && c.motor.is_some(),
         c.polished_rod_load_n.is_some(),
     )
+}
+
+/// Where the torque analysis's counterbalance may come from when neither
+/// the unit's data nor the motor's power give it, for a record whose crank
+/// angle is found by `method` (`None`: measured): the `load` method's fit.
+pub fn counterbalance_fallback(method: Option<Method>) -> CounterbalanceFallback {
+    match method {
+        Some(Method::Load) => CounterbalanceFallback::LoadMethod,
+        _ => CounterbalanceFallback::Refused,
+    }
 }
 
 impl Method {

@@ -346,7 +346,8 @@ mod sensorless {
     }
 
     #[test]
-    fn the_counterbalance_and_the_inertia_the_load_method_implies_are_the_simulated_ones_within_their_intervals() {
+    fn the_counterbalance_and_the_inertia_the_load_method_implies_are_the_simulated_ones_within_their_intervals(
+    ) {
         // The slip line's counterbalance term over the load's is M / (L_A
         // W_ref), and its lag's time constant is J w0 k with k = |c1| /
         // (L_A W_ref): the 60 Table 1 records of the sweep (40,000 to

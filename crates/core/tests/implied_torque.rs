@@ -179,7 +179,10 @@ fn the_implied_counterbalance_and_inertia_give_the_torque_the_simulated_motor_tu
         100.0 * worst(&without_j),
         100.0 * worst_work
     );
-    assert!(out.iter().all(|o| o.implied == (true, true)), "every analysis took both implied");
+    assert!(
+        out.iter().all(|o| o.implied == (true, true)),
+        "every analysis took both implied"
+    );
     assert!(median(&with_j) < 0.04, "median RMS {} %", 100.0 * median(&with_j));
     assert!(worst(&with_j) < 0.15, "worst RMS {} %", 100.0 * worst(&with_j));
     assert!(

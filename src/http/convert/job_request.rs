@@ -11,7 +11,8 @@ use bpu_ssp_core::model::Stroke;
 use sha2::{Digest, Sha256};
 use url::{Host, Url};
 
-use bpu_ssp_core::torque::RecordTorque;
+use bpu_ssp_core::crank_reading::{counterbalance_fallback, Method};
+use bpu_ssp_core::torque::{CounterbalanceFallback, RecordTorque};
 
 use super::record_torque::record_torque as record_torque_of;
 use crate::channels;
@@ -317,7 +318,7 @@ pub fn record_torque(request: &JobRequest) -> Result<Option<RecordTorque>, ApiEr
     {
         return Err(e.into());
     }
-    record_torque_of(n, &given, data)
+    record_torque_of(n, &given, data, fallback(request, &given))
 }
 
 /// The channel of the time stamps.
@@ -448,6 +449,20 @@ pub fn crank_input(request: &JobRequest) -> Result<Option<CrankInput>, ApiError>
         crank_switch_times_s,
         motor,
         drive_ratio: request.drive_ratio,
+    }))
+}
+
+/// Where a record's counterbalance may come from besides its unit data
+/// and the motor's power: the `load` method's fit, for a record whose
+/// crank angle it will find (no crank angle, and no motor channel a
+/// better method takes).
+fn fallback(request: &JobRequest, given: &channels::Channels) -> CounterbalanceFallback {
+    counterbalance_fallback(request.cycle.crank_angle_deg.is_none().then(|| {
+        Method::allowed(
+            given.has("motor_speed_rpm"),
+            given.has("motor_power_w") && request.motor.is_some(),
+            true,
+        )
     }))
 }
 

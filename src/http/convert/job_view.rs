@@ -339,6 +339,7 @@ fn crank_angle_view(f: &Found) -> CrankAngleView {
                 reference_load_n: d.reference_load_n,
                 counterbalance_max_moment_n_m: d.counterbalance_moment_n_m.as_ref().map(|e| est(e, 1.0)),
                 counterbalance_offset_deg: d.counterbalance_offset_deg.as_ref().map(|e| est(e, 1.0)),
+                rotary_inertia_kg_m2: d.rotary_inertia_kg_m2.as_ref().map(|e| est(e, 1.0)),
             }
         }),
         length_half_width_pct: f.length_half_width.map(|h| lengths_pct(&h)),

@@ -5,7 +5,8 @@
 
 use bpu_ssp_core::identify::InputError;
 use bpu_ssp_core::torque::{
-    Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, RecordTorque, UnitData,
+    Counterbalance, CounterbalanceFallback, Counterweight, CounterweightLayout, Cranks, Designation,
+    RecordTorque, UnitData,
 };
 
 use crate::channels::{self, Channels};
@@ -61,16 +62,22 @@ pub fn unit_data(w: &UnitDataFields) -> Result<UnitData, ApiError> {
 }
 
 /// A record's channels and the unit's data, checked by their
-/// declarations' rules ([`channels::check`]) and [`RecordTorque::new`]'s;
-/// none without the load.
+/// declarations' rules ([`channels::check`]) and [`RecordTorque::new`]'s,
+/// a counterbalance from `fallback` accepted; none without the load.
 pub fn record_torque(
     samples: usize,
     channels: &Channels,
     data: &UnitDataFields,
+    fallback: CounterbalanceFallback,
 ) -> Result<Option<RecordTorque>, ApiError> {
     channels::check(channels, samples)?;
     let Some(load) = channels::load_channels(channels) else {
         return Ok(None);
     };
-    Ok(Some(RecordTorque::new(samples, load, unit_data(data)?)?))
+    Ok(Some(RecordTorque::with_fallback(
+        samples,
+        load,
+        unit_data(data)?,
+        fallback,
+    )?))
 }

@@ -4,7 +4,8 @@
 use bpu_ssp_core::model::CrankAngleReference;
 use bpu_ssp_core::torque::units::{inch_pounds, pounds, METRES_PER_INCH};
 use bpu_ssp_core::torque::{
-    Card, Designation, Extreme, RecordAnalysis, RecordTorque, TorqueAnalysis, TorqueSample, TorqueUnit,
+    Card, CounterbalanceFallback, Designation, Extreme, ImpliedDrive, RecordAnalysis, RecordTorque,
+    TorqueAnalysis, TorqueSample, TorqueUnit,
 };
 
 use super::record_torque::{record_torque, unit_data};
@@ -71,7 +72,7 @@ impl TryFrom<TorqueRequest> for TorqueJob {
         // The card's own rules (the sample count, the crank's path) first,
         // as they name the crank angles the caller sent.
         Card::new(card.polished_rod_load_n, crank_api_deg.clone(), card.time_s)?;
-        let record = record_torque(n, &given, data)?.ok_or_else(missing)?;
+        let record = record_torque(n, &given, data, CounterbalanceFallback::Refused)?.ok_or_else(missing)?;
         Ok(TorqueJob {
             record,
             unit,
@@ -84,9 +85,13 @@ impl TryFrom<TorqueRequest> for TorqueJob {
 impl TorqueJob {
     /// Runs the analysis (CPU work: call it on the runner's pool).
     pub fn analyse(&self) -> Result<RecordAnalysis, ApiError> {
-        Ok(self
-            .record
-            .analyse(self.unit, self.crank_api_deg.clone(), None, None)?)
+        Ok(self.record.analyse(
+            self.unit,
+            self.crank_api_deg.clone(),
+            None,
+            None,
+            ImpliedDrive::default(),
+        )?)
     }
 
     /// The analysis as `POST /v1/torque` answers it.
@@ -176,14 +181,21 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
             max_moment_n_m: cb.used.max_moment_n_m(),
             max_moment_in_lb: inch_pounds(cb.used.max_moment_n_m()),
             offset_deg: cb.used.offset_deg(),
-            source: if fit.is_some() {
-                CounterbalanceSourceName::Estimated
-            } else {
-                CounterbalanceSourceName::Declared
+            source: match (fit, &cb.implied) {
+                (Some(_), _) => CounterbalanceSourceName::Estimated,
+                (None, Some(_)) => CounterbalanceSourceName::Implied,
+                (None, None) => CounterbalanceSourceName::Declared,
             },
-            max_moment_std_error_n_m: fit.map(|f| f.std_error_moment_n_m),
-            offset_std_error_deg: fit.map(|f| f.std_error_offset_deg),
-            max_moment_interval_95_n_m: fit.map(|f| [f.interval_moment_n_m.0, f.interval_moment_n_m.1]),
+            max_moment_std_error_n_m: fit
+                .map(|f| f.std_error_moment_n_m)
+                .or(cb.implied.map(|i| i.std_error_moment_n_m)),
+            offset_std_error_deg: fit
+                .map(|f| f.std_error_offset_deg)
+                .or(cb.implied.and_then(|i| i.std_error_offset_deg)),
+            max_moment_interval_95_n_m: fit
+                .map(|f| f.interval_moment_n_m)
+                .or(cb.implied.map(|i| i.interval_moment_n_m()))
+                .map(|(lo, hi)| [lo, hi]),
             structural_unbalance_n: cb.structural_unbalance_n,
             effect_n: cb.effect_n,
             effect_lb: cb.effect_n.map(pounds),
@@ -228,10 +240,10 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
         inertia_included: a.inertia_included,
         rotary_inertia: a.rotary.map(|r| RotaryInertiaReport {
             inertia_kg_m2: r.inertia_kg_m2,
-            source: if r.std_error_kg_m2.is_some() {
-                CounterbalanceSourceName::Estimated
-            } else {
-                CounterbalanceSourceName::Declared
+            source: match (r.implied, r.std_error_kg_m2) {
+                (true, _) => CounterbalanceSourceName::Implied,
+                (false, Some(_)) => CounterbalanceSourceName::Estimated,
+                (false, None) => CounterbalanceSourceName::Declared,
             },
             std_error_kg_m2: r.std_error_kg_m2,
             largest_torque_n_m: r.largest_torque_n_m,

@@ -686,6 +686,13 @@ pub struct LoadDriveView {
     /// null when declared. A declared `counterbalance.offset_deg` more than
     /// 10 deg from it makes the result questionable.
     pub counterbalance_offset_deg: Option<EstimateView>,
+    /// J, the rotating inertia reduced to the crank (kg m^2: cranks,
+    /// counterweights, and the sheaves and rotor through the drive ratio
+    /// squared) that the fit implies: the lag's time constant is `J w0 k`,
+    /// k the slip per unit torque. Without a declared
+    /// `rotary_inertia_kg_m2` or the motor's power, the torque analysis
+    /// takes it. Null without `cycle.displacement_m`.
+    pub rotary_inertia_kg_m2: Option<EstimateView>,
 }
 
 /// The units and crank holes of the unit library nearest an identified

@@ -410,6 +410,10 @@ pub enum CounterbalanceSourceName {
     Declared,
     /// Estimated from motor power.
     Estimated,
+    /// Implied by the `load` method's fit of the crank's speed
+    /// (`result.crank_angle.drive`), for a record without a crank sensor
+    /// or the motor's power that declares none.
+    Implied,
 }
 
 /// The counterbalance the analysis used.
@@ -421,13 +425,15 @@ pub struct CounterbalanceUsed {
     pub max_moment_in_lb: f64,
     /// tau (deg).
     pub offset_deg: f64,
-    /// `declared` or `estimated`.
+    /// `declared`, `estimated` (from motor power) or `implied` (by the
+    /// `load` method's fit).
     pub source: CounterbalanceSourceName,
-    /// M's standard error (N m), when estimated.
+    /// M's standard error (N m), when estimated or implied.
     pub max_moment_std_error_n_m: Option<f64>,
-    /// tau's standard error (deg), when estimated.
+    /// tau's standard error (deg), when estimated, or implied with the
+    /// offset estimated.
     pub offset_std_error_deg: Option<f64>,
-    /// M's 95 % interval (N m), `[low, high]`, when estimated.
+    /// M's 95 % interval (N m), `[low, high]`, when estimated or implied.
     #[schema(min_items = 2, max_items = 2)]
     pub max_moment_interval_95_n_m: Option<[f64; 2]>,
     /// SU used (N).
@@ -456,8 +462,10 @@ pub struct RotaryInertiaReport {
     /// crank's speed varies by less than 1 %, the middle of the prior range
     /// (0 to 150,000 kg m^2), which the record cannot narrow.
     pub inertia_kg_m2: f64,
-    /// `declared` or `estimated` (fitted from the motor's power, or the
-    /// prior range's below 1 % of speed variation).
+    /// `declared`, `estimated` (fitted from the motor's power, or the
+    /// prior range's below 1 % of speed variation) or `implied` (by the
+    /// `load` method's fit of the crank's speed, for a record without the
+    /// motor's power).
     pub source: CounterbalanceSourceName,
     /// J's standard error (kg m^2), when estimated: the prior range's
     /// (its width over the square root of 12) below 1 % of speed variation,

@@ -98,6 +98,7 @@ pub struct HistoryCounterbalance {
     /// tau's 95 % interval (deg), when estimated.
     #[schema(min_items = 2, max_items = 2)]
     pub offset_interval_95_deg: Option<[f64; 2]>,
-    /// `declared` or `estimated`.
+    /// `declared`, `estimated` (from motor power) or `implied` (by the
+    /// `load` method's fit).
     pub source: CounterbalanceSourceName,
 }

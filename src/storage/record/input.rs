@@ -12,6 +12,7 @@ use bpu_ssp_core::drive::InductionMotor;
 use super::RECORD_VERSION;
 use crate::channels::{load_channels, Channels};
 use crate::unit_data;
+use bpu_ssp_core::crank_reading::counterbalance_fallback;
 use bpu_ssp_core::torque::{
     Counterbalance, Counterweight, CounterweightLayout, Cranks, Designation, RecordTorque, UnitData,
 };
@@ -332,8 +333,13 @@ impl InputRecord {
         let measurements = measurements.with_lever(LeverSpec { unit_type, tilt });
         let torque = match (load_channels(&self.channels), &self.unit_data) {
             (Some(load), Some(data)) => Some(
-                RecordTorque::new(measurements.len(), load, data.to_unit_data()?)
-                    .map_err(RecordError::Measurements)?,
+                RecordTorque::with_fallback(
+                    measurements.len(),
+                    load,
+                    data.to_unit_data()?,
+                    counterbalance_fallback(crank.as_ref().map(|c| c.method(true))),
+                )
+                .map_err(RecordError::Measurements)?,
             ),
             (None, None) => None,
             _ => {

@@ -174,6 +174,10 @@ pub struct LoadReadingRecord {
     /// tau (deg) the fit implies, and its standard error, when estimated.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub counterbalance_offset_deg: Option<(f64, f64)>,
+    /// J (kg m^2) the fit implies, and its standard error; absent in
+    /// records from before it was reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotary_inertia_kg_m2: Option<(f64, f64)>,
     /// The Cramer-Rao bound per information set (its name): the 95 %
     /// half-width of `[L, P, H, L_B]` relative to each.
     pub bounds: Vec<(String, [f64; 4])>,
@@ -203,6 +207,7 @@ impl From<&LoadReading> for LoadReadingRecord {
             reference_load_n: d.reference_load_n,
             counterbalance_moment_n_m: d.counterbalance_moment_n_m.as_ref().map(pair),
             counterbalance_offset_deg: d.counterbalance_offset_deg.as_ref().map(pair),
+            rotary_inertia_kg_m2: d.rotary_inertia_kg_m2.as_ref().map(pair),
             bounds: l
                 .bounds
                 .iter()
@@ -228,6 +233,7 @@ impl LoadReadingRecord {
                 reference_load_n: self.reference_load_n,
                 counterbalance_moment_n_m: self.counterbalance_moment_n_m.map(estimate),
                 counterbalance_offset_deg: self.counterbalance_offset_deg.map(estimate),
+                rotary_inertia_kg_m2: self.rotary_inertia_kg_m2.map(estimate),
             },
             bounds: self
                 .bounds

@@ -9,7 +9,6 @@
 //! source are given); [`analyse_record`] runs [`analyse`] once the
 //! identification has given the unit and the API crank angles.
 
-use crate::crank_reading::Method;
 use crate::identify::quality::{Quality, Verdict};
 use crate::identify::{Identification, InputError};
 
@@ -19,8 +18,8 @@ use super::analysis::{
 };
 use super::card::{Card, LOAD_FIELD, MAX_LOAD_N, MAX_TIME_S, TIME_FIELD};
 use super::counterbalance::{
-    check_efficiency, fit_from_motor_power, CounterbalanceFit, CounterweightLayout, ImpliedCounterbalance, MotorPower,
-    POWER_FIELD,
+    check_efficiency, fit_from_motor_power, CounterbalanceFit, CounterweightLayout, ImpliedCounterbalance,
+    MotorPower, POWER_FIELD,
 };
 use super::designation::Designation;
 use super::identified::{api_crank_angles, identified_unit, length_covariance, NotAnalysable};
@@ -108,17 +107,6 @@ pub struct ImpliedDrive {
     /// J and its standard error (kg m^2), for a record declaring none
     /// whose J is not fitted from the motor's power.
     pub rotary_inertia_kg_m2: Option<(f64, f64)>,
-}
-
-impl CounterbalanceFallback {
-    /// The fallback of a record whose crank angle is found by `method`,
-    /// `None` for a measured one.
-    pub fn of(method: Option<Method>) -> Self {
-        match method {
-            Some(Method::Load) => CounterbalanceFallback::LoadMethod,
-            _ => CounterbalanceFallback::Refused,
-        }
-    }
 }
 
 fn check_channel(
@@ -318,34 +306,33 @@ impl RecordTorque {
     ) -> Result<RecordAnalysis, InputError> {
         let (data, channels) = (&self.data, &self.channels);
         let (unit, card) = self.card(unit, crank_api_deg)?;
-        let counterbalance = match (&data.counterbalance, &channels.motor_power_w) {
-            (Some(c), _) => CounterbalanceSource::Declared(*c),
-            (None, Some(power)) => CounterbalanceSource::MotorPower {
-                power: MotorPower::new(
-                    power.clone(),
-                    data.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY),
-                )?,
-                fit_unbalance: false,
-                efficiency_declared: data.motor_efficiency.is_some(),
-            },
-            (None, None) => match (implied.counterbalance, self.fallback) {
-                (Some(i), CounterbalanceFallback::LoadMethod) => CounterbalanceSource::Implied(i),
-                (None, CounterbalanceFallback::LoadMethod) => {
-                    return Err(InputError::new(
+        let counterbalance =
+            match (&data.counterbalance, &channels.motor_power_w) {
+                (Some(c), _) => CounterbalanceSource::Declared(*c),
+                (None, Some(power)) => CounterbalanceSource::MotorPower {
+                    power: MotorPower::new(
+                        power.clone(),
+                        data.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY),
+                    )?,
+                    fit_unbalance: false,
+                    efficiency_declared: data.motor_efficiency.is_some(),
+                },
+                (None, None) => match (implied.counterbalance, self.fallback) {
+                    (Some(i), CounterbalanceFallback::LoadMethod) => CounterbalanceSource::Implied(i),
+                    (None, CounterbalanceFallback::LoadMethod) => return Err(InputError::new(
                         "counterbalance",
                         "is needed: the load method, whose fit of the crank's speed gives it for a record \
                          without cycle.motor_power_w, did not fit this record (a warning says why)",
-                    ))
-                }
-                // `RecordTorque::new` refuses a record with neither.
-                (_, CounterbalanceFallback::Refused) => {
-                    return Err(InputError::new(
-                        "counterbalance",
-                        "is needed without cycle.motor_power_w",
-                    ))
-                }
-            },
-        };
+                    )),
+                    // `RecordTorque::new` refuses a record with neither.
+                    (_, CounterbalanceFallback::Refused) => {
+                        return Err(InputError::new(
+                            "counterbalance",
+                            "is needed without cycle.motor_power_w",
+                        ))
+                    }
+                },
+            };
         let input = TorqueInput {
             unit,
             designation: data.designation,
@@ -483,7 +470,13 @@ pub fn analyse_record_with(
     let crank = api_crank_angles(id, &unit, readings_deg);
     let covariance = length_covariance(id);
     let mut analysed = record
-        .analyse(unit, crank, covariance, id.noise.map(|n| n.crank_angle_deg), implied)
+        .analyse(
+            unit,
+            crank,
+            covariance,
+            id.noise.map(|n| n.crank_angle_deg),
+            implied,
+        )
         .map_err(NotAnalysable::Input)?;
     if let (Some(fit), Some(cov)) = (analysed.analysis.counterbalance.fit.as_mut(), covariance) {
         widen_by_geometry(fit, id, readings_deg, record, cov.matrix())?;
