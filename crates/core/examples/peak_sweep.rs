@@ -1,0 +1,104 @@
+//! The net torque's peak (`torque::peak`, a quadratic over +-10 deg about
+//! the top of a smoothing over +-25 deg) against the drive simulator's
+//! largest torque on its records (`tests/common/drive.rs`: the Table 1 unit
+//! and a Mark II, the encoder's angle with 0.2 deg of noise, the true
+//! counterbalance declared): the static net torque (API Spec 11E's, J not
+//! declared) against the simulator's, and with the true J declared against
+//! the simulator's net torque plus J times the crank's true acceleration.
+//! The simulator's rod-load model turns sharp corners where the valves act.
+//!
+//! Run with `cargo run --release -p bpu-ssp-core --example peak_sweep -- 30`.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use bpu_ssp_core::drive::record::DriveCycle;
+use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
+use bpu_ssp_core::torque::{analyse_record, LoadChannelsRecord, RecordTorque, UnitData};
+use common::drive::drive_record;
+use rayon::prelude::*;
+
+/// The simulator's torque at the crank per sample: the net torque plus J
+/// times the crank's acceleration (central differences in time).
+fn crank_torque(d: &DriveCycle, inertia_kg_m2: f64) -> Vec<f64> {
+    let (t, w) = (&d.time_s, &d.crank_speed_rad_s);
+    let n = t.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            d.net_torque_n_m[i] + inertia_kg_m2 * (w[b] - w[a]) / (t[b] - t[a])
+        })
+        .collect()
+}
+
+fn main() {
+    let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
+    let rows: Vec<(u64, f64, f64, bool)> = (0..n)
+        .into_par_iter()
+        .filter_map(|i| {
+            let seed = 40_000 + i;
+            let r = drive_record((seed % 2) as usize, seed);
+            let d = r.generate().ok()?;
+            let inertia = r.drive.inertia_kg_m2;
+            let m = Measurements::new(
+                d.cycle.beam_angle_deg.clone(),
+                d.cycle.crank_angle_deg.clone(),
+                Some(d.cycle.displacement_m.clone()),
+                None,
+                r.synthetic.unit.linkage.crank_radius,
+            )
+            .ok()?;
+            let id = identify_quietly(&m, &IdentifyConfig::default().with_seed(seed)).ok()?;
+            let peak = |j: Option<f64>| {
+                let record = RecordTorque::new(
+                    d.time_s.len(),
+                    LoadChannelsRecord {
+                        polished_rod_load_n: d.polished_rod_load_n.clone(),
+                        time_s: Some(d.time_s.clone()),
+                        motor_power_w: None,
+                    },
+                    UnitData {
+                        gearbox_rating_n_m: Some(200_000.0),
+                        counterbalance: Some(r.load.counterbalance),
+                        rotary_inertia_kg_m2: j,
+                        ..UnitData::default()
+                    },
+                )
+                .ok()?;
+                analyse_record(&id, &d.cycle.crank_angle_deg, &record)
+                    .ok()
+                    .map(|a| a.analysis.peak)
+            };
+            let largest = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (static_peak, with_j) = (peak(None)?, peak(Some(inertia))?);
+            let static_error = static_peak.net_torque_n_m / largest(&d.net_torque_n_m) - 1.0;
+            let j_error = with_j.net_torque_n_m / largest(&crank_torque(&d, inertia)) - 1.0;
+            Some((seed, static_error, j_error, static_peak.misfit_n_m.is_some()))
+        })
+        .collect();
+    println!("seed   static peak error %   with J error %   said rounded off");
+    for (seed, s, j, rounded) in &rows {
+        println!("{seed}  {:>+8.1}  {:>+8.1}  {rounded}", 100.0 * s, 100.0 * j);
+    }
+    let range = |f: fn(&(u64, f64, f64, bool)) -> f64| {
+        rows.iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+    };
+    let (s, j) = (range(|r| r.1), range(|r| r.2));
+    let below = |k: f64| rows.iter().filter(|r| r.1 < -k).count();
+    println!(
+        "{} records: static peak {:+.1} % to {:+.1} % ({} more than 5 % low, {} more than 10 %), with J {:+.1} % to \
+         {:+.1} %; {} said rounded off",
+        rows.len(),
+        100.0 * s.0,
+        100.0 * s.1,
+        below(0.05),
+        below(0.10),
+        100.0 * j.0,
+        100.0 * j.1,
+        rows.iter().filter(|r| r.3).count()
+    );
+}
