@@ -6,6 +6,10 @@
 //! declared) against the simulator's, and with the true J declared against
 //! the simulator's net torque plus J times the crank's true acceleration.
 //! The simulator's rod-load model turns sharp corners where the valves act.
+//! Also the rotary term `J epsilon` per sample, the acceleration smoothed
+//! from the encoder's readings (`torque::work::crank_motion`), against J
+//! times the simulator's: the RMS of the difference over the RMS of the
+//! simulator's.
 //!
 //! Run with `cargo run --release -p bpu-ssp-core --example peak_sweep -- 30`.
 
@@ -33,7 +37,7 @@ fn crank_torque(d: &DriveCycle, inertia_kg_m2: f64) -> Vec<f64> {
 
 fn main() {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
-    let rows: Vec<(u64, f64, f64, bool)> = (0..n)
+    let rows: Vec<(u64, f64, f64, bool, f64)> = (0..n)
         .into_par_iter()
         .filter_map(|i| {
             let seed = 40_000 + i;
@@ -49,7 +53,7 @@ fn main() {
             )
             .ok()?;
             let id = identify_quietly(&m, &IdentifyConfig::default().with_seed(seed)).ok()?;
-            let peak = |j: Option<f64>| {
+            let analysis = |j: Option<f64>| {
                 let record = RecordTorque::new(
                     d.time_s.len(),
                     LoadChannelsRecord {
@@ -67,31 +71,51 @@ fn main() {
                 .ok()?;
                 analyse_record(&id, &d.cycle.crank_angle_deg, &record)
                     .ok()
-                    .map(|a| a.analysis.peak)
+                    .map(|a| a.analysis)
             };
             let largest = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let (static_peak, with_j) = (peak(None)?, peak(Some(inertia))?);
-            let static_error = static_peak.net_torque_n_m / largest(&d.net_torque_n_m) - 1.0;
-            let j_error = with_j.net_torque_n_m / largest(&crank_torque(&d, inertia)) - 1.0;
-            Some((seed, static_error, j_error, static_peak.misfit_n_m.is_some()))
+            let (without, with_j) = (analysis(None)?, analysis(Some(inertia))?);
+            let truth = crank_torque(&d, inertia);
+            let static_error = without.peak.net_torque_n_m / largest(&d.net_torque_n_m) - 1.0;
+            let j_error = with_j.peak.net_torque_n_m / largest(&truth) - 1.0;
+            let (mut off, mut size) = (0.0, 0.0);
+            for (i, s) in with_j.samples.iter().enumerate() {
+                let rotary = truth[i] - d.net_torque_n_m[i];
+                off += (s.rotary_inertia_torque_n_m.unwrap_or(0.0) - rotary).powi(2);
+                size += rotary * rotary;
+            }
+            let rotary_error = (off / size).sqrt();
+            Some((
+                seed,
+                static_error,
+                j_error,
+                without.peak.misfit_n_m.is_some(),
+                rotary_error,
+            ))
         })
         .collect();
-    println!("seed   static peak error %   with J error %   said rounded off");
-    for (seed, s, j, rounded) in &rows {
-        println!("{seed}  {:>+8.1}  {:>+8.1}  {rounded}", 100.0 * s, 100.0 * j);
+    println!("seed   static peak error %   with J error %   said rounded off   rotary term RMS error %");
+    for (seed, s, j, rounded, rot) in &rows {
+        println!(
+            "{seed}  {:>+8.1}  {:>+8.1}  {rounded}  {:>6.1}",
+            100.0 * s,
+            100.0 * j,
+            100.0 * rot
+        );
     }
-    let range = |f: fn(&(u64, f64, f64, bool)) -> f64| {
+    type Row = (u64, f64, f64, bool, f64);
+    let range = |f: fn(&Row) -> f64| {
         rows.iter()
             .map(f)
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                 (lo.min(v), hi.max(v))
             })
     };
-    let (s, j) = (range(|r| r.1), range(|r| r.2));
+    let (s, j, rot) = (range(|r| r.1), range(|r| r.2), range(|r| r.4));
     let below = |k: f64| rows.iter().filter(|r| r.1 < -k).count();
     println!(
         "{} records: static peak {:+.1} % to {:+.1} % ({} more than 5 % low, {} more than 10 %), with J {:+.1} % to \
-         {:+.1} %; {} said rounded off",
+         {:+.1} %; {} said rounded off; the rotary term's RMS error {:.0} % to {:.0} % of its own",
         rows.len(),
         100.0 * s.0,
         100.0 * s.1,
@@ -99,6 +123,8 @@ fn main() {
         below(0.10),
         100.0 * j.0,
         100.0 * j.1,
-        rows.iter().filter(|r| r.3).count()
+        rows.iter().filter(|r| r.3).count(),
+        100.0 * rot.0,
+        100.0 * rot.1
     );
 }
