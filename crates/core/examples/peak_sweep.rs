@@ -16,24 +16,10 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use bpu_ssp_core::drive::record::DriveCycle;
 use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
-use bpu_ssp_core::torque::{analyse_record, LoadChannelsRecord, RecordTorque, UnitData};
-use common::drive::drive_record;
+use bpu_ssp_core::torque::{analyse_record, RecordTorque, UnitData};
+use common::drive::{crank_torque, drive_record, load_and_time};
 use rayon::prelude::*;
-
-/// The simulator's torque at the crank per sample: the net torque plus J
-/// times the crank's acceleration (central differences in time).
-fn crank_torque(d: &DriveCycle, inertia_kg_m2: f64) -> Vec<f64> {
-    let (t, w) = (&d.time_s, &d.crank_speed_rad_s);
-    let n = t.len();
-    (0..n)
-        .map(|i| {
-            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
-            d.net_torque_n_m[i] + inertia_kg_m2 * (w[b] - w[a]) / (t[b] - t[a])
-        })
-        .collect()
-}
 
 fn main() {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
@@ -56,11 +42,7 @@ fn main() {
             let analysis = |j: Option<f64>| {
                 let record = RecordTorque::new(
                     d.time_s.len(),
-                    LoadChannelsRecord {
-                        polished_rod_load_n: d.polished_rod_load_n.clone(),
-                        time_s: Some(d.time_s.clone()),
-                        motor_power_w: None,
-                    },
+                    load_and_time(&d),
                     UnitData {
                         gearbox_rating_n_m: Some(200_000.0),
                         counterbalance: Some(r.load.counterbalance),

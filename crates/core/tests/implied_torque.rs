@@ -14,9 +14,9 @@ use bpu_ssp_core::crank_reading::{self, CrankChannels, Method};
 use bpu_ssp_core::drive::record::DriveCycle;
 use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
 use bpu_ssp_core::torque::{
-    analyse_record_with, CounterbalanceFallback, LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData,
+    analyse_record_with, CounterbalanceFallback, RecordAnalysis, RecordTorque, UnitData,
 };
-use common::drive::drive_record;
+use common::drive::{crank_torque, drive_record, load_and_time};
 use rayon::prelude::*;
 
 /// The Table 1 unit's records 40,000 to 40,058 of the sweep
@@ -36,20 +36,6 @@ struct Outcome {
     implied: (bool, bool),
     /// The polished rod's work per stroke against the net torque's (J).
     work: (f64, f64),
-}
-
-/// The simulator's torque at the crank per sample: the net torque plus
-/// J times the crank's acceleration (central differences in time).
-fn true_crank_torque(d: &DriveCycle, inertia_kg_m2: f64) -> Vec<f64> {
-    let (t, w) = (&d.time_s, &d.crank_speed_rad_s);
-    let n = t.len();
-    (0..n)
-        .map(|i| {
-            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
-            let acceleration = (w[b] - w[a]) / (t[b] - t[a]);
-            d.net_torque_n_m[i] + inertia_kg_m2 * acceleration
-        })
-        .collect()
 }
 
 /// Record `seed` of the Table 1 unit run as the service runs a job with
@@ -84,11 +70,7 @@ fn run(seed: u64) -> (DriveCycle, f64, RecordAnalysis) {
     crank_reading::add_joint_uncertainty(&mut id, found.load.as_ref().expect("the load fit"));
     let record = RecordTorque::with_fallback(
         d.time_s.len(),
-        LoadChannelsRecord {
-            polished_rod_load_n: d.polished_rod_load_n.clone(),
-            time_s: Some(d.time_s.clone()),
-            motor_power_w: None,
-        },
+        load_and_time(&d),
         UnitData {
             gearbox_rating_n_m: Some(200_000.0),
             ..UnitData::default()
@@ -107,7 +89,7 @@ fn outcomes() -> Vec<Outcome> {
         .map(|i| {
             let seed = 40_000 + 2 * i;
             let (d, inertia, a) = run(seed);
-            let truth = true_crank_torque(&d, inertia);
+            let truth = crank_torque(&d, inertia);
             let largest = truth.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let s = &a.analysis.samples;
             assert_eq!(s.len(), truth.len());

@@ -290,3 +290,26 @@ pub fn load_switch_record(d: &DriveCycle, crank_radius_m: f64) -> bpu_ssp_core::
         crank_radius_m,
     }
 }
+
+/// The simulator's torque at the crank per sample: the net torque plus J
+/// times the crank's true acceleration (central differences in time), the
+/// torque the motor turned the crank with (`J dw/dt = T_d - T_net`).
+pub fn crank_torque(d: &DriveCycle, inertia_kg_m2: f64) -> Vec<f64> {
+    let (t, w) = (&d.time_s, &d.crank_speed_rad_s);
+    let n = t.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            d.net_torque_n_m[i] + inertia_kg_m2 * (w[b] - w[a]) / (t[b] - t[a])
+        })
+        .collect()
+}
+
+/// The load channel of `d` and its times, without the motor's power.
+pub fn load_and_time(d: &DriveCycle) -> bpu_ssp_core::torque::LoadChannelsRecord {
+    bpu_ssp_core::torque::LoadChannelsRecord {
+        polished_rod_load_n: d.polished_rod_load_n.clone(),
+        time_s: Some(d.time_s.clone()),
+        motor_power_w: None,
+    }
+}
