@@ -129,7 +129,7 @@ const torque = torqueJob.result?.torque;
 check(torque != null, JSON.stringify(torqueJob.result?.torque_unavailable));
 check(torque.samples != null && torque.samples.length === 360, "a torque per sample");
 const peak: number = torque.peak.net_torque_n_m;
-const source: "declared" | "estimated" = torque.counterbalance.source;
+const source: "declared" | "estimated" | "implied" = torque.counterbalance.source;
 check(torque.peak.std_error_n_m > 0 && source === "estimated", JSON.stringify(torque.counterbalance));
 console.log(`typescript: torque job ${torqueJob.id}: peak ${(peak / 1000).toFixed(1)} kN m, ${torque.gearbox.loading_percent.toFixed(0)} %`);
 const removed = await client.DELETE("/v1/jobs/{id}", { params: { path: { id: torqueJob.id } } });
