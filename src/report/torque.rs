@@ -226,13 +226,19 @@ fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis, notes: &[String])
         (LEFT, 88),
     )?;
     let cb = &a.counterbalance;
-    let source = match &cb.fit {
-        Some(f) => format!(
+    let source = match (&cb.fit, &cb.implied) {
+        (Some(f), _) => format!(
             "estimated from motor power, ± {} kN·m and ± {}°",
             fixed(f.std_error_moment_n_m / 1e3, 2),
             fixed(f.std_error_offset_deg, 1)
         ),
-        None => "declared".to_string(),
+        (None, Some(i)) => format!(
+            "implied by the load method's fit, ± {} kN·m{}",
+            fixed(i.std_error_moment_n_m / 1e3, 2),
+            i.std_error_offset_deg
+                .map_or(String::new(), |se| format!(" and ± {}°", fixed(se, 1)))
+        ),
+        (None, None) => "declared".to_string(),
     };
     area.draw_text(
         &format!(

@@ -1203,5 +1203,10 @@ async fn a_record_with_the_load_and_no_counterbalance_takes_the_counterbalance_a
     let id = jobs[0]["id"].as_str().unwrap();
     let plot = app.get(&format!("/v1/jobs/{id}/torque.svg")).await;
     assert_eq!(plot.status(), 200);
+    let svg = plot.text().await.unwrap();
+    assert!(
+        svg.contains("implied by the load method"),
+        "the plot names the counterbalance's source"
+    );
     app.stop().await;
 }
