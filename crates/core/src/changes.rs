@@ -645,6 +645,13 @@ fn loading_of(t: &TorqueAnalysis) -> Option<(f64, f64)> {
 }
 
 fn loading(first: &TorqueAnalysis, current: &TorqueAnalysis) -> Option<Change> {
+    // A net torque with the rotary inertia's term and one without are
+    // different quantities: a first job analysed before its record's J was
+    // known (declared, fitted, or implied by the load method) would read
+    // the term as growth.
+    if first.rotary.is_some() != current.rotary.is_some() {
+        return None;
+    }
     let (la, sa) = loading_of(first)?;
     let (lb, sb) = loading_of(current)?;
     let total = sa.hypot(sb);

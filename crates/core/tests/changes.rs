@@ -343,6 +343,22 @@ fn a_gearbox_loading_grown_since_the_first_job_is_a_loading_change() {
 }
 
 #[test]
+fn a_loading_grown_is_not_told_between_a_torque_with_the_rotary_term_and_one_without() {
+    // The first job's torque as a build without the rotary term, or a
+    // record without a J, gave it.
+    let (id1, mut t1) = torque_record(60_000.0, 81);
+    let (id2, t2) = torque_record(80_000.0, 82);
+    assert!(t1.rotary.is_some() && t2.rotary.is_some());
+    t1.rotary = None;
+    let (first, current) = (snapshot(&id1, Some(&t1)), snapshot(&id2, Some(&t2)));
+    let changes = compare(&first, &current, Some(&first));
+    assert!(
+        changes.iter().all(|c| c.kind != ChangeKind::Loading),
+        "{changes:?}"
+    );
+}
+
+#[test]
 fn the_same_counterbalance_on_a_second_record_is_no_counterbalance_change() {
     let (id1, t1) = torque_record(60_000.0, 51);
     let (id2, t2) = torque_record(60_000.0, 52);
