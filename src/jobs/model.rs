@@ -13,7 +13,7 @@ use bpu_ssp_core::crank_reading::{self, CrankChannels, Found, Method};
 use bpu_ssp_core::drive::InductionMotor;
 use bpu_ssp_core::identify::uncertainty::Uncertainty;
 use bpu_ssp_core::identify::{Identification, IdentifyConfig, Measurements};
-use bpu_ssp_core::torque::{NotAnalysable, RecordAnalysis, RecordTorque, TorqueAnalysis};
+use bpu_ssp_core::torque::{ImpliedDrive, NotAnalysable, RecordAnalysis, RecordTorque, TorqueAnalysis};
 use bpu_ssp_core::unit_library::UnitMatch;
 use chrono::{DateTime, Utc};
 use uuid::Uuid;
@@ -611,6 +611,15 @@ impl JobInput {
                 .filter(|d| d.unit_type() == bpu_ssp_core::model::UnitType::Conventional)
                 .map(|_| 0.0)
         })
+    }
+
+    /// What the crank angle `found` for this record implies about its
+    /// drive, which its torque analysis takes ([`Found::implied_drive`], at
+    /// the offset the `load` method took); nothing for a measured one.
+    pub fn implied_drive(&self, found: Option<&Found>) -> ImpliedDrive {
+        found
+            .map(|f| f.implied_drive(self.load_counterbalance_offset_deg()))
+            .unwrap_or_default()
     }
 
     /// Whether the `load` method's offset is the designation's 0 rather

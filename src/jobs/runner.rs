@@ -765,10 +765,7 @@ pub fn compute(
         identification.warnings.push(said);
     }
     let torque = input.torque.as_ref().map(|record| {
-        let implied = found
-            .as_ref()
-            .map(|f| f.implied_drive(input.load_counterbalance_offset_deg()))
-            .unwrap_or_default();
+        let implied = input.implied_drive(found.as_ref());
         let outcome = analyse_record_with(&identification, measurements.crank_angle_deg(), record, implied);
         // The warnings start with the verdict's reasons; the torque's
         // join them there.

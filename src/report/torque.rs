@@ -553,11 +553,7 @@ pub fn job_torque_plot_svg(job: &Job, input: &JobInput) -> Result<String, JobTor
     let measurements = input
         .measurements_as_run(r.crank_angle.as_ref())
         .map_err(|e| PlotError::CrankAngle(job.id, e))?;
-    let implied = r
-        .crank_angle
-        .as_ref()
-        .map(|f| f.implied_drive(input.load_counterbalance_offset_deg()))
-        .unwrap_or_default();
+    let implied = input.implied_drive(r.crank_angle.as_ref());
     let analysed = analyse_record_with(&r.identification, measurements.crank_angle_deg(), record, implied)?;
     let well = job.well_id.as_deref().unwrap_or("unnamed well");
     let unit = match &record.data().designation {

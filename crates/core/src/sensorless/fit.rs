@@ -144,6 +144,19 @@ impl Joint {
     /// Index of the first speed parameter (after w0).
     pub const SPEED: usize = 6;
 
+    /// Index of the lag's time constant tau, for a torque speed model with
+    /// the inertia: after c1, c2 and, with the offset free, c3.
+    pub fn time_constant_index(&self) -> Option<usize> {
+        match self.speed {
+            SpeedModel::Torque {
+                inertia: true,
+                counterbalance_offset_rad,
+                ..
+            } => Some(Self::SPEED + 2 + usize::from(counterbalance_offset_rad.is_none())),
+            _ => None,
+        }
+    }
+
     pub(crate) fn linkage(&self, x: &[f64]) -> Linkage {
         Linkage {
             crank_radius: self.crank_radius,

@@ -316,16 +316,8 @@ pub fn implied_rotary_inertia(
     w_ref: f64,
     front_arm: (f64, f64),
 ) -> Option<Estimate> {
-    let SpeedModel::Torque {
-        inertia: true,
-        counterbalance_offset_rad,
-        ..
-    } = joint.speed
-    else {
-        return None;
-    };
+    let t = joint.time_constant_index()?;
     let k = Joint::SPEED;
-    let t = k + 2 + usize::from(counterbalance_offset_rad.is_none());
     let (tau, w0, c1) = (x[t], x[5], x[k]);
     let (l_a, l_a_se) = front_arm;
     let per_tau = l_a * w_ref / (w0 * c1.abs());
@@ -494,7 +486,7 @@ pub fn from_load_observed(
         settings.valley_walks,
         keep_going,
     )?;
-    finish(record, settings, s, joint, w_ref, x, starts_tried, valley_walks)
+    finish(record, s, joint, w_ref, x, starts_tried, valley_walks)
 }
 
 /// The least-cost fit of the starts ([`START_HUMPS`], [`FURTHER_HUMPS`]).
@@ -639,10 +631,8 @@ fn search(
 }
 
 /// The fit's summary: the estimate, the drive's coefficients.
-#[allow(clippy::too_many_arguments)]
 fn finish(
     record: &Record,
-    settings: &LoadSettings,
     s: super::Start,
     joint: Joint,
     w_ref: f64,
@@ -668,7 +658,7 @@ fn finish(
         load_coefficient: at(k),
         counterbalance_sin: at(k + 1),
         counterbalance_cos: free.then(|| at(k + 2)),
-        time_constant_s: settings.inertia.then(|| at(k + 2 + usize::from(free))),
+        time_constant_s: joint.time_constant_index().map(at),
         reference_load_n: w_ref,
         counterbalance_moment_n_m: None,
         counterbalance_offset_deg: None,
