@@ -6,7 +6,7 @@
 
 use bpu_ssp_core::torque::analysis::RotaryReport;
 use bpu_ssp_core::torque::counterbalance::{EfficiencyFit, RotaryFit};
-use bpu_ssp_core::torque::peak::{Bump, ErrorParts, ExtremeKind};
+use bpu_ssp_core::torque::peak::{Bump, Corner, ErrorParts, ExtremeKind};
 use bpu_ssp_core::torque::{
     Counterbalance, CounterbalanceFit, CounterbalanceReport, Extreme, GearboxLoading, IdealCounterbalance,
     IdealReport, ImpliedCounterbalance, LoadLimits, PermissibleLoad, TorqueAnalysis, TorqueSample, Work,
@@ -60,6 +60,11 @@ pub struct ExtremeRecord {
     /// and in records of builds that did not test it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     misfit_n_m: Option<f64>,
+    /// Where a corner's fit measured the extreme: the quadratic's estimate,
+    /// standard error and misfit (N m). Absent otherwise, and in records of
+    /// builds that measured every extreme by the quadratic.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    corner: Option<(f64, f64, f64)>,
 }
 
 /// The counterbalance fitted from motor power.
@@ -195,6 +200,9 @@ fn extreme_record(e: &Extreme) -> ExtremeRecord {
             .map(|b| (b.crank_angle_deg, b.net_torque_n_m, b.std_error_n_m))
             .collect(),
         misfit_n_m: e.misfit_n_m,
+        corner: e
+            .corner
+            .map(|c| (c.quadratic_n_m, c.quadratic_std_error_n_m, c.quadratic_misfit_n_m)),
     }
 }
 
@@ -223,6 +231,13 @@ fn extreme(kind: ExtremeKind, r: &ExtremeRecord) -> Extreme {
             })
             .collect(),
         misfit_n_m: r.misfit_n_m,
+        corner: r.corner.map(
+            |(quadratic_n_m, quadratic_std_error_n_m, quadratic_misfit_n_m)| Corner {
+                quadratic_n_m,
+                quadratic_std_error_n_m,
+                quadratic_misfit_n_m,
+            },
+        ),
     }
 }
 

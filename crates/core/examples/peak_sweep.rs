@@ -1,5 +1,6 @@
-//! The net torque's peak (`torque::peak`, a quadratic over +-10 deg about
-//! the top of a smoothing over +-25 deg) against the drive simulator's
+//! The net torque's peak (`torque::peak`: a quadratic over +-10 deg about
+//! the top of a smoothing over +-25 deg, or a kinked quadratic over +-5 deg
+//! where that quadratic does not fit: a corner) against the drive simulator's
 //! largest torque on its records (`tests/common/drive.rs`: the Table 1 unit
 //! and a Mark II, the encoder's angle with 0.2 deg of noise, the true
 //! counterbalance declared): the static net torque (API Spec 11E's, J not
@@ -23,7 +24,7 @@ use rayon::prelude::*;
 
 fn main() {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
-    let rows: Vec<(u64, f64, f64, bool, f64)> = (0..n)
+    let rows: Vec<(u64, f64, f64, bool, bool, f64)> = (0..n)
         .into_par_iter()
         .filter_map(|i| {
             let seed = 40_000 + i;
@@ -71,21 +72,24 @@ fn main() {
                 seed,
                 static_error,
                 j_error,
+                without.peak.corner.is_some(),
                 without.peak.misfit_n_m.is_some(),
                 rotary_error,
             ))
         })
         .collect();
-    println!("seed   static peak error %   with J error %   said rounded off   rotary term RMS error %");
-    for (seed, s, j, rounded, rot) in &rows {
+    println!(
+        "seed   static peak error %   with J error %   measured as a corner   said rounded off   rotary term RMS error %"
+    );
+    for (seed, s, j, corner, rounded, rot) in &rows {
         println!(
-            "{seed}  {:>+8.1}  {:>+8.1}  {rounded}  {:>6.1}",
+            "{seed}  {:>+8.1}  {:>+8.1}  {corner}  {rounded}  {:>6.1}",
             100.0 * s,
             100.0 * j,
             100.0 * rot
         );
     }
-    type Row = (u64, f64, f64, bool, f64);
+    type Row = (u64, f64, f64, bool, bool, f64);
     let range = |f: fn(&Row) -> f64| {
         rows.iter()
             .map(f)
@@ -93,11 +97,11 @@ fn main() {
                 (lo.min(v), hi.max(v))
             })
     };
-    let (s, j, rot) = (range(|r| r.1), range(|r| r.2), range(|r| r.4));
+    let (s, j, rot) = (range(|r| r.1), range(|r| r.2), range(|r| r.5));
     let below = |k: f64| rows.iter().filter(|r| r.1 < -k).count();
     println!(
         "{} records: static peak {:+.1} % to {:+.1} % ({} more than 5 % low, {} more than 10 %), with J {:+.1} % to \
-         {:+.1} %; {} said rounded off; the rotary term's RMS error {:.0} % to {:.0} % of its own",
+         {:+.1} %; {} measured as a corner, {} said rounded off; the rotary term's RMS error {:.0} % to {:.0} % of its own",
         rows.len(),
         100.0 * s.0,
         100.0 * s.1,
@@ -106,6 +110,7 @@ fn main() {
         100.0 * j.0,
         100.0 * j.1,
         rows.iter().filter(|r| r.3).count(),
+        rows.iter().filter(|r| r.4).count(),
         100.0 * rot.0,
         100.0 * rot.1
     );

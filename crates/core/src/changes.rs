@@ -51,6 +51,7 @@ use nalgebra::{Matrix4, Vector4};
 
 use crate::identify::{Identification, Quality, Source, Verdict};
 use crate::model::Rotation;
+use crate::torque::peak::Extreme;
 use crate::torque::TorqueAnalysis;
 use crate::unit_library::chi_square_tail;
 
@@ -630,18 +631,25 @@ fn implied_counterbalance((ma, sa): (f64, f64), (mb, sb): (f64, f64)) -> Option<
 }
 
 /// The loading (%) and its standard error: that of the larger extreme.
-fn loading_of(t: &TorqueAnalysis) -> Option<(f64, f64)> {
+/// With `quadratic`, each extreme as the quadratic over +-10 deg measured
+/// it, where a corner's fit replaced it (`torque::peak::Corner`).
+fn loading_of(t: &TorqueAnalysis, quadratic: bool) -> Option<(f64, f64)> {
     let l = &t.loading;
     if !(l.rating_n_m > 0.0 && l.loading_percent.is_finite()) {
         return None;
     }
-    let extreme = if t.peak.net_torque_n_m >= -t.minimum.net_torque_n_m {
-        &t.peak
-    } else {
-        &t.minimum
+    let measure = |e: &Extreme| match (&e.corner, quadratic) {
+        (Some(c), true) => (c.quadratic_n_m, c.quadratic_std_error_n_m),
+        _ => (e.net_torque_n_m, e.std_error_n_m),
     };
-    let se = 100.0 * extreme.std_error_n_m / l.rating_n_m;
-    se.is_finite().then_some((l.loading_percent, se))
+    let ((peak, peak_se), (minimum, minimum_se)) = (measure(&t.peak), measure(&t.minimum));
+    let (larger, se) = if peak >= -minimum {
+        (peak, peak_se)
+    } else {
+        (-minimum, minimum_se)
+    };
+    let (percent, se) = (100.0 * larger / l.rating_n_m, 100.0 * se / l.rating_n_m);
+    (percent.is_finite() && se.is_finite()).then_some((percent, se))
 }
 
 fn loading(first: &TorqueAnalysis, current: &TorqueAnalysis) -> Option<Change> {
@@ -652,8 +660,13 @@ fn loading(first: &TorqueAnalysis, current: &TorqueAnalysis) -> Option<Change> {
     if first.rotary.is_some() != current.rotary.is_some() {
         return None;
     }
-    let (la, sa) = loading_of(first)?;
-    let (lb, sb) = loading_of(current)?;
+    // A corner that one record's noise hid and the other's did not would
+    // read as a change of the estimator: such a pair is compared as the
+    // quadratic measured both.
+    let corners = |t: &TorqueAnalysis| (t.peak.corner.is_some(), t.minimum.corner.is_some());
+    let quadratic = corners(first) != corners(current);
+    let (la, sa) = loading_of(first, quadratic)?;
+    let (lb, sb) = loading_of(current, quadratic)?;
     let total = sa.hypot(sb);
     if total <= 0.0 {
         return None;

@@ -30,8 +30,15 @@ struct Outcome {
     moment: (f64, (f64, f64)),
     offset: (f64, (f64, f64)),
     peak: (f64, (f64, f64)),
+    /// Whether a corner's fit measured the peak.
+    peak_corner: bool,
+    /// The noiseless card's peak, measured by the corner's fit.
     true_peak: f64,
-    /// Whether the noiseless card's peak was said to be rounded off.
+    /// The noiseless card's peak as the quadratic over +-10 deg measures
+    /// it, rounding the corner off.
+    true_quadratic_peak: f64,
+    /// Whether the noiseless card's peak was found to be a corner, and
+    /// said so.
     corner_warned: bool,
 }
 
@@ -94,12 +101,10 @@ fn one(seed: u64) -> Outcome {
         moment: (fit.counterbalance.max_moment_n_m(), fit.interval_moment_n_m),
         offset: (fit.counterbalance.offset_deg(), fit.interval_offset_deg),
         peak: (a.peak.net_torque_n_m, a.peak.interval_95_n_m),
+        peak_corner: a.peak.corner.is_some(),
         true_peak: truth.peak.net_torque_n_m,
-        corner_warned: truth.peak.misfit_n_m.is_some()
-            && truth
-                .warnings
-                .iter()
-                .any(|w| w.contains("sharper than the quadratic")),
+        true_quadratic_peak: truth.peak.corner.map_or(f64::NAN, |c| c.quadratic_n_m),
+        corner_warned: truth.peak.corner.is_some() && truth.warnings.iter().any(|w| w.contains("a corner")),
     }
 }
 
@@ -107,28 +112,48 @@ fn one(seed: u64) -> Outcome {
 fn the_counterbalance_from_motor_power_and_the_peak_of_identified_units_have_intervals_that_hold_the_truth() {
     let n = 40;
     let (mut m_in, mut t_in, mut p_in) = (0, 0, 0);
+    let (mut corners, mut corners_in, mut hidden_in_true) = (0, 0, 0);
     let (mut m_worst, mut t_worst): (f64, f64) = (0.0, 0.0);
     for seed in 0..n {
         let o = one(1000 + seed);
         let holds = |(_, (lo, hi)): (f64, (f64, f64)), truth: f64| lo <= truth && truth <= hi;
         m_in += holds(o.moment, MOMENT_N_M) as usize;
         t_in += holds(o.offset, OFFSET_DEG) as usize;
-        p_in += holds(o.peak, o.true_peak) as usize;
+        // Where the record's noise hides the corner, the estimate is the
+        // quadratic's, and its interval is judged against what the
+        // quadratic gives without noise; elsewhere against the corner.
+        if o.peak_corner {
+            corners += 1;
+            corners_in += holds(o.peak, o.true_peak) as usize;
+            p_in += holds(o.peak, o.true_peak) as usize;
+        } else {
+            hidden_in_true += holds(o.peak, o.true_peak) as usize;
+            p_in += holds(o.peak, o.true_quadratic_peak) as usize;
+        }
         m_worst = m_worst.max((o.moment.0 / MOMENT_N_M - 1.0).abs());
         t_worst = t_worst.max((o.offset.0 - OFFSET_DEG).abs());
         // The model's load turns a corner at the peak (the travelling
-        // valve's): the +-10 deg quadratic rounds it, and says so.
+        // valve's): the +-10 deg quadratic rounds it, and a corner's fit
+        // measures it instead, and says so.
         assert!(o.corner_warned, "seed {seed}");
     }
     let cover = |k: usize| k as f64 / n as f64;
     println!(
-        "{n} identified records: M coverage {:.3}, tau {:.3}, peak {:.3}; worst M error {:.2} %, tau {:.2} deg",
+        "{n} identified records: M coverage {:.3}, tau {:.3}, peak {:.3}; worst M error {:.2} %, tau {:.2} deg; the \
+         peak measured as a corner in {corners} (true peak {:.0} N m held by {corners_in}), the quadratic's in the \
+         rest (its noiseless {:.0} N m; the true peak held by {hidden_in_true})",
         cover(m_in),
         cover(t_in),
         cover(p_in),
         100.0 * m_worst,
-        t_worst
+        t_worst,
+        one(1000).true_peak,
+        one(1000).true_quadratic_peak,
     );
+    // Most records' noise leaves the corner to be seen: at 300 N of load
+    // noise, the quadratic's rounding (4 % of the peak) is plain in more
+    // than half of them.
+    assert!(corners >= 20, "{corners} of {n}");
     // The issue's bar: within 2 % and 1 deg; 95 % intervals, judged at
     // 40 records by the 1 % lower tail of the binomial (34 of 40).
     assert!(m_worst < 0.02, "{m_worst}");

@@ -135,6 +135,7 @@ fn extreme(e: &Extreme) -> TorqueExtreme {
         interval_95_n_m: [e.interval_95_n_m.0, e.interval_95_n_m.1],
         sample_net_torque_n_m: e.sample_net_torque_n_m,
         sample_index: e.sample_index,
+        quadratic_n_m: e.corner.map(|c| c.quadratic_n_m),
     }
 }
 

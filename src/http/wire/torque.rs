@@ -383,6 +383,11 @@ pub struct TorqueExtreme {
     pub sample_net_torque_n_m: f64,
     /// That sample's index.
     pub sample_index: usize,
+    /// Present where the extreme is a corner (as where the valves act)
+    /// that the quadratic over +-10 deg rounds off: what that quadratic
+    /// gave (N m). The estimate is then a kinked quadratic's over +-5 deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quadratic_n_m: Option<f64>,
 }
 
 /// How hard the gear reducer works.

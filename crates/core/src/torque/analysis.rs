@@ -20,7 +20,7 @@ use super::net::{net_torque, torque_table, Counterbalance, TorqueSample, TorqueU
 use super::peak::RotaryUncertainty;
 use super::peak::{
     extremes, gearbox_loading, CrankAngleNoise, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty,
-    PEAK_HALF_WINDOW_DEG,
+    CORNER_HALF_WINDOW_DEG, PEAK_HALF_WINDOW_DEG,
 };
 use super::rotary::{
     crank_speed_variation, fit_with_rotary_inertia, rotary_torque, RotaryOptions, EFFICIENCY_PRIOR_STD,
@@ -705,13 +705,28 @@ impl Net {
         let (peak, minimum) = extremes(unit, card, &samples, &uncertainty);
         let loading = gearbox_loading(&peak, &minimum, rating);
         for (e, what, sample) in [(&peak, "peak", "largest"), (&minimum, "minimum", "smallest")] {
+            if let Some(c) = &e.corner {
+                warnings.push(format!(
+                    "The net torque's {what} near {:.0} deg is a corner (as where the valves act) that the quadratic \
+                     over +-{PEAK_HALF_WINDOW_DEG:.0} deg rounds off to {:.0} N m: a quadratic with a kink over \
+                     +-{CORNER_HALF_WINDOW_DEG:.0} deg measured it, {:.0} N m +- {:.0}. A record whose noise hides \
+                     the corner gets the quadratic's value, so compare a well's records by the trend of both.",
+                    e.crank_angle_deg, c.quadratic_n_m, e.net_torque_n_m, e.std_error_n_m
+                ));
+            }
             if let Some(m) = e.misfit_n_m {
                 warnings.push(format!(
-                    "The net torque's {what} near {:.0} deg is sharper than the quadratic that measures it over \
-                     +-{PEAK_HALF_WINDOW_DEG:.0} deg (a corner, as where the valves act): the samples there stray \
-                     from it by {m:.0} N m beyond their noise, so the estimate, {:.0} N m, and its interval round \
-                     the corner off. The card's {sample} sample is {:.0} N m.",
-                    e.crank_angle_deg, e.net_torque_n_m, e.sample_net_torque_n_m
+                    "The net torque's {what} near {:.0} deg is sharper than the {} that measures it (a corner, as \
+                     where the valves act): the samples there stray from it by {m:.0} N m beyond their noise, so \
+                     the estimate, {:.0} N m, and its interval round the corner off. The card's {sample} sample is \
+                     {:.0} N m.",
+                    e.crank_angle_deg,
+                    match e.corner {
+                        Some(_) => format!("kinked quadratic over +-{CORNER_HALF_WINDOW_DEG:.0} deg"),
+                        None => format!("quadratic over +-{PEAK_HALF_WINDOW_DEG:.0} deg"),
+                    },
+                    e.net_torque_n_m,
+                    e.sample_net_torque_n_m
                 ));
             }
         }

@@ -52,12 +52,23 @@
 //! var_j (1 - h_jj)` (h_jj the fit's leverage), the chi-square's
 //! expectation. Residuals beyond it by three of its standard deviations
 //! (`sqrt(2 / (n - 3))` of it) and by more than [`ROUNDING_TOLERANCE`] of
-//! the extreme's torque in root mean square give the extreme a
-//! `misfit_n_m`: the analysis warns that the estimate and its interval
-//! round a corner off, and a record whose corner sample exceeds the rating
-//! while the estimate does not is at most questionable. Narrowing the
-//! window about the vertex instead was tried and rejected: where it stops
-//! depends on the noise, and the estimate's spread more than doubled.
+//! the extreme's torque in root mean square call the top a corner, and a
+//! corner is measured again: located by the highest point, within
+//! +-[`CORNER_SEARCH_DEG`] of the wide smoothing's top, of a quadratic
+//! smoothing over +-[`CORNER_LOCATE_HALF_WINDOW_DEG`], then measured by a
+//! kinked quadratic over +-[`CORNER_HALF_WINDOW_DEG`] (two slopes meeting
+//! at a kink placed by least squares, and a common curvature), whose top
+//! is the estimate; [`Extreme::corner`] keeps what the quadratic gave. On
+//! the drive simulator's cards the quadratic was up to 39 % low, the
+//! corner's fit 7 % low to 2.5 % high. Where the kinked fit too leaves
+//! residuals beyond the noise, the extreme has a `misfit_n_m`: the
+//! analysis warns that the estimate and its interval round a corner off,
+//! and a record whose corner sample exceeds the rating while the estimate
+//! does not is at most questionable. The switch is taken on that test
+//! alone, which smooth tops seldom fail; a weaker one would be taken by
+//! their noise. Narrowing the quadratic's window about the vertex instead
+//! was tried and rejected: where it stops depends on the noise, and it
+//! wandered off corners it did not straddle.
 //!
 //! # Several tops
 //!
@@ -80,7 +91,7 @@
 //! not overlap); the minimum's below minus the rating likewise, and the two
 //! combined as independent.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 use crate::identify::input::InputError;
 use crate::identify::uncertainty::Z_95;
@@ -102,6 +113,17 @@ pub const SLOPE_SPAN: f64 = 1.0 / 240.0;
 /// that the quadratic may leave beyond the samples' noise before the
 /// extreme is said to be rounded off.
 pub const ROUNDING_TOLERANCE: f64 = 0.002;
+/// Half the window of the kinked quadratic that measures a corner (deg).
+pub const CORNER_HALF_WINDOW_DEG: f64 = 5.0;
+/// Half the window of the narrow smoothing that locates a corner (deg).
+pub const CORNER_LOCATE_HALF_WINDOW_DEG: f64 = 3.0;
+/// How far from the wide smoothing's top a corner is sought (deg).
+pub const CORNER_SEARCH_DEG: f64 = 20.0;
+/// How far from the window's centre the kinked quadratic's kink may lie,
+/// as a fraction of the half window.
+pub const KINK_REACH: f64 = 0.6;
+/// The step of the kink's placement (deg).
+pub const KINK_STEP_DEG: f64 = 0.25;
 /// Fewest samples the quadratic is fitted to; with fewer the extreme
 /// sample itself is the estimate.
 pub const MIN_WINDOW_SAMPLES: usize = 5;
@@ -333,6 +355,24 @@ pub struct Extreme {
     /// their noise (N m, root mean square): the estimate rounds the top
     /// off, and the curve's own extreme lies beyond it.
     pub misfit_n_m: Option<f64>,
+    /// When the quadratic over +-[`PEAK_HALF_WINDOW_DEG`] rounded the top
+    /// off and a corner's kinked quadratic measured it instead, what the
+    /// quadratic gave.
+    pub corner: Option<Corner>,
+}
+
+/// What the quadratic over +-[`PEAK_HALF_WINDOW_DEG`] gave for an
+/// extreme it rounded off (see the module's documentation, "A top sharper
+/// than the window").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Corner {
+    /// Its estimate (N m).
+    pub quadratic_n_m: f64,
+    /// Its standard error (N m).
+    pub quadratic_std_error_n_m: f64,
+    /// How far the samples strayed from it beyond their noise (N m, root
+    /// mean square).
+    pub quadratic_misfit_n_m: f64,
 }
 
 impl Extreme {
@@ -504,6 +544,89 @@ impl Smoother {
         })
     }
 
+    /// The top of a kinked quadratic through `values` in the window about
+    /// `centre` (deg): `a + s_l min(u, 0) + s_r max(u, 0) + q u^2`, `u`
+    /// the offset from the kink, which follows a corner as the quadratic
+    /// cannot and a smooth top as well as the quadratic does. The kink is
+    /// placed by least squares (the residuals' sum of squares least over
+    /// kinks every [`KINK_STEP_DEG`] within [`KINK_REACH`] of the window),
+    /// among the kinks where the curve rises to it on both sides (for the
+    /// extreme of `sign * values`), so that `a` is the curve's extreme.
+    /// `None` when no kink is such a top.
+    fn kinked(&self, values: &[f64], centre: f64, sign: f64, h: f64) -> Option<Kink> {
+        let window = self.window(centre, h);
+        if window.len() < MIN_WINDOW_SAMPLES + 1 {
+            return None;
+        }
+        let row = |z: f64, k: f64| {
+            let u = z - k;
+            Vector4::new(1.0, u.min(0.0), u.max(0.0), u * u)
+        };
+        let steps = (KINK_REACH * h / KINK_STEP_DEG).round() as i32;
+        let mut best: Option<(f64, f64, Matrix4<f64>, Vector4<f64>)> = None;
+        for i in -steps..=steps {
+            let k = f64::from(i) * KINK_STEP_DEG / h;
+            let mut xtx = Matrix4::zeros();
+            let mut xty = Vector4::zeros();
+            for (j, z) in &window {
+                let x = row(*z, k);
+                xtx += x * x.transpose();
+                xty += x * values[*j];
+            }
+            let Some(inv) = xtx.try_inverse() else {
+                continue;
+            };
+            let beta = inv * xty;
+            let residuals: f64 = window
+                .iter()
+                .map(|(j, z)| (values[*j] - beta.dot(&row(*z, k))).powi(2))
+                .sum();
+            if best.as_ref().is_none_or(|b| residuals < b.0) {
+                best = Some((residuals, k, inv, beta));
+            }
+        }
+        let (residuals, k, inverse, beta) = best?;
+        // The fitted curve's extreme within the window: at the kink, or
+        // at a piece's own vertex.
+        let top = (0..=200)
+            .map(|i| -1.0 + 0.01 * f64::from(i))
+            .max_by(|a, b| (sign * beta.dot(&row(*a, k))).total_cmp(&(sign * beta.dot(&row(*b, k)))))?;
+        let top = [k, top]
+            .into_iter()
+            .max_by(|a, b| (sign * beta.dot(&row(*a, k))).total_cmp(&(sign * beta.dot(&row(*b, k)))))?;
+        let at = inverse * row(top, k);
+        let weights = window.iter().map(|(j, z)| (*j, at.dot(&row(*z, k)))).collect();
+        let leverage = window
+            .iter()
+            .map(|(_, z)| {
+                let x = row(*z, k);
+                x.dot(&(inverse * x))
+            })
+            .collect();
+        Some(Kink {
+            angle_deg: (centre + top * h).rem_euclid(360.0),
+            weights,
+            residuals,
+            window,
+            leverage,
+        })
+    }
+
+    fn value_at(&self, values: &[f64], centre: f64, h: f64) -> Option<f64> {
+        let window = self.window(centre, h);
+        if window.len() < MIN_WINDOW_SAMPLES {
+            return None;
+        }
+        let mut xtx = Matrix3::zeros();
+        let mut xty = Vector3::zeros();
+        for (j, z) in &window {
+            let x = Vector3::new(1.0, *z, z * z);
+            xtx += x * x.transpose();
+            xty += x * values[*j];
+        }
+        Some((xtx.try_inverse()? * xty)[0])
+    }
+
     /// The weights of grid point `i`.
     fn weights(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
         let r = self.starts[i]..self.starts[i + 1];
@@ -531,6 +654,21 @@ struct Vertex {
     fit: WindowFit,
 }
 
+/// The top of a window's kinked quadratic (see `Smoother::kinked`).
+struct Kink {
+    /// Where the kink lies (deg).
+    angle_deg: f64,
+    /// The weights `c_j` of its value `sum c_j T_j`, the kink held where
+    /// it was placed.
+    weights: Vec<(usize, f64)>,
+    /// The residuals' sum of squares (N m)^2.
+    residuals: f64,
+    /// The window's samples and their scaled offsets.
+    window: Vec<(usize, f64)>,
+    /// The fit's leverage per window sample.
+    leverage: Vec<f64>,
+}
+
 /// A window's quadratic against its samples.
 struct WindowFit {
     /// The residuals' sum of squares (N m)^2.
@@ -547,23 +685,46 @@ impl WindowFit {
     /// beyond three standard deviations of their chi-square expectation
     /// and beyond [`ROUNDING_TOLERANCE`] of `scale`. `None` when it fits.
     fn misfit(&self, variances: &[f64], scale: f64) -> Option<f64> {
-        let n = self.window.len();
-        if n <= 3 {
-            return None;
-        }
-        let expected: f64 = self
-            .window
-            .iter()
-            .map(|(j, z)| {
-                let x = Vector3::new(1.0, *z, z * z);
-                variances[*j] * (1.0 - x.dot(&(self.inverse * x))).max(0.0)
-            })
-            .sum();
-        let dof = (n - 3) as f64;
-        let floor = n as f64 * (ROUNDING_TOLERANCE * scale).powi(2);
-        (self.residuals > expected * (1.0 + 3.0 * (2.0 / dof).sqrt()) + floor)
-            .then(|| ((self.residuals - expected).max(0.0) / n as f64).sqrt())
+        let leverage = self.window.iter().map(|(j, z)| {
+            let x = Vector3::new(1.0, *z, z * z);
+            (*j, x.dot(&(self.inverse * x)))
+        });
+        beyond_noise(self.residuals, leverage, 3, variances, scale)
     }
+}
+
+impl Kink {
+    /// [`WindowFit::misfit`] of the kinked quadratic (four parameters).
+    fn misfit(&self, variances: &[f64], scale: f64) -> Option<f64> {
+        let leverage = self.window.iter().zip(&self.leverage).map(|((j, _), h)| (*j, *h));
+        beyond_noise(self.residuals, leverage, 4, variances, scale)
+    }
+}
+
+/// The root-mean-square misfit beyond the noise of a least-squares fit of
+/// `parameters` whose residuals' sum of squares is `residuals`, its
+/// samples `(j, h_jj)` with their leverage: what is beyond three standard
+/// deviations of the chi-square's expectation `sum var_j (1 - h_jj)` and
+/// beyond [`ROUNDING_TOLERANCE`] of `scale`; `None` within them.
+fn beyond_noise(
+    residuals: f64,
+    leverage: impl Iterator<Item = (usize, f64)>,
+    parameters: usize,
+    variances: &[f64],
+    scale: f64,
+) -> Option<f64> {
+    let (mut n, mut expected) = (0usize, 0.0);
+    for (j, h) in leverage {
+        n += 1;
+        expected += variances[j] * (1.0 - h).max(0.0);
+    }
+    if n <= parameters {
+        return None;
+    }
+    let dof = (n - parameters) as f64;
+    let floor = n as f64 * (ROUNDING_TOLERANCE * scale).powi(2);
+    (residuals > expected * (1.0 + 3.0 * (2.0 / dof).sqrt()) + floor)
+        .then(|| ((residuals - expected).max(0.0) / n as f64).sqrt())
 }
 
 /// A card's samples in order of crank angle, sorted once for the
@@ -720,6 +881,9 @@ struct Measured {
     parts: ErrorParts,
     fitted: usize,
     misfit: Option<f64>,
+    /// The quadratic's measure, when it rounded a corner off and the
+    /// corner's fit replaced it.
+    corner: Option<Corner>,
 }
 
 impl<'a> CardExtremes<'a> {
@@ -781,6 +945,20 @@ impl<'a> CardExtremes<'a> {
         );
         let value: f64 = weights.iter().map(|(j, c)| c * self.torque[*j]).sum();
         let misfit = fit.and_then(|f| f.misfit(&self.variances, value.abs()));
+        if let Some(s) = &self.smoother {
+            // Only where the quadratic demonstrably fails: a switch on a
+            // weaker sign would be taken on smooth tops by their noise.
+            if let Some(corner) = misfit.and_then(|_| self.corner(s, s.angles[at], sign)) {
+                return Measured {
+                    corner: Some(Corner {
+                        quadratic_n_m: value,
+                        quadratic_std_error_n_m: se,
+                        quadratic_misfit_n_m: misfit.unwrap_or(0.0),
+                    }),
+                    ..corner
+                };
+            }
+        }
         Measured {
             bump: Bump {
                 crank_angle_deg: angle,
@@ -790,7 +968,49 @@ impl<'a> CardExtremes<'a> {
             parts,
             fitted: weights.len(),
             misfit,
+            corner: None,
         }
+    }
+
+    /// A corner's estimate: the top of the kinked quadratic over
+    /// +-[`CORNER_HALF_WINDOW_DEG`] about the highest point, within
+    /// +-[`CORNER_SEARCH_DEG`] of `centre`, of the quadratic smoothing over
+    /// +-[`CORNER_LOCATE_HALF_WINDOW_DEG`]. The narrow smoothing finds a
+    /// corner a few degrees wide that the wide one placed up to a window
+    /// away; the kinked quadratic then measures it.
+    fn corner(&self, s: &Smoother, centre: f64, sign: f64) -> Option<Measured> {
+        let steps = (CORNER_SEARCH_DEG / GRID_STEP_DEG).round() as i32;
+        let located = (-steps..=steps)
+            .map(|i| centre + f64::from(i) * GRID_STEP_DEG)
+            .filter_map(|c| {
+                Some((
+                    c,
+                    sign * s.value_at(&self.torque, c, CORNER_LOCATE_HALF_WINDOW_DEG)?,
+                ))
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))?
+            .0;
+        let kink = s.kinked(&self.torque, located, sign, CORNER_HALF_WINDOW_DEG)?;
+        let (se, parts) = delta_method(
+            self.unit,
+            self.samples,
+            &kink.weights,
+            &self.variances,
+            self.gradients.as_deref(),
+            self.uncertainty,
+        );
+        let value: f64 = kink.weights.iter().map(|(j, c)| c * self.torque[*j]).sum();
+        Some(Measured {
+            bump: Bump {
+                crank_angle_deg: kink.angle_deg,
+                net_torque_n_m: value,
+                std_error_n_m: se,
+            },
+            parts,
+            fitted: kink.weights.len(),
+            misfit: kink.misfit(&self.variances, value.abs()),
+            corner: None,
+        })
     }
 
     /// The last of the samples largest in `sign * T` (a card has at least
@@ -854,7 +1074,7 @@ impl<'a> CardExtremes<'a> {
         let tops = self.tops(sign, index);
         let first = self.bump(tops[0], sign);
         let reach = sign * first.bump.net_torque_n_m - Z_95 * first.bump.std_error_n_m;
-        let mut candidates: Vec<Measured> = std::iter::once(first)
+        let candidates: Vec<Measured> = std::iter::once(first)
             .chain(
                 tops[1..]
                     .iter()
@@ -863,6 +1083,32 @@ impl<'a> CardExtremes<'a> {
                     .take(MAX_COMPETITORS),
             )
             .collect();
+        // What the quadratic alone gives, for comparison with an analysis
+        // whose noise hid the corner that this one's fit measured.
+        let quadratic = candidates
+            .iter()
+            .map(|m| match &m.corner {
+                Some(c) => (c.quadratic_n_m, c.quadratic_std_error_n_m),
+                None => (m.bump.net_torque_n_m, m.bump.std_error_n_m),
+            })
+            .max_by(|a, b| (sign * a.0).total_cmp(&(sign * b.0)));
+        // A competitor's corner search can land on a corner another
+        // candidate measures: one top, counted once (the higher).
+        let mut kept: Vec<Measured> = Vec::with_capacity(candidates.len());
+        for m in candidates {
+            let near = kept.iter().position(|k| {
+                wrap_pi((k.bump.crank_angle_deg - m.bump.crank_angle_deg).to_radians())
+                    .abs()
+                    .to_degrees()
+                    < 2.0 * CORNER_HALF_WINDOW_DEG
+            });
+            match near {
+                Some(i) if sign * m.bump.net_torque_n_m > sign * kept[i].bump.net_torque_n_m => kept[i] = m,
+                Some(_) => {}
+                None => kept.push(m),
+            }
+        }
+        let mut candidates = kept;
         // The bumps are ranked by the smoothed curve, the estimate is each
         // one's quadratic: where the curve's highest bump is a corner that
         // its quadratic rounds off, another bump's estimate can be higher,
@@ -881,7 +1127,13 @@ impl<'a> CardExtremes<'a> {
             parts,
             fitted,
             misfit,
+            corner,
         } = candidates.remove(lead);
+        let corner = corner.zip(quadratic).map(|(c, (q, se))| Corner {
+            quadratic_n_m: q,
+            quadratic_std_error_n_m: se,
+            ..c
+        });
         let competitors: Vec<Bump> = candidates.into_iter().map(|m| m.bump).collect();
         // Simultaneous intervals over the K candidates: each holds with
         // probability (0.975)^(1/K) on either side, so all hold on both
@@ -911,6 +1163,7 @@ impl<'a> CardExtremes<'a> {
             sample_net_torque_n_m: self.torque[index],
             samples_fitted: fitted,
             misfit_n_m: misfit,
+            corner,
             competitors,
         }
     }
@@ -1233,27 +1486,32 @@ mod tests {
     }
 
     #[test]
-    fn a_top_sharper_than_the_windows_quadratic_is_said_to_be_rounded_off_and_lies_below_the_curves_own_top()
-    {
+    fn a_top_sharper_than_the_windows_quadratic_is_measured_by_the_kinked_fit_within_a_percent_of_the_curves_own_top(
+    ) {
         let u = unit();
         let cb = Counterbalance::new(55_000.0, 5.0).unwrap();
         let a = angles(720);
         let smooth = Card::new(a.iter().map(|x| smooth_load(*x)).collect(), a.clone(), None).unwrap();
         let top = extremes(&u, &smooth, &net_torque(&u, &smooth, &cb, None), &quiet()).0;
+        assert_eq!(top.corner, None, "a smooth top is the quadratic's");
         // A valve's corner: 3 kN more load over 2 deg either side of the
         // smooth top, a tent no parabola over +-10 deg follows.
         let tent = |x: f64| 3_000.0 * (1.0 - (x - top.crank_angle_deg).abs() / 2.0).max(0.0);
         let card = Card::new(a.iter().map(|x| smooth_load(*x) + tent(*x)).collect(), a, None).unwrap();
         let samples = net_torque(&u, &card, &cb, None);
         let (peak, _) = extremes(&u, &card, &samples, &quiet());
-        let misfit = peak.misfit_n_m.expect("the corner is found");
+        let corner = peak.corner.expect("the corner is found");
         println!(
-            "corner: estimate {:.0} N m, the curve's top {:.0} N m, misfit {misfit:.0} N m",
-            peak.net_torque_n_m, peak.sample_net_torque_n_m
+            "corner: estimate {:.0} N m, the quadratic's {:.0} N m, the curve's top {:.0} N m",
+            peak.net_torque_n_m, corner.quadratic_n_m, peak.sample_net_torque_n_m
         );
-        assert!(misfit > 100.0, "{misfit}");
+        assert!(corner.quadratic_misfit_n_m > 100.0, "{corner:?}");
         assert!(
-            peak.sample_net_torque_n_m - peak.net_torque_n_m > 1_000.0,
+            peak.sample_net_torque_n_m - corner.quadratic_n_m > 1_000.0,
+            "the quadratic rounds it off: {peak:?}"
+        );
+        assert!(
+            (peak.net_torque_n_m / peak.sample_net_torque_n_m - 1.0).abs() < 0.01,
             "{peak:?}"
         );
     }

@@ -706,37 +706,52 @@ mod tests {
     }
 
     #[test]
-    fn a_corner_above_the_rating_that_the_smoothed_peak_rounds_below_it_is_not_a_plain_success() {
+    fn a_corner_the_quadratic_rounds_off_is_measured_and_a_rating_below_it_is_more_likely_than_not_exceeded()
+    {
         let (id, readings, torque) = record();
         let analysed = analyse_record(&id, &readings, &torque).unwrap();
         let peak = analysed.analysis.peak.clone();
         // The model's card turns a corner at its peak (a valve's).
-        assert!(peak.misfit_n_m.is_some(), "{peak:?}");
-        assert!(peak.sample_net_torque_n_m > peak.net_torque_n_m);
-        let verdict = |rating: f64| {
+        let corner = peak.corner.expect("a corner");
+        let verdict = |rating: f64, misfit: Option<f64>, sample: f64| {
             let mut r = analysed.clone();
+            r.analysis.peak.misfit_n_m = misfit;
+            r.analysis.peak.sample_net_torque_n_m = sample;
             r.analysis.loading = gearbox_loading(&r.analysis.peak, &r.analysis.minimum, rating);
             let mut q = id.quality.clone();
             grade(&mut q, &Ok(r));
             q
         };
-        // A rating between the estimate's interval and the corner's sample
-        // less its noise.
-        let a = &analysed.analysis;
-        let noise = 2.0 * a.samples[peak.sample_index].torque_factor_m.abs() * a.load_noise_n;
+        // A rating the quadratic's estimate clears by far, which the
+        // corner's estimate exceeds.
+        let below = 0.5 * (corner.quadratic_n_m + corner.quadratic_std_error_n_m * 4.0 + peak.net_torque_n_m);
         assert!(
-            peak.sample_net_torque_n_m - noise > peak.interval_95_n_m.1,
+            corner.quadratic_n_m + 4.0 * corner.quadratic_std_error_n_m < below
+                && below < peak.interval_95_n_m.0,
             "{peak:?}"
         );
-        let between = 0.5 * (peak.interval_95_n_m.1 + peak.sample_net_torque_n_m - noise);
-        assert_eq!(
-            verdict(between).verdict,
-            Verdict::Questionable,
-            "{:?}",
-            verdict(between)
+        let q = verdict(below, None, peak.sample_net_torque_n_m);
+        assert_eq!(q.verdict, Verdict::Questionable, "{q:?}");
+        assert!(
+            q.reasons.iter().any(|r| r.contains("more likely than not")),
+            "{q:?}"
         );
-        assert!(verdict(between).reasons.iter().any(|r| r.contains("corner")));
-        let good = verdict(2.0 * peak.sample_net_torque_n_m);
+        // Where the measuring fit still rounds a corner off (a sharper
+        // one, its sample above the interval by more than its noise), a
+        // corner sample above the rating is not cleared by an estimate
+        // below it.
+        let a = &analysed.analysis;
+        let noise = 2.0 * a.samples[peak.sample_index].torque_factor_m.abs() * a.load_noise_n;
+        let (rating, sample) = (
+            peak.interval_95_n_m.1 + 1.0,
+            peak.interval_95_n_m.1 + noise + 1_000.0,
+        );
+        let q = verdict(rating, Some(500.0), sample);
+        assert_eq!(q.verdict, Verdict::Questionable, "{q:?}");
+        assert!(q.reasons.iter().any(|r| r.contains("corner")), "{q:?}");
+        let q = verdict(rating, None, sample);
+        assert!(!q.reasons.iter().any(|r| r.contains("corner")), "{q:?}");
+        let good = verdict(2.0 * sample, Some(500.0), sample);
         assert!(!good.reasons.iter().any(|r| r.contains("corner")), "{good:?}");
     }
 
