@@ -24,7 +24,7 @@ use rayon::prelude::*;
 
 fn main() {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
-    let rows: Vec<(u64, f64, f64, bool, bool, f64)> = (0..n)
+    let rows: Vec<(u64, f64, f64, bool, bool, f64, bool)> = (0..n)
         .into_par_iter()
         .filter_map(|i| {
             let seed = 40_000 + i;
@@ -60,6 +60,8 @@ fn main() {
             let (without, with_j) = (analysis(None)?, analysis(Some(inertia))?);
             let truth = crank_torque(&d, inertia);
             let static_error = without.peak.net_torque_n_m / largest(&d.net_torque_n_m) - 1.0;
+            let (lo, hi) = without.peak.interval_95_n_m;
+            let held = (lo..=hi).contains(&largest(&d.net_torque_n_m));
             let j_error = with_j.peak.net_torque_n_m / largest(&truth) - 1.0;
             let (mut off, mut size) = (0.0, 0.0);
             for (i, s) in with_j.samples.iter().enumerate() {
@@ -75,13 +77,14 @@ fn main() {
                 without.peak.corner.is_some(),
                 without.peak.misfit_n_m.is_some(),
                 rotary_error,
+                held,
             ))
         })
         .collect();
     println!(
         "seed   static peak error %   with J error %   measured as a corner   said rounded off   rotary term RMS error %"
     );
-    for (seed, s, j, corner, rounded, rot) in &rows {
+    for (seed, s, j, corner, rounded, rot, _) in &rows {
         println!(
             "{seed}  {:>+8.1}  {:>+8.1}  {corner}  {rounded}  {:>6.1}",
             100.0 * s,
@@ -89,7 +92,7 @@ fn main() {
             100.0 * rot
         );
     }
-    type Row = (u64, f64, f64, bool, bool, f64);
+    type Row = (u64, f64, f64, bool, bool, f64, bool);
     let range = |f: fn(&Row) -> f64| {
         rows.iter()
             .map(f)
@@ -101,7 +104,8 @@ fn main() {
     let below = |k: f64| rows.iter().filter(|r| r.1 < -k).count();
     println!(
         "{} records: static peak {:+.1} % to {:+.1} % ({} more than 5 % low, {} more than 10 %), with J {:+.1} % to \
-         {:+.1} %; {} measured as a corner, {} said rounded off; the rotary term's RMS error {:.0} % to {:.0} % of its own",
+         {:+.1} %; {} measured as a corner, {} said rounded off; the static peak's 95 % interval holds the \
+         simulator's largest torque in {}; the rotary term's RMS error {:.0} % to {:.0} % of its own",
         rows.len(),
         100.0 * s.0,
         100.0 * s.1,
@@ -111,6 +115,7 @@ fn main() {
         100.0 * j.1,
         rows.iter().filter(|r| r.3).count(),
         rows.iter().filter(|r| r.4).count(),
+        rows.iter().filter(|r| r.6).count(),
         100.0 * rot.0,
         100.0 * rot.1
     );
