@@ -24,7 +24,7 @@ use rayon::prelude::*;
 
 fn main() {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
-    let rows: Vec<(u64, f64, f64, bool, bool, f64, bool)> = (0..n)
+    let rows: Vec<(u64, f64, f64, bool, bool, f64, bool, f64)> = (0..n)
         .into_par_iter()
         .filter_map(|i| {
             let seed = 40_000 + i;
@@ -62,6 +62,7 @@ fn main() {
             let static_error = without.peak.net_torque_n_m / largest(&d.net_torque_n_m) - 1.0;
             let (lo, hi) = without.peak.interval_95_n_m;
             let held = (lo..=hi).contains(&largest(&d.net_torque_n_m));
+            let half_width = 0.5 * (hi - lo) / largest(&d.net_torque_n_m);
             let j_error = with_j.peak.net_torque_n_m / largest(&truth) - 1.0;
             let (mut off, mut size) = (0.0, 0.0);
             for (i, s) in with_j.samples.iter().enumerate() {
@@ -78,21 +79,24 @@ fn main() {
                 without.peak.misfit_n_m.is_some(),
                 rotary_error,
                 held,
+                half_width,
             ))
         })
         .collect();
     println!(
-        "seed   static peak error %   with J error %   measured as a corner   said rounded off   rotary term RMS error %"
+        "seed   static peak error %   with J error %   measured as a corner   said rounded off   rotary term RMS error %   \
+         static interval half-width %   holds"
     );
-    for (seed, s, j, corner, rounded, rot, _) in &rows {
+    for (seed, s, j, corner, rounded, rot, held, half) in &rows {
         println!(
-            "{seed}  {:>+8.1}  {:>+8.1}  {corner}  {rounded}  {:>6.1}",
+            "{seed}  {:>+8.1}  {:>+8.1}  {corner}  {rounded}  {:>6.1}  {:>5.2}  {held}",
             100.0 * s,
             100.0 * j,
-            100.0 * rot
+            100.0 * rot,
+            100.0 * half
         );
     }
-    type Row = (u64, f64, f64, bool, bool, f64, bool);
+    type Row = (u64, f64, f64, bool, bool, f64, bool, f64);
     let range = |f: fn(&Row) -> f64| {
         rows.iter()
             .map(f)
