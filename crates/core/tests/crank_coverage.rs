@@ -120,10 +120,20 @@ fn intervals_of_a_constant_speed_reading_either_miss_its_lengths_or_span_a_third
     // a length of use.
     let (mut pairs, mut own, mut bound, mut shifted) = (0, 0, 0, 0);
     let mut widths = Vec::new();
-    for (r, o) in records(RECORDS).iter().zip(outcomes(Method::Time)) {
+    // Widened on the rayon pool (each is a fit of its own), counted in
+    // order.
+    let widened: Vec<Option<common::no_sensor::TimeWidened>> = {
+        use rayon::prelude::*;
+        records(RECORDS)
+            .par_iter()
+            .zip(outcomes(Method::Time))
+            .map(|(r, o)| time_widened(r, o))
+            .collect()
+    };
+    for ((r, o), w) in records(RECORDS).iter().zip(outcomes(Method::Time)).zip(widened) {
         pairs += 4;
         own += o.held().iter().filter(|h| **h).count();
-        let Some(w) = time_widened(r, o) else { continue };
+        let Some(w) = w else { continue };
         let truth = drive_units()[r.which].1.linkage.to_vector();
         let f = o.identification.linkage.to_vector();
         for j in 0..4 {
@@ -155,9 +165,18 @@ fn the_torque_of_a_unit_identified_without_a_crank_sensor_passes_the_energy_iden
     let n = 100;
     for method in [Method::MotorSpeed, Method::MotorPower] {
         let (mut within, mut worst) = (0, 0.0f64);
-        for (r, o) in records(n).iter().zip(outcomes(method)) {
-            let a = torque(&r.cycle, o).unwrap_or_else(|| panic!("record {}'s torque", r.seed));
-            let e = energy_misfit(&r.cycle, &a).expect("a fit from motor power");
+        let misfits: Vec<f64> = {
+            use rayon::prelude::*;
+            records(n)
+                .par_iter()
+                .zip(outcomes(method))
+                .map(|(r, o)| {
+                    let a = torque(&r.cycle, o).unwrap_or_else(|| panic!("record {}'s torque", r.seed));
+                    energy_misfit(&r.cycle, &a).expect("a fit from motor power")
+                })
+                .collect()
+        };
+        for e in misfits {
             within += (e < 0.005) as usize;
             worst = worst.max(e);
         }

@@ -39,9 +39,16 @@ fn a_load_record_whose_95_percent_intervals_are_within_1_5_percent_but_whose_len
 #[test]
 fn no_load_record_with_the_counterbalance_offset_declared_is_good_and_wrong_and_the_table_1_unit_s_can_be_good(
 ) {
+    use rayon::prelude::*;
     let mut good = [0usize; 2];
-    for r in sweep_records(16) {
-        let o = run_load(&r, true).expect("a load job");
+    // Each record's fit is seeded, so the rayon pool leaves the verdicts
+    // as they are one by one.
+    let records: Vec<_> = sweep_records(16).collect();
+    let outcomes: Vec<_> = records
+        .par_iter()
+        .map(|r| run_load(r, true).expect("a load job"))
+        .collect();
+    for (r, o) in records.iter().zip(outcomes) {
         assert!(
             !(o.good && o.wrong()),
             "record {}: good with errors {:?} and half-widths {:?}",

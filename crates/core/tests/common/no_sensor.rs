@@ -44,18 +44,33 @@ pub fn tilt_of(seed: u64) -> TiltConvention {
 /// within [`SPEED_VARIATION`], the two units alternating by the seed and
 /// each unit's tilt conventions by [`tilt_of`] (the encoder's frame, and
 /// so the rotation, is drawn per record).
-pub fn sweep_records(n: usize) -> impl Iterator<Item = SweepRecord> {
-    (FIRST_SEED..)
-        .filter_map(|seed| {
-            let which = (seed % 2) as usize;
-            let mut rec = drive_record(which, seed);
-            rec.synthetic.tilt = tilt_of(seed);
-            let cycle = rec.generate().ok()?;
-            SPEED_VARIATION
-                .contains(&cycle.speed_variation)
-                .then_some(SweepRecord { seed, which, cycle })
-        })
-        .take(n)
+/// Simulated on the rayon pool a block of seeds at a time, in the seeds'
+/// order (each record is seeded, so the order of the work does not
+/// matter): simulating them one by one left a core idle for a third of the
+/// coverage sweep's time.
+pub fn sweep_records(n: usize) -> std::vec::IntoIter<SweepRecord> {
+    use rayon::prelude::*;
+    const BLOCK: u64 = 64;
+    let mut out: Vec<SweepRecord> = Vec::with_capacity(n);
+    let mut start = FIRST_SEED;
+    while out.len() < n {
+        let block: Vec<SweepRecord> = (start..start + BLOCK)
+            .into_par_iter()
+            .filter_map(|seed| {
+                let which = (seed % 2) as usize;
+                let mut rec = drive_record(which, seed);
+                rec.synthetic.tilt = tilt_of(seed);
+                let cycle = rec.generate().ok()?;
+                SPEED_VARIATION
+                    .contains(&cycle.speed_variation)
+                    .then_some(SweepRecord { seed, which, cycle })
+            })
+            .collect();
+        out.extend(block);
+        start += BLOCK;
+    }
+    out.truncate(n);
+    out.into_iter()
 }
 
 /// What one method gave on one record.
