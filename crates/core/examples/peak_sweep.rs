@@ -22,9 +22,26 @@ use bpu_ssp_core::torque::{analyse_record, RecordTorque, UnitData};
 use common::drive::{crank_torque, drive_record, load_and_time};
 use rayon::prelude::*;
 
+/// One record's figures.
+struct Row {
+    seed: u64,
+    /// The static peak's error, relative.
+    static_error: f64,
+    /// The peak's error with the true J declared, relative.
+    j_error: f64,
+    corner: bool,
+    rounded: bool,
+    /// The rotary term's RMS error over its own RMS.
+    rotary_error: f64,
+    /// Whether the static peak's 95 % interval holds the simulator's
+    /// largest torque, and its half-width, relative.
+    held: bool,
+    half_width: f64,
+}
+
 fn main() {
     let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(30);
-    let rows: Vec<(u64, f64, f64, bool, bool, f64, bool, f64)> = (0..n)
+    let rows: Vec<Row> = (0..n)
         .into_par_iter()
         .filter_map(|i| {
             let seed = 40_000 + i;
@@ -71,32 +88,35 @@ fn main() {
                 size += rotary * rotary;
             }
             let rotary_error = (off / size).sqrt();
-            Some((
+            Some(Row {
                 seed,
                 static_error,
                 j_error,
-                without.peak.corner.is_some(),
-                without.peak.misfit_n_m.is_some(),
+                corner: without.peak.corner.is_some(),
+                rounded: without.peak.misfit_n_m.is_some(),
                 rotary_error,
                 held,
                 half_width,
-            ))
+            })
         })
         .collect();
     println!(
         "seed   static peak error %   with J error %   measured as a corner   said rounded off   rotary term RMS error %   \
          static interval half-width %   holds"
     );
-    for (seed, s, j, corner, rounded, rot, held, half) in &rows {
+    for r in &rows {
         println!(
-            "{seed}  {:>+8.1}  {:>+8.1}  {corner}  {rounded}  {:>6.1}  {:>5.2}  {held}",
-            100.0 * s,
-            100.0 * j,
-            100.0 * rot,
-            100.0 * half
+            "{}  {:>+8.1}  {:>+8.1}  {}  {}  {:>6.1}  {:>5.2}  {}",
+            r.seed,
+            100.0 * r.static_error,
+            100.0 * r.j_error,
+            r.corner,
+            r.rounded,
+            100.0 * r.rotary_error,
+            100.0 * r.half_width,
+            r.held
         );
     }
-    type Row = (u64, f64, f64, bool, bool, f64, bool, f64);
     let range = |f: fn(&Row) -> f64| {
         rows.iter()
             .map(f)
@@ -104,8 +124,12 @@ fn main() {
                 (lo.min(v), hi.max(v))
             })
     };
-    let (s, j, rot) = (range(|r| r.1), range(|r| r.2), range(|r| r.5));
-    let below = |k: f64| rows.iter().filter(|r| r.1 < -k).count();
+    let (s, j, rot) = (
+        range(|r| r.static_error),
+        range(|r| r.j_error),
+        range(|r| r.rotary_error),
+    );
+    let below = |k: f64| rows.iter().filter(|r| r.static_error < -k).count();
     println!(
         "{} records: static peak {:+.1} % to {:+.1} % ({} more than 5 % low, {} more than 10 %), with J {:+.1} % to \
          {:+.1} %; {} measured as a corner, {} said rounded off; the static peak's 95 % interval holds the \
@@ -117,9 +141,9 @@ fn main() {
         below(0.10),
         100.0 * j.0,
         100.0 * j.1,
-        rows.iter().filter(|r| r.3).count(),
-        rows.iter().filter(|r| r.4).count(),
-        rows.iter().filter(|r| r.6).count(),
+        rows.iter().filter(|r| r.corner).count(),
+        rows.iter().filter(|r| r.rounded).count(),
+        rows.iter().filter(|r| r.held).count(),
         100.0 * rot.0,
         100.0 * rot.1
     );
