@@ -500,19 +500,7 @@ impl Smoother {
     /// is linear in the samples, and since the quadratic's slope is zero
     /// there, that is right to first order.
     fn vertex(&self, values: &[f64], centre: f64, sign: f64, h: f64) -> Option<Vertex> {
-        let window = self.window(centre, h);
-        if window.len() < MIN_WINDOW_SAMPLES {
-            return None;
-        }
-        let mut xtx = Matrix3::zeros();
-        let mut xty = Vector3::zeros();
-        for (j, z) in &window {
-            let x = Vector3::new(1.0, *z, z * z);
-            xtx += x * x.transpose();
-            xty += x * values[*j];
-        }
-        let inv = xtx.try_inverse()?;
-        let beta = inv * xty;
+        let (window, inv, beta) = self.quadratic(values, centre, h)?;
         let z = if sign * beta[2] < 0.0 {
             (-beta[1] / (2.0 * beta[2])).clamp(-1.0, 1.0)
         } else {
@@ -612,7 +600,17 @@ impl Smoother {
         })
     }
 
+    /// The value at `centre` (deg) of the window's quadratic through
+    /// `values`.
     fn value_at(&self, values: &[f64], centre: f64, h: f64) -> Option<f64> {
+        self.quadratic(values, centre, h).map(|(_, _, beta)| beta[0])
+    }
+
+    /// The least-squares quadratic in `z` through `values` over the window
+    /// about `centre` (deg): the window, `(X^T X)^-1` and the
+    /// coefficients; `None` for a window of fewer than
+    /// [`MIN_WINDOW_SAMPLES`] or a singular one.
+    fn quadratic(&self, values: &[f64], centre: f64, h: f64) -> Option<QuadraticFit> {
         let window = self.window(centre, h);
         if window.len() < MIN_WINDOW_SAMPLES {
             return None;
@@ -624,7 +622,9 @@ impl Smoother {
             xtx += x * x.transpose();
             xty += x * values[*j];
         }
-        Some((xtx.try_inverse()? * xty)[0])
+        let inv = xtx.try_inverse()?;
+        let beta = inv * xty;
+        Some((window, inv, beta))
     }
 
     /// The weights of grid point `i`.
@@ -653,6 +653,10 @@ struct Vertex {
     /// How well the quadratic fits.
     fit: WindowFit,
 }
+
+/// A window's samples with their scaled offsets, `(X^T X)^-1` and the
+/// coefficients of its least-squares quadratic.
+type QuadraticFit = (Vec<(usize, f64)>, Matrix3<f64>, Vector3<f64>);
 
 /// The top of a window's kinked quadratic (see `Smoother::kinked`).
 struct Kink {
