@@ -537,10 +537,10 @@ impl Smoother {
     /// the offset from the kink, which follows a corner as the quadratic
     /// cannot and a smooth top as well as the quadratic does. The kink is
     /// placed by least squares (the residuals' sum of squares least over
-    /// kinks every [`KINK_STEP_DEG`] within [`KINK_REACH`] of the window),
-    /// among the kinks where the curve rises to it on both sides (for the
-    /// extreme of `sign * values`), so that `a` is the curve's extreme.
-    /// `None` when no kink is such a top.
+    /// kinks every [`KINK_STEP_DEG`] within [`KINK_REACH`] of the window);
+    /// the top is the fitted curve's extreme of `sign * values` within the
+    /// window, at the kink or at a piece's own vertex (a smooth top).
+    /// `None` for a window too sparse or singular.
     fn kinked(&self, values: &[f64], centre: f64, sign: f64, h: f64) -> Option<Kink> {
         let window = self.window(centre, h);
         if window.len() < MIN_WINDOW_SAMPLES + 1 {
