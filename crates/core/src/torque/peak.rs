@@ -576,11 +576,8 @@ impl Smoother {
         let (residuals, k, inverse, beta) = best?;
         // The fitted curve's extreme within the window: at the kink, or
         // at a piece's own vertex.
-        let top = (0..=200)
-            .map(|i| -1.0 + 0.01 * f64::from(i))
-            .max_by(|a, b| (sign * beta.dot(&row(*a, k))).total_cmp(&(sign * beta.dot(&row(*b, k)))))?;
-        let top = [k, top]
-            .into_iter()
+        let top = std::iter::once(k)
+            .chain((0..=200).map(|i| -1.0 + 0.01 * f64::from(i)))
             .max_by(|a, b| (sign * beta.dot(&row(*a, k))).total_cmp(&(sign * beta.dot(&row(*b, k)))))?;
         let at = inverse * row(top, k);
         let weights = window.iter().map(|(j, z)| (*j, at.dot(&row(*z, k)))).collect();
