@@ -46,6 +46,7 @@
 //! identification.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use std::f64::consts::TAU;
 
 use crate::drive::InductionMotor;
@@ -532,20 +533,28 @@ pub fn period_from_beam_angle(m: &[f64], beam_angle_deg: &[f64]) -> Result<Ratio
     let grid = 241;
     let (lo, hi) = (0.85 * coarse, 1.15 * coarse);
     let step = (hi - lo) / (grid - 1) as f64;
-    // Each grid point's residual once, the first least kept.
-    let least = |points: &mut dyn Iterator<Item = f64>, k: usize| {
+    // Each grid point's residual once, on the rayon pool (in the grid's
+    // order, so that the first least is kept whatever the number of
+    // threads).
+    let least = |points: Vec<f64>, k: usize| {
+        let residuals: Vec<f64> = points.par_iter().map(|&p| rss(p, k)).collect();
         points
-            .map(|p| (p, rss(p, k)))
+            .into_iter()
+            .zip(residuals)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(p, _)| p)
     };
-    let best = least(&mut (0..grid).map(|i| lo + step * i as f64), COARSE_HARMONICS).unwrap_or(coarse);
+    let best = least(
+        (0..grid).map(|i| lo + step * i as f64).collect(),
+        COARSE_HARMONICS,
+    )
+    .unwrap_or(coarse);
     // A fine grid of the full series about the coarse minimum, whose
     // basin is narrower, then golden-section search in the best cell.
     let k = RATIO_HARMONICS;
     let fine = 41;
     let (flo, fstep) = (best - step, 2.0 * step / (fine - 1) as f64);
-    let centre = least(&mut (0..fine).map(|i| flo + fstep * i as f64), k).unwrap_or(best);
+    let centre = least((0..fine).map(|i| flo + fstep * i as f64).collect(), k).unwrap_or(best);
     let (mut a, mut b) = (centre - fstep, centre + fstep);
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));

@@ -22,6 +22,7 @@
 //! Jacobian; the same Jacobian gives the Fisher information.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use std::f64::consts::TAU;
 
 use crate::model::{ForwardModel, Linkage};
@@ -327,7 +328,6 @@ impl Joint {
         let r0 = self.residuals_of(x, &tr);
         let h = self.steps(x);
         let mut j = DMatrix::zeros(r0.len(), x.len());
-        let mut xp = x.to_vec();
         // The switch's phase psi enters its residuals alone, as
         // `-psi / (w sigma)`: its column needs no trajectory.
         let numeric = if self.marks.is_empty() {
@@ -339,19 +339,28 @@ impl Joint {
             }
             x.len() - 1
         };
-        for k in 0..numeric {
-            xp[k] = x[k] + h[k];
-            let rp = match self.residuals(&xp) {
-                Some(r) => (r, h[k]),
-                None => {
-                    xp[k] = x[k] - h[k];
-                    (self.residuals(&xp)?, -h[k])
+        // Each column is a trajectory of its own, so the columns run on
+        // the rayon pool (a pure function of x and k: the same whatever the
+        // number of threads).
+        let columns: Vec<Option<(Vec<f64>, f64)>> = (0..numeric)
+            .into_par_iter()
+            .map(|k| {
+                let mut xp = x.to_vec();
+                xp[k] = x[k] + h[k];
+                match self.residuals(&xp) {
+                    Some(r) => Some((r, h[k])),
+                    None => {
+                        xp[k] = x[k] - h[k];
+                        Some((self.residuals(&xp)?, -h[k]))
+                    }
                 }
-            };
-            for (i, (a, b)) in rp.0.iter().zip(&r0).enumerate() {
-                j[(i, k)] = (a - b) / rp.1;
+            })
+            .collect();
+        for (k, column) in columns.into_iter().enumerate() {
+            let (rp, step) = column?;
+            for (i, (a, b)) in rp.iter().zip(&r0).enumerate() {
+                j[(i, k)] = (a - b) / step;
             }
-            xp[k] = x[k];
         }
         Some((r0, j))
     }

@@ -60,6 +60,7 @@ use super::{estimate, start_with_humps, JointEstimate, Record, SensorlessError};
 use crate::identify::{Identification, IdentifyConfig, IdentifyError, LeverFinding};
 use crate::model::Rotation;
 use crate::optimize::lm::{LeastSquares, LevenbergMarquardt, NormalEquations};
+use rayon::prelude::*;
 
 /// The rod-torque humps of the starts tried ([`super::start_with_humps`]):
 /// constant speed, then humps of 5 % to 20 % (speeds vary by 3 % to 15 %
@@ -544,6 +545,52 @@ fn declared_start(free: &Joint, x: &[f64], tau: f64) -> Vec<f64> {
     v
 }
 
+/// One start of the search made ready for its joint fit.
+enum Prepared {
+    /// The start through the projected stage.
+    Ready(Box<Ready>),
+    /// The start's identification failed.
+    Failed(SensorlessError),
+    /// The projected stage could not run from it.
+    NoProjection,
+}
+
+/// A start, its torque model, and the projected stage's parameters and
+/// cost.
+struct Ready {
+    start: super::Start,
+    joint: Joint,
+    w_ref: f64,
+    x0: Vec<f64>,
+    projected_cost: f64,
+}
+
+/// The start of `humps` (see [`start_with_humps`]) through the projected
+/// stage; `Err` for a load or setting that no start can take.
+fn prepare(
+    record: &Record,
+    base: &super::Baseline,
+    load_n: &[f64],
+    settings: &LoadSettings,
+    humps: f64,
+) -> Result<Prepared, SensorlessError> {
+    let s = match start_with_humps(record, base, &settings.identify, settings.switch_jitter_s, humps) {
+        Ok(s) => s,
+        Err(e) => return Ok(Prepared::Failed(e)),
+    };
+    let (joint, w_ref) = torque_joint(&s.joint, load_n, settings)?;
+    Ok(match projected_start(&joint, &s.x0, settings.inertia) {
+        Some((x0, projected_cost)) => Prepared::Ready(Box::new(Ready {
+            start: s,
+            joint,
+            w_ref,
+            x0,
+            projected_cost,
+        })),
+        None => Prepared::NoProjection,
+    })
+}
+
 /// The starts' search of [`from_load`] under `settings`.
 fn search(
     record: &Record,
@@ -562,6 +609,8 @@ fn search(
     let mut starts_tried = 0;
     // Whether the latest start lowered the least cost so far.
     let mut improving = false;
+    // The second start, made ready beside the first.
+    let mut ahead: Option<Result<Prepared, SensorlessError>> = None;
     for (i, &humps) in START_HUMPS.iter().chain(&FURTHER_HUMPS).enumerate() {
         if i >= START_HUMPS.len() && !improving {
             break;
@@ -571,16 +620,37 @@ fn search(
         }
         improving = false;
         starts_tried += 1;
-        let s = match start_with_humps(record, &base, &settings.identify, settings.switch_jitter_s, humps) {
-            Ok(s) => s,
-            Err(e) => {
+        let prepared = match ahead.take() {
+            Some(p) => p,
+            // A record with displacement always tries the first two
+            // starts (the search stops on successive starts agreeing), and
+            // each is a pure function of the record: the two are made
+            // ready side by side on the rayon pool, which gives the same
+            // result as one after the other and halves the wait on two
+            // cores.
+            None if i == 0 && record.displacement_m.is_some() => {
+                let (first, second) = rayon::join(
+                    || prepare(record, &base, load_n, settings, humps),
+                    || prepare(record, &base, load_n, settings, START_HUMPS[1]),
+                );
+                ahead = Some(second);
+                first
+            }
+            None => prepare(record, &base, load_n, settings, humps),
+        };
+        let Ready {
+            start: s,
+            joint,
+            w_ref,
+            x0,
+            projected_cost,
+        } = match prepared? {
+            Prepared::Ready(ready) => *ready,
+            Prepared::Failed(e) => {
                 first_error.get_or_insert(e);
                 continue;
             }
-        };
-        let (joint, w_ref) = torque_joint(&s.joint, load_n, settings)?;
-        let Some((x0, projected_cost)) = projected_start(&joint, &s.x0, settings.inertia) else {
-            continue;
+            Prepared::NoProjection => continue,
         };
         // The projected stage landing where the last start's did (that
         // start the best so far): the joint fit would too.
@@ -728,7 +798,7 @@ fn walk_valley_observed(
     keep_going: &mut dyn FnMut() -> bool,
 ) -> Result<(Vec<f64>, usize), SensorlessError> {
     let mut walks = 0;
-    'walk: while walks < max_walks {
+    while walks < max_walks {
         if !keep_going() {
             return Err(IdentifyError::Cancelled.into());
         }
@@ -740,31 +810,40 @@ fn walk_valley_observed(
             .max_by(|&a, &b| (cov[(a, a)].sqrt() / x[a].abs()).total_cmp(&(cov[(b, b)].sqrt() / x[b].abs())))
             .unwrap_or(0);
         let sd = cov[(worst, worst)].sqrt();
-        for k in VALLEY_STEPS {
-            let mut x0: Vec<f64> = (0..x.len()).map(|i| x[i] + k * cov[(i, worst)] / sd).collect();
-            // A fit whose time constant sits at its bound (0) would step
-            // out of the model's domain: the step is held at the bound.
-            if let Some(t) = time_constant_index(joint) {
-                x0[t] = x0[t].clamp(0.0, super::fit::MAX_TIME_CONSTANT_S);
-            }
-            if joint.trajectory(&x0).is_none() {
-                continue;
-            }
-            let Some(xn) = joint.solve(&x0, MAX_ITERATIONS) else {
-                continue;
-            };
-            if !within_search(config, r, &xn) {
-                continue;
-            }
-            let Some(c) = joint.cost(&xn) else { continue };
-            if c < cost - AGREEING_COST {
+        // Both steps' fits run side by side on the rayon pool; the first
+        // in [`VALLEY_STEPS`]' order that lowers the cost is taken, as if
+        // they had run one after the other.
+        let fits: Vec<Option<(Vec<f64>, f64)>> = VALLEY_STEPS
+            .par_iter()
+            .map(|&k| {
+                let mut x0: Vec<f64> = (0..x.len()).map(|i| x[i] + k * cov[(i, worst)] / sd).collect();
+                // A fit whose time constant sits at its bound (0) would
+                // step out of the model's domain: the step is held at the
+                // bound.
+                if let Some(t) = time_constant_index(joint) {
+                    x0[t] = x0[t].clamp(0.0, super::fit::MAX_TIME_CONSTANT_S);
+                }
+                joint.trajectory(&x0)?;
+                let xn = joint.solve(&x0, MAX_ITERATIONS)?;
+                if !within_search(config, r, &xn) {
+                    return None;
+                }
+                let c = joint.cost(&xn)?;
+                Some((xn, c))
+            })
+            .collect();
+        match fits
+            .into_iter()
+            .flatten()
+            .find(|(_, c)| *c < cost - AGREEING_COST)
+        {
+            Some((xn, c)) => {
                 x = xn;
                 cost = c;
                 walks += 1;
-                continue 'walk;
             }
+            None => break,
         }
-        break;
     }
     Ok((x, walks))
 }
@@ -1113,22 +1192,31 @@ impl LeastSquares for Projected<'_> {
         self.lag(&mut q, x[5])?;
         let (r0, ..) = self.solve_with(&base, &rate, &q)?;
         let mut jac = nalgebra::DMatrix::zeros(r0.len(), 6);
-        let mut xp = x.to_vec();
-        for k in 0..6 {
-            let h = 1e-7 * (x[k].abs() + if k == 5 { 0.01 } else { 1.0 });
-            xp[k] = x[k] + h;
-            let (rp, ..) = if k == 5 {
-                // The time constant moves the lag alone.
-                let mut q = raw.clone();
-                self.lag(&mut q, xp[5])?;
-                self.solve_with(&base, &rate, &q)?
-            } else {
-                self.solve_full(&xp)?
-            };
+        // Each column solves a kinematics of its own, so the columns run
+        // on the rayon pool (pure functions of x and k: the same whatever
+        // the number of threads).
+        let columns: Vec<Option<(Vec<f64>, f64)>> = (0..6)
+            .into_par_iter()
+            .map(|k| {
+                let h = 1e-7 * (x[k].abs() + if k == 5 { 0.01 } else { 1.0 });
+                let mut xp = x.to_vec();
+                xp[k] = x[k] + h;
+                let (rp, ..) = if k == 5 {
+                    // The time constant moves the lag alone.
+                    let mut q = raw.clone();
+                    self.lag(&mut q, xp[5])?;
+                    self.solve_with(&base, &rate, &q)?
+                } else {
+                    self.solve_full(&xp)?
+                };
+                Some((rp, h))
+            })
+            .collect();
+        for (k, column) in columns.into_iter().enumerate() {
+            let (rp, h) = column?;
             for i in 0..r0.len() {
                 jac[(i, k)] = (rp[i] - r0[i]) / (h * s);
             }
-            xp[k] = x[k];
         }
         let rv = nalgebra::DVector::from_iterator(r0.len(), r0.iter().map(|v| v / s));
         Some(NormalEquations {
