@@ -321,7 +321,9 @@ impl JobTorque {
             Ok(r) => {
                 let mut a = r.analysis;
                 a.samples = Vec::new();
-                a.envelope.samples = Vec::new();
+                if let Some(e) = a.envelope.as_mut() {
+                    e.samples = Vec::new();
+                }
                 JobTorque::Analysed(Box::new(a))
             }
             Err(why) => JobTorque::Unavailable(why.to_string()),

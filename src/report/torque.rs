@@ -49,6 +49,10 @@ pub const LEGEND_IDEAL: &str = "net, ideal counterbalance";
 pub const LEGEND_ROD: &str = "rod TF (W − SU)";
 /// Legend label of the counterbalance torque.
 pub const LEGEND_COUNTERBALANCE: &str = "counterbalance −M sin(θ + τ)";
+/// The header's loading line without a gearbox rating.
+pub const NO_RATING: &str =
+    "No gearbox rating given (gearbox_rating_n_m or api_designation): the gearbox loading is not computed";
+
 /// Legend label of the gearbox rating lines.
 pub const LEGEND_RATING: &str = "± rating";
 /// Legend label of the card.
@@ -202,23 +206,26 @@ fn notes(a: &TorqueAnalysis) -> Vec<String> {
 
 fn draw_header(area: &Area, caption: &str, a: &TorqueAnalysis, notes: &[String]) -> Result<(), PlotError> {
     area.draw_text(&truncated(caption, 80), &font(20, true, INK), (LEFT, 12))?;
-    let loading = &a.loading;
-    let over = loading.probability_exceeds;
-    let colour = if loading.loading_percent > 100.0 || over > 0.05 {
-        LIMIT_COLOR
-    } else {
-        INK
+    let (line, colour) = match &a.loading {
+        Some(loading) => {
+            let over = loading.probability_exceeds;
+            (
+                format!(
+                    "Gearbox loading {} % of the {} rating · probability the rating is exceeded {} %",
+                    fixed(loading.loading_percent, 0),
+                    torque_text(loading.rating_n_m),
+                    fixed(100.0 * over, 1)
+                ),
+                if loading.loading_percent > 100.0 || over > 0.05 {
+                    LIMIT_COLOR
+                } else {
+                    INK
+                },
+            )
+        }
+        None => (NO_RATING.to_string(), INK),
     };
-    area.draw_text(
-        &format!(
-            "Gearbox loading {} % of the {} rating · probability the rating is exceeded {} %",
-            fixed(loading.loading_percent, 0),
-            torque_text(loading.rating_n_m),
-            fixed(100.0 * over, 1)
-        ),
-        &font(16, true, colour),
-        (LEFT, 42),
-    )?;
+    area.draw_text(&line, &font(16, true, colour), (LEFT, 42))?;
     area.draw_text(&extreme_line("Peak", &a.peak), &font(14, false, INK), (LEFT, 68))?;
     area.draw_text(
         &extreme_line("Minimum", &a.minimum),
@@ -300,27 +307,34 @@ fn lines(
 }
 
 fn draw_torque(area: &Area, a: &TorqueAnalysis, closed: bool) -> Result<(), PlotError> {
+    let mut legend = vec![
+        (Mark::Line(NET_COLOR, 2), LEGEND_NET),
+        (Mark::Line(IDEAL_COLOR, 2), LEGEND_IDEAL),
+        (Mark::Line(ROD_COLOR, 1), LEGEND_ROD),
+        (Mark::Line(COUNTERBALANCE_COLOR, 1), LEGEND_COUNTERBALANCE),
+    ];
+    if a.loading.is_some() {
+        legend.push((
+            Mark::Dashed(LIMIT_COLOR, RATING_DASH.0, RATING_DASH.1),
+            LEGEND_RATING,
+        ));
+    }
     panel_head(
         area,
         "Gearbox torque over crank angle",
         "net = rod + counterbalance; positive while the gearbox drives the crank",
-        &[
-            (Mark::Line(NET_COLOR, 2), LEGEND_NET),
-            (Mark::Line(IDEAL_COLOR, 2), LEGEND_IDEAL),
-            (Mark::Line(ROD_COLOR, 1), LEGEND_ROD),
-            (Mark::Line(COUNTERBALANCE_COLOR, 1), LEGEND_COUNTERBALANCE),
-            (
-                Mark::Dashed(LIMIT_COLOR, RATING_DASH.0, RATING_DASH.1),
-                LEGEND_RATING,
-            ),
-        ],
+        &legend,
     )?;
     let ideal_cb = a.counterbalance.used.with_moment(a.ideal.ideal.max_moment_n_m);
     let kilo = |v: f64| v / 1e3;
     let ideal_net = |s: &bpu_ssp_core::torque::TorqueSample| {
         s.net_torque_n_m - s.counterbalance_torque_n_m + ideal_cb.torque_n_m(s.crank_angle_deg)
     };
-    let rating = kilo(a.loading.rating_n_m);
+    let ratings: Vec<f64> = a
+        .loading
+        .iter()
+        .flat_map(|l| [kilo(l.rating_n_m), -kilo(l.rating_n_m)])
+        .collect();
     let (lo, hi) = padded_range(
         a.samples
             .iter()
@@ -333,7 +347,7 @@ fn draw_torque(area: &Area, a: &TorqueAnalysis, closed: bool) -> Result<(), Plot
                 ]
             })
             .map(kilo)
-            .chain([rating, -rating]),
+            .chain(ratings.iter().copied()),
         0.05,
     );
     let mut chart = panel_chart(area, TITLE_HEIGHT).build_cartesian_2d(crank_axis(), lo..hi)?;
@@ -349,7 +363,7 @@ fn draw_torque(area: &Area, a: &TorqueAnalysis, closed: bool) -> Result<(), Plot
         vec![(0.0, 0.0), (360.0, 0.0)],
         GUIDE.stroke_width(1),
     ))?;
-    for r in [rating, -rating] {
+    for &r in &ratings {
         chart.draw_series(DashedLineSeries::new(
             vec![(0.0, r), (360.0, r)],
             RATING_DASH.0 as u32,
@@ -411,8 +425,10 @@ fn draw_torque(area: &Area, a: &TorqueAnalysis, closed: bool) -> Result<(), Plot
 }
 
 fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) -> Result<(), PlotError> {
-    let crossings = a.envelope.crossings();
-    let note = if crossings.is_empty() {
+    let crossings = a.envelope.as_ref().map(|e| e.crossings()).unwrap_or_default();
+    let note = if a.envelope.is_none() {
+        "No gearbox rating was given, so there is no permissible load envelope to draw.".to_string()
+    } else if crossings.is_empty() {
         "The whole card is inside the envelope: the net torque stays within the rating.".to_string()
     } else {
         format!(
@@ -448,8 +464,14 @@ fn draw_card(area: &Area, unit: &TorqueUnit, card: &Card, a: &TorqueAnalysis) ->
             LEGEND_ENVELOPE_DOWN,
         ));
     }
-    legend.push((Mark::Ring(LIMIT_COLOR), LEGEND_OUTSIDE));
-    panel_head(area, "Card inside the permissible load envelope", &note, &legend)?;
+    let title = match &a.envelope {
+        Some(_) => {
+            legend.push((Mark::Ring(LIMIT_COLOR), LEGEND_OUTSIDE));
+            "Card inside the permissible load envelope"
+        }
+        None => "Card",
+    };
+    panel_head(area, title, &note, &legend)?;
     let mut chart = panel_chart(area, TITLE_HEIGHT).build_cartesian_2d(x_lo..x_hi, lo..hi)?;
     draw_mesh(
         chart
@@ -499,7 +521,7 @@ fn envelope_paths(
     position: &dyn Fn(f64) -> f64,
     shown: impl Fn(f64) -> bool,
 ) -> (Vec<Path>, Vec<Path>) {
-    let mut limits = a.envelope.samples.clone();
+    let mut limits = a.envelope.as_ref().map(|e| e.samples.clone()).unwrap_or_default();
     limits.sort_by(|p, q| p.crank_angle_deg.total_cmp(&q.crank_angle_deg));
     limits.dedup_by(|p, q| (p.crank_angle_deg - q.crank_angle_deg).abs() < 1e-9);
     let (mut up, mut down) = (Vec::new(), Vec::new());
@@ -605,6 +627,11 @@ mod tests {
     /// H - G 135.99, P 132.01, R 42.01 in, as a manufacturer's catalogue
     /// quotes it) pumping 1,200 m of 7/8 and 3/4 in rods.
     fn case(moment_n_m: f64) -> (TorqueUnit, Card, TorqueAnalysis) {
+        case_rated(moment_n_m, true)
+    }
+
+    /// [`case`], its unit's designation (and so its ratings) given or not.
+    fn case_rated(moment_n_m: f64, rated: bool) -> (TorqueUnit, Card, TorqueAnalysis) {
         let k = (111.02f64.powi(2) + 135.99f64.powi(2)).sqrt();
         let unit = PumpingUnit {
             linkage: Linkage {
@@ -625,7 +652,7 @@ mod tests {
         let s = simulate(&unit, &rods, &well, &sim).unwrap();
         let card = Card::new(s.polished_rod_load_n, s.crank_angle_deg, s.time_s).unwrap();
         let input = TorqueInput {
-            designation: Some(Designation::parse("C-320D-256-120").unwrap()),
+            designation: rated.then(|| Designation::parse("C-320D-256-120").unwrap()),
             ..TorqueInput::new(
                 unit,
                 card.clone(),
@@ -641,7 +668,7 @@ mod tests {
         // Far too little counterbalance: the upstroke overloads the gearbox.
         let (unit, card, analysis) = case(5_000.0);
         assert!(
-            !analysis.envelope.crossings().is_empty(),
+            !analysis.envelope.as_ref().unwrap().crossings().is_empty(),
             "the case must cross its envelope"
         );
         let svg = torque_plot_svg("Well W-1", &unit, &card, &analysis).unwrap();
@@ -658,7 +685,7 @@ mod tests {
         }
         let rings = svg.matches(r#"r="5""#).count();
         // The legend's ring is one more.
-        assert_eq!(rings, analysis.envelope.crossings().len() + 1);
+        assert_eq!(rings, analysis.envelope.as_ref().unwrap().crossings().len() + 1);
         assert!(svg.contains("outside the envelope: the net torque exceeds the rating there"));
     }
 
@@ -670,9 +697,31 @@ mod tests {
             let _ = (unit, card);
             case(ideal)
         };
-        assert!(analysis.envelope.crossings().is_empty());
+        assert!(analysis.envelope.as_ref().unwrap().crossings().is_empty());
         let svg = torque_plot_svg("Well W-1", &unit, &card, &analysis).unwrap();
         assert_eq!(svg.matches(r#"r="5""#).count(), 1);
         assert!(svg.contains("The whole card is inside the envelope"));
+    }
+
+    #[test]
+    fn a_plot_without_a_gearbox_rating_says_so_and_draws_neither_the_rating_nor_the_envelope() {
+        let (unit, card, analysis) = case_rated(5_000.0, false);
+        assert!(analysis.loading.is_none() && analysis.envelope.is_none());
+        let svg = torque_plot_svg("Well W-1", &unit, &card, &analysis).unwrap();
+        assert!(svg.contains("No gearbox rating given"), "the header says why");
+        assert!(svg.contains("no permissible load envelope to draw"));
+        for label in [
+            LEGEND_RATING,
+            LEGEND_ENVELOPE_UP,
+            LEGEND_ENVELOPE_DOWN,
+            LEGEND_OUTSIDE,
+        ] {
+            assert!(!svg.contains(label), "no legend for {label:?}");
+        }
+        // The card and the torques are drawn as with a rating.
+        for label in [LEGEND_NET, LEGEND_IDEAL, LEGEND_ROD, LEGEND_CARD] {
+            assert!(svg.contains(label), "the legend names {label:?}");
+        }
+        assert_eq!(svg.matches(r#"r="5""#).count(), 0);
     }
 }

@@ -109,8 +109,9 @@ pub struct AnalysisRecord {
     peak: ExtremeRecord,
     minimum: ExtremeRecord,
     /// Rating (N m), loading (%), probabilities that the peak, the minimum,
-    /// either exceeds it.
-    loading: (f64, f64, f64, f64, f64),
+    /// either exceeds it; null without a gearbox rating (every record of
+    /// the builds that required one has it).
+    loading: Option<(f64, f64, f64, f64, f64)>,
     structure_rating_n: Option<f64>,
     structure_loading_percent: Option<f64>,
     /// M (N m) and tau (deg) used.
@@ -129,7 +130,9 @@ pub struct AnalysisRecord {
     ideal: (f64, f64, f64, f64),
     ideal_effect_n: Option<f64>,
     counterweight_shift_m: Option<f64>,
-    envelope_rating_n_m: f64,
+    /// Null without a gearbox rating, and then the envelope's table and
+    /// samples are empty.
+    envelope_rating_n_m: Option<f64>,
     envelope_table: Vec<LimitsRecord>,
     samples_above: Vec<usize>,
     samples_below: Vec<usize>,
@@ -253,18 +256,19 @@ impl From<&JobTorque> for TorqueRecord {
         };
         let cb = &a.counterbalance;
         let ideal = &a.ideal.ideal;
-        let l = &a.loading;
         TorqueRecord::Analysed(Box::new(AnalysisRecord {
             table: a.table.iter().map(row).collect(),
             peak: extreme_record(&a.peak),
             minimum: extreme_record(&a.minimum),
-            loading: (
-                l.rating_n_m,
-                l.loading_percent,
-                l.probability_peak_exceeds,
-                l.probability_minimum_exceeds,
-                l.probability_exceeds,
-            ),
+            loading: a.loading.map(|l| {
+                (
+                    l.rating_n_m,
+                    l.loading_percent,
+                    l.probability_peak_exceeds,
+                    l.probability_minimum_exceeds,
+                    l.probability_exceeds,
+                )
+            }),
             structure_rating_n: a.structure_rating_n,
             structure_loading_percent: a.structure_loading_percent,
             counterbalance: (cb.used.max_moment_n_m(), cb.used.offset_deg()),
@@ -313,11 +317,11 @@ impl From<&JobTorque> for TorqueRecord {
             ),
             ideal_effect_n: a.ideal.effect_n,
             counterweight_shift_m: a.ideal.counterweight_shift_m,
-            envelope_rating_n_m: a.envelope.rating_n_m,
+            envelope_rating_n_m: a.envelope.as_ref().map(|e| e.rating_n_m),
             envelope_table: a
                 .envelope
-                .table
                 .iter()
+                .flat_map(|e| &e.table)
                 .map(|l| LimitsRecord {
                     crank_angle_deg: l.crank_angle_deg,
                     torque_factor_m: l.torque_factor_m,
@@ -326,8 +330,8 @@ impl From<&JobTorque> for TorqueRecord {
                     feasible: l.feasible,
                 })
                 .collect(),
-            samples_above: a.envelope.above.clone(),
-            samples_below: a.envelope.below.clone(),
+            samples_above: a.envelope.iter().flat_map(|e| e.above.iter().copied()).collect(),
+            samples_below: a.envelope.iter().flat_map(|e| e.below.iter().copied()).collect(),
             turns: a.work.turns,
             polished_rod_work_per_stroke_j: a.work.polished_rod_work_per_stroke_j,
             net_torque_work_per_stroke_j: a.work.net_torque_work_per_stroke_j,
@@ -392,19 +396,22 @@ impl TorqueRecord {
             }),
             None => None,
         };
-        let (rating_n_m, loading_percent, peak_p, minimum_p, either_p) = r.loading;
         Ok(JobTorque::Analysed(Box::new(TorqueAnalysis {
             samples: Vec::new(),
             table: r.table.iter().map(sample).collect(),
             peak: extreme(ExtremeKind::Peak, &r.peak),
             minimum: extreme(ExtremeKind::Minimum, &r.minimum),
-            loading: GearboxLoading {
-                rating_n_m,
-                loading_percent,
-                probability_peak_exceeds: peak_p,
-                probability_minimum_exceeds: minimum_p,
-                probability_exceeds: either_p,
-            },
+            loading: r
+                .loading
+                .map(
+                    |(rating_n_m, loading_percent, peak_p, minimum_p, either_p)| GearboxLoading {
+                        rating_n_m,
+                        loading_percent,
+                        probability_peak_exceeds: peak_p,
+                        probability_minimum_exceeds: minimum_p,
+                        probability_exceeds: either_p,
+                    },
+                ),
             structure_rating_n: r.structure_rating_n,
             structure_loading_percent: r.structure_loading_percent,
             counterbalance: CounterbalanceReport {
@@ -433,8 +440,8 @@ impl TorqueRecord {
                 effect_n: r.ideal_effect_n,
                 counterweight_shift_m: r.counterweight_shift_m,
             },
-            envelope: PermissibleLoad {
-                rating_n_m: r.envelope_rating_n_m,
+            envelope: r.envelope_rating_n_m.map(|rating_n_m| PermissibleLoad {
+                rating_n_m,
                 samples: Vec::new(),
                 table: r
                     .envelope_table
@@ -449,7 +456,7 @@ impl TorqueRecord {
                     .collect(),
                 above: r.samples_above.clone(),
                 below: r.samples_below.clone(),
-            },
+            }),
             work: Work {
                 turns: r.turns,
                 polished_rod_work_per_stroke_j: r.polished_rod_work_per_stroke_j,

@@ -177,8 +177,8 @@ fn body(unit: &PumpingUnit, d: &DriveCycle, sensors: Sensors, seed: u64) -> Valu
         "options": {"seed": seed},
     });
     if sensors.load {
-        // The torque analysis of a load channel needs the reducer's
-        // rating; 912 in-klb, the Mark II's, serves both units.
+        // The reducer's rating gives the torque's loading; 912 in-klb, the
+        // Mark II's, serves both units.
         b["gearbox_rating_n_m"] = json!(103_000.0);
     }
     if sensors.power {
@@ -1144,6 +1144,53 @@ fn a_stored_record_without_a_crank_angle_reads_back_as_it_was_and_leaves_earlier
         stored.channels.iter().map(|(n, _)| n).collect::<Vec<_>>(),
         ["time_s", "motor_power_w", "crank_switch_times_s"]
     );
+}
+
+#[tokio::test]
+async fn a_well_with_only_the_load_time_and_a_switch_and_no_nameplate_gets_its_lengths_and_torque_without_the_loading(
+) {
+    // The usual field record of a unit whose nameplate is lost: beam
+    // angle, displacement, load, time and a switch, no rating, no
+    // counterbalance. The rating bounds only the loading and the envelope,
+    // so the job answers everything else, the same as with a rating.
+    let app = spawn_app().await;
+    let (unit, rec, _) = drive_settings(false, 40_006);
+    let d = rec.generate().unwrap();
+    let rated = body(&unit, &d, LOAD_AND_SWITCH, 6);
+    let mut unrated = rated.clone();
+    unrated.as_object_mut().unwrap().remove("gearbox_rating_n_m");
+    let jobs = run_all(&app, &[rated, unrated]).await;
+    let (with, without) = (&jobs[0]["result"], &jobs[1]["result"]);
+    assert_eq!(without["crank_angle_source"], "load", "{without}");
+    assert_eq!(without["ssp"], with["ssp"]);
+    assert_eq!(without["quality"]["verdict"], with["quality"]["verdict"]);
+    let t = &without["torque"];
+    assert_eq!(t["gearbox"], Value::Null, "{t}");
+    assert_eq!(t["envelope"], Value::Null, "{t}");
+    assert!(with["torque"]["gearbox"]["loading_percent"].is_f64());
+    for k in ["peak", "minimum", "counterbalance", "work"] {
+        assert_eq!(t[k], with["torque"][k], "{k}");
+    }
+    assert!(
+        warned(
+            t,
+            &[
+                "No gearbox rating was given",
+                "gearbox_rating_n_m",
+                "api_designation"
+            ]
+        ),
+        "{t}"
+    );
+    let id = jobs[1]["id"].as_str().unwrap();
+    let plot = app.get(&format!("/v1/jobs/{id}/torque.svg")).await;
+    assert_eq!(plot.status(), 200);
+    let svg = plot.text().await.unwrap();
+    assert!(
+        svg.contains("No gearbox rating given"),
+        "the plot says why it has no loading"
+    );
+    app.stop().await;
 }
 
 #[tokio::test]

@@ -157,9 +157,6 @@ async fn bad_torque_input_of_a_job_is_refused_naming_the_field_and_nothing_is_st
     let mut designation = base.clone();
     designation["api_designation"] = json!("C-320X-256");
     cases.push((designation, "api_designation", ""));
-    let mut unrated = base.clone();
-    unrated.as_object_mut().unwrap().remove("gearbox_rating_n_m");
-    cases.push((unrated, "gearbox_rating_n_m", "api_designation"));
     let mut no_displacement = base.clone();
     no_displacement["cycle"]
         .as_object_mut()

@@ -24,6 +24,7 @@ from bpu_ssp_client.models import (
     Api11EIn,
     ErrorBody,
     ErrorCode,
+    GearboxReport,
     Job,
     JobList,
     JobOptions,
@@ -148,7 +149,10 @@ def main(base_url: str, key: str) -> None:
     assert torque.samples is not None and len(torque.samples) == 360
     peak: float = torque.peak.net_torque_n_m
     assert torque.peak.std_error_n_m > 0 and torque.counterbalance.source == CounterbalanceSourceName.ESTIMATED
-    print(f"python: torque job {torque_job.id}: peak {peak / 1000:.1f} kN m, {torque.gearbox.loading_percent:.0f} %")
+    # The gearbox is null without a rating; this record's simulation gives one.
+    gearbox = torque.gearbox
+    assert isinstance(gearbox, GearboxReport), gearbox
+    print(f"python: torque job {torque_job.id}: peak {peak / 1000:.1f} kN m, {gearbox.loading_percent:.0f} %")
     assert delete_job.sync_detailed(id=torque_job.id, client=client).status_code == 204
 
     # Delete both; a deleted job is an error answer with its code.

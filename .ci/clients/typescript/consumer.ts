@@ -131,7 +131,10 @@ check(torque.samples != null && torque.samples.length === 360, "a torque per sam
 const peak: number = torque.peak.net_torque_n_m;
 const source: "declared" | "estimated" | "implied" = torque.counterbalance.source;
 check(torque.peak.std_error_n_m > 0 && source === "estimated", JSON.stringify(torque.counterbalance));
-console.log(`typescript: torque job ${torqueJob.id}: peak ${(peak / 1000).toFixed(1)} kN m, ${torque.gearbox.loading_percent.toFixed(0)} %`);
+// The gearbox is null without a rating; this record's simulation gives one.
+const gearbox = torque.gearbox;
+check(gearbox != null, "the gearbox loading of a rated unit");
+console.log(`typescript: torque job ${torqueJob.id}: peak ${(peak / 1000).toFixed(1)} kN m, ${gearbox.loading_percent.toFixed(0)} %`);
 const removed = await client.DELETE("/v1/jobs/{id}", { params: { path: { id: torqueJob.id } } });
 check(removed.response.status === 204, `delete ${torqueJob.id}`);
 

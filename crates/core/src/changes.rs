@@ -634,7 +634,7 @@ fn implied_counterbalance((ma, sa): (f64, f64), (mb, sb): (f64, f64)) -> Option<
 /// With `quadratic`, each extreme as the quadratic over +-10 deg measured
 /// it, where a corner's fit replaced it (`torque::peak::Corner`).
 fn loading_of(t: &TorqueAnalysis, quadratic: bool) -> Option<(f64, f64)> {
-    let l = &t.loading;
+    let l = t.loading.as_ref()?;
     if !(l.rating_n_m > 0.0 && l.loading_percent.is_finite()) {
         return None;
     }

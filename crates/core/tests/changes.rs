@@ -359,6 +359,26 @@ fn a_loading_grown_is_not_told_between_a_torque_with_the_rotary_term_and_one_wit
 }
 
 #[test]
+fn a_loading_is_not_told_where_either_job_had_no_gearbox_rating() {
+    let (id1, t1) = torque_record(60_000.0, 81);
+    let (id2, t2) = torque_record(80_000.0, 82);
+    for unrated_first in [true, false] {
+        let (mut a, mut b) = (t1.clone(), t2.clone());
+        if unrated_first {
+            a.loading = None;
+        } else {
+            b.loading = None;
+        }
+        let (first, current) = (snapshot(&id1, Some(&a)), snapshot(&id2, Some(&b)));
+        let changes = compare(&first, &current, Some(&first));
+        assert!(
+            changes.iter().all(|c| c.kind != ChangeKind::Loading),
+            "{changes:?}"
+        );
+    }
+}
+
+#[test]
 fn the_same_counterbalance_on_a_second_record_is_no_counterbalance_change() {
     let (id1, t1) = torque_record(60_000.0, 51);
     let (id2, t2) = torque_record(60_000.0, 52);

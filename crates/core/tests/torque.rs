@@ -134,7 +134,7 @@ fn over_a_simulated_stroke_the_net_torque_does_the_rods_work_within_half_a_perce
             w.strokes_per_minute.unwrap(),
             w.polished_rod_power_w.unwrap(),
             a.peak.net_torque_n_m,
-            a.loading.loading_percent,
+            a.loading.unwrap().loading_percent,
             a.counterbalance.effect_n.unwrap()
         );
         assert!(rel.abs() < 5e-3, "{}: {rel}", case.name);
@@ -302,14 +302,24 @@ fn bad_input_is_refused_with_a_typed_error_naming_the_field() {
         warned.warnings
     );
     assert_eq!(
-        warned.loading.rating_n_m,
+        warned.loading.unwrap().rating_n_m,
         Designation::parse("M-320D-256-120")
             .unwrap()
             .peak_torque_rating_n_m()
     );
-    // No rating at all.
+    // No rating at all: the torque without the loading and the envelope.
     wrong.designation = None;
-    assert_eq!(analyse(&wrong).unwrap_err().field, "gearbox_rating_n_m");
+    let unrated = analyse(&wrong).unwrap();
+    assert!(unrated.loading.is_none() && unrated.envelope.is_none());
+    assert_eq!(unrated.peak, warned.peak);
+    assert!(
+        unrated
+            .warnings
+            .iter()
+            .any(|w| w.contains("No gearbox rating was given")),
+        "{:?}",
+        unrated.warnings
+    );
     let mut noisy = input(
         case,
         card,
@@ -430,8 +440,8 @@ fn the_peaks_interval_widens_with_the_geometrys_covariance_and_holds_the_clean_c
             p.interval_95_n_m.1,
             clean.peak.net_torque_n_m,
             a.load_noise_n,
-            a.loading.loading_percent,
-            a.loading.probability_exceeds
+            a.loading.unwrap().loading_percent,
+            a.loading.unwrap().probability_exceeds
         );
         assert!(a.load_noise_estimated && (a.load_noise_n / 300.0 - 1.0).abs() < 0.15);
         assert!(p.parts.geometry_n_m > 0.0 && p.parts.load_noise_n_m > 0.0);

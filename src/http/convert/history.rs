@@ -42,7 +42,7 @@ pub fn history_entry(job: &Job) -> Option<HistoryEntry> {
                 },
                 peak_net_torque_n_m: t.peak.net_torque_n_m,
                 peak_net_torque_interval_95_n_m: t.peak.interval_95_n_m,
-                gearbox_loading_percent: t.gearbox.loading_percent,
+                gearbox_loading_percent: t.gearbox.as_ref().map(|g| g.loading_percent),
             }
         }),
         changes,

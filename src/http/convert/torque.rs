@@ -168,14 +168,14 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
             .collect(),
         peak: extreme(&a.peak),
         minimum: extreme(&a.minimum),
-        gearbox: GearboxReport {
-            rating_n_m: a.loading.rating_n_m,
-            rating_in_lb: inch_pounds(a.loading.rating_n_m),
-            loading_percent: a.loading.loading_percent,
-            probability_peak_exceeds: a.loading.probability_peak_exceeds,
-            probability_minimum_exceeds: a.loading.probability_minimum_exceeds,
-            probability_exceeds: a.loading.probability_exceeds,
-        },
+        gearbox: a.loading.map(|l| GearboxReport {
+            rating_n_m: l.rating_n_m,
+            rating_in_lb: inch_pounds(l.rating_n_m),
+            loading_percent: l.loading_percent,
+            probability_peak_exceeds: l.probability_peak_exceeds,
+            probability_minimum_exceeds: l.probability_minimum_exceeds,
+            probability_exceeds: l.probability_exceeds,
+        }),
         structure_rating_n: a.structure_rating_n,
         structure_loading_percent: a.structure_loading_percent,
         counterbalance: CounterbalanceUsed {
@@ -214,9 +214,8 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
             counterweight_shift_m: a.ideal.counterweight_shift_m,
             counterweight_shift_in: a.ideal.counterweight_shift_m.map(|m| m / METRES_PER_INCH),
         },
-        envelope: EnvelopeReport {
-            table: a
-                .envelope
+        envelope: a.envelope.as_ref().map(|e| EnvelopeReport {
+            table: e
                 .table
                 .iter()
                 .map(|l| EnvelopeRow {
@@ -225,9 +224,9 @@ pub fn torque_report(unit: &TorqueUnit, a: &TorqueAnalysis) -> TorqueReport {
                     min_load_n: l.min_load_n,
                 })
                 .collect(),
-            samples_above: a.envelope.above.clone(),
-            samples_below: a.envelope.below.clone(),
-        },
+            samples_above: e.above.clone(),
+            samples_below: e.below.clone(),
+        }),
         work: WorkReport {
             turns: a.work.turns,
             polished_rod_work_per_stroke_j: a.work.polished_rod_work_per_stroke_j,

@@ -564,8 +564,9 @@ pub struct TorqueReport {
     pub peak: TorqueExtreme,
     /// The minimum net torque.
     pub minimum: TorqueExtreme,
-    /// The gearbox's loading.
-    pub gearbox: GearboxReport,
+    /// The gearbox's loading; null without a gearbox rating (neither
+    /// `unit.gearbox_rating_n_m` nor `unit.api_designation` given).
+    pub gearbox: Option<GearboxReport>,
     /// The structure's rating (N), if known.
     pub structure_rating_n: Option<f64>,
     /// The largest load in % of it.
@@ -574,8 +575,9 @@ pub struct TorqueReport {
     pub counterbalance: CounterbalanceUsed,
     /// The ideal counterbalance.
     pub ideal_counterbalance: IdealCounterbalanceReport,
-    /// The permissible load envelope.
-    pub envelope: EnvelopeReport,
+    /// The permissible load envelope, which the gearbox rating bounds;
+    /// null without one.
+    pub envelope: Option<EnvelopeReport>,
     /// Work and power.
     pub work: WorkReport,
     /// The load channel's noise used (N).

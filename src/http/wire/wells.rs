@@ -80,8 +80,9 @@ pub struct HistoryTorque {
     #[schema(min_items = 2, max_items = 2)]
     pub peak_net_torque_interval_95_n_m: [f64; 2],
     /// The gear reducer's loading (% of its rating), as
-    /// `result.torque.gearbox.loading_percent`.
-    pub gearbox_loading_percent: f64,
+    /// `result.torque.gearbox.loading_percent`; null without a gearbox
+    /// rating.
+    pub gearbox_loading_percent: Option<f64>,
 }
 
 /// The counterbalance of one job: its moment and offset with their 95 %

@@ -203,8 +203,9 @@ pub struct TorqueAnalysis {
     pub peak: Extreme,
     /// The minimum net torque.
     pub minimum: Extreme,
-    /// The gear reducer's loading.
-    pub loading: GearboxLoading,
+    /// The gear reducer's loading; `None` without a gearbox rating (none
+    /// declared and no designation).
+    pub loading: Option<GearboxLoading>,
     /// The structure's rating used (N), if any.
     pub structure_rating_n: Option<f64>,
     /// The card's largest load in % of the structure's rating.
@@ -213,8 +214,9 @@ pub struct TorqueAnalysis {
     pub counterbalance: CounterbalanceReport,
     /// The ideal counterbalance.
     pub ideal: IdealReport,
-    /// The permissible load envelope.
-    pub envelope: PermissibleLoad,
+    /// The permissible load envelope (API Spec 11E), which the gearbox
+    /// rating bounds; `None` without one.
+    pub envelope: Option<PermissibleLoad>,
     /// Work and power.
     pub work: Work,
     /// The load noise used (N).
@@ -250,21 +252,34 @@ pub(crate) fn check_optional(
 pub fn analyse(input: &TorqueInput) -> Result<TorqueAnalysis, InputError> {
     check_inputs(input)?;
     let mut warnings = designation_warnings(input);
-    let ratings = Ratings::of(input)?;
+    let ratings = Ratings::of(input);
     let mut drive = Drive::of(input, &mut warnings);
     let balance = Balance::of(input, &mut drive, &mut warnings)?;
     let net = Net::of(input, &balance, &drive, ratings.gearbox, &mut warnings);
     let structure_loading_percent = card_warnings(&input.card, ratings.structure, &mut warnings);
     let ideal = ideal_report(input, &balance, &net.samples, &mut warnings);
     let unit = &balance.unit;
-    let envelope = permissible_load(unit, &input.card, &net.samples, &balance.used, ratings.gearbox);
-    let crossings = envelope.above.len() + envelope.below.len();
-    if crossings > 0 {
-        warnings.push(format!(
-            "{crossings} samples of the card lie outside the permissible load envelope ({} above, {} below).",
-            envelope.above.len(),
-            envelope.below.len()
-        ));
+    let envelope = ratings
+        .gearbox
+        .map(|rating| permissible_load(unit, &input.card, &net.samples, &balance.used, rating));
+    match &envelope {
+        Some(envelope) => {
+            let crossings = envelope.above.len() + envelope.below.len();
+            if crossings > 0 {
+                warnings.push(format!(
+                    "{crossings} samples of the card lie outside the permissible load envelope ({} above, {} \
+                     below).",
+                    envelope.above.len(),
+                    envelope.below.len()
+                ));
+            }
+        }
+        None => warnings.push(
+            "No gearbox rating was given (gearbox_rating_n_m, or the unit's api_designation): the net torque and \
+             the counterbalance are reported, the gear reducer's loading and the permissible load envelope are \
+             not."
+                .to_string(),
+        ),
     }
     let mut work = work(unit, &input.card, &net.samples);
     if work.strokes_per_minute.is_none() {
@@ -384,27 +399,21 @@ fn designation_warnings(input: &TorqueInput) -> Vec<String> {
 
 /// The ratings used: declared, else the designation's (API Spec 11E).
 struct Ratings {
-    /// The gear reducer's (N m).
-    gearbox: f64,
+    /// The gear reducer's (N m), if any.
+    gearbox: Option<f64>,
     /// The structure's (N), if any.
     structure: Option<f64>,
 }
 
 impl Ratings {
-    fn of(input: &TorqueInput) -> Result<Self, InputError> {
+    fn of(input: &TorqueInput) -> Self {
         let gearbox = input
             .gearbox_rating_n_m
-            .or(input.designation.map(|d| d.peak_torque_rating_n_m()))
-            .ok_or_else(|| {
-                InputError::new(
-                    "gearbox_rating_n_m",
-                    "is needed: give the gear reducer's rating or the unit's API designation",
-                )
-            })?;
+            .or(input.designation.map(|d| d.peak_torque_rating_n_m()));
         let structure = input
             .structure_rating_n
             .or(input.designation.map(|d| d.structure_rating_n()));
-        Ok(Ratings { gearbox, structure })
+        Ratings { gearbox, structure }
     }
 }
 
@@ -640,7 +649,7 @@ struct Net {
     table: Vec<TorqueSample>,
     peak: Extreme,
     minimum: Extreme,
-    loading: GearboxLoading,
+    loading: Option<GearboxLoading>,
     load_noise_n: f64,
     load_noise_estimated: bool,
     rotary: Option<RotaryReport>,
@@ -651,7 +660,7 @@ impl Net {
         input: &TorqueInput,
         balance: &Balance,
         drive: &Drive,
-        rating: f64,
+        rating: Option<f64>,
         warnings: &mut Vec<String>,
     ) -> Self {
         let (unit, card, used) = (&balance.unit, &input.card, &balance.used);
@@ -703,7 +712,7 @@ impl Net {
             },
         };
         let (peak, minimum) = extremes(unit, card, &samples, &uncertainty);
-        let loading = gearbox_loading(&peak, &minimum, rating);
+        let loading = rating.map(|r| gearbox_loading(&peak, &minimum, r));
         for (e, what, sample) in [(&peak, "peak", "largest"), (&minimum, "minimum", "smallest")] {
             if let Some(c) = &e.corner {
                 warnings.push(format!(
@@ -730,11 +739,11 @@ impl Net {
                 ));
             }
         }
-        if loading.loading_percent > 100.0 {
+        if let Some(loading) = loading.filter(|l| l.loading_percent > 100.0) {
             warnings.push(format!(
                 "The gear reducer is loaded to {:.0} % of its rating ({:.0} N m): the probability that the net \
                  torque exceeds it is {:.2}.",
-                loading.loading_percent, rating, loading.probability_exceeds
+                loading.loading_percent, loading.rating_n_m, loading.probability_exceeds
             ));
         }
         Net {

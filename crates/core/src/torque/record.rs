@@ -237,12 +237,6 @@ impl RecordTorque {
                 data.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY),
             )?;
         }
-        if data.gearbox_rating_n_m.is_none() && data.designation.is_none() {
-            return Err(InputError::new(
-                "gearbox_rating_n_m",
-                "is needed with a load channel: give the gear reducer's rating (N m) or the unit's api_designation",
-            ));
-        }
         if data.counterbalance.is_none() {
             if channels.motor_power_w.is_none() && fallback == CounterbalanceFallback::Refused {
                 return Err(InputError::new(
@@ -498,20 +492,17 @@ fn check_finite(a: &TorqueAnalysis) -> Result<(), NotAnalysable> {
         ("minimum's standard error", a.minimum.std_error_n_m),
         ("minimum's interval", a.minimum.interval_95_n_m.0),
         ("minimum's interval", a.minimum.interval_95_n_m.1),
-        ("gearbox loading", a.loading.loading_percent),
-        (
-            "probability of exceeding the rating",
-            a.loading.probability_exceeds,
-        ),
-        (
-            "probability of exceeding the rating",
-            a.loading.probability_peak_exceeds,
-        ),
-        (
-            "probability of exceeding the rating",
-            a.loading.probability_minimum_exceeds,
-        ),
     ];
+    if let Some(l) = &a.loading {
+        figures.push(("gearbox loading", l.loading_percent));
+        for p in [
+            l.probability_exceeds,
+            l.probability_peak_exceeds,
+            l.probability_minimum_exceeds,
+        ] {
+            figures.push(("probability of exceeding the rating", p));
+        }
+    }
     if let Some(f) = &a.counterbalance.fit {
         figures.push(("counterbalance's standard error", f.std_error_moment_n_m));
         figures.push(("counterbalance's standard error", f.std_error_offset_deg));
@@ -606,13 +597,14 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
                     );
                 }
             }
-            if a.loading.probability_exceeds > 0.5 {
+            let Some(loading) = &a.loading else { return };
+            if loading.probability_exceeds > 0.5 {
                 quality.flag(
                     Verdict::Questionable,
                     format!(
                         "The gear reducer is loaded to {:.0} % of its rating: the net torque more likely than not \
                          exceeds it (probability {:.2}).",
-                        a.loading.loading_percent, a.loading.probability_exceeds
+                        loading.loading_percent, loading.probability_exceeds
                     ),
                 );
             } else if let Some((e, angle)) = [&a.peak, &a.minimum].into_iter().find_map(|e| {
@@ -620,7 +612,7 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
                 // a card, is allowed for at two standard deviations.
                 let sample = a.samples.get(e.sample_index);
                 let noise = sample.map_or(0.0, |s| (s.torque_factor_m * a.load_noise_n).abs());
-                let above = e.sample_net_torque_n_m.abs() - 2.0 * noise > a.loading.rating_n_m;
+                let above = e.sample_net_torque_n_m.abs() - 2.0 * noise > loading.rating_n_m;
                 (e.misfit_n_m.is_some() && above)
                     .then(|| (e, sample.map_or(e.crank_angle_deg, |s| s.crank_angle_deg)))
             }) {
@@ -632,7 +624,7 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
                         "The net torque turns a corner at {angle:.0} deg that its smoothed estimate rounds off, and \
                          the card's sample there, {:.0} N m, exceeds the gear reducer's rating ({:.0} N m): the \
                          reducer may be overloaded at the corner.",
-                        e.sample_net_torque_n_m, a.loading.rating_n_m
+                        e.sample_net_torque_n_m, loading.rating_n_m
                     ),
                 );
             }
@@ -717,7 +709,7 @@ mod tests {
             let mut r = analysed.clone();
             r.analysis.peak.misfit_n_m = misfit;
             r.analysis.peak.sample_net_torque_n_m = sample;
-            r.analysis.loading = gearbox_loading(&r.analysis.peak, &r.analysis.minimum, rating);
+            r.analysis.loading = Some(gearbox_loading(&r.analysis.peak, &r.analysis.minimum, rating));
             let mut q = id.quality.clone();
             grade(&mut q, &Ok(r));
             q
@@ -756,12 +748,12 @@ mod tests {
     }
 
     #[test]
-    fn a_load_channel_without_a_rating_or_a_counterbalance_source_is_refused_by_name() {
+    fn a_load_channel_without_a_counterbalance_source_is_refused_by_name_and_one_without_a_rating_is_not() {
         let (_, readings, torque) = record();
         let n = readings.len();
         let channels = torque.channels().clone();
-        let unrated = RecordTorque::new(n, channels.clone(), UnitData::default()).unwrap_err();
-        assert_eq!(unrated.field, "gearbox_rating_n_m");
+        // The rating bounds the loading and the envelope alone.
+        RecordTorque::new(n, channels.clone(), UnitData::default()).unwrap();
         let rated = UnitData {
             gearbox_rating_n_m: Some(40_000.0),
             ..UnitData::default()

@@ -80,7 +80,7 @@ fn a_record_with_load_channels_and_its_jobs_torque_round_trip_and_one_without_is
     assert_eq!(back, job);
     match &back.result.as_ref().unwrap().torque {
         Some(JobTorque::Analysed(a)) => {
-            assert!(a.samples.is_empty() && a.envelope.samples.is_empty());
+            assert!(a.samples.is_empty() && a.envelope.as_ref().unwrap().samples.is_empty());
             assert_eq!(a.table.len(), 24);
         }
         other => panic!("{other:?}"),
