@@ -37,6 +37,8 @@ struct Row {
     /// largest torque, and its half-width, relative.
     held: bool,
     half_width: f64,
+    /// The static peak's error in its own standard errors.
+    z: f64,
 }
 
 fn main() {
@@ -80,6 +82,7 @@ fn main() {
             let (lo, hi) = without.peak.interval_95_n_m;
             let held = (lo..=hi).contains(&largest(&d.net_torque_n_m));
             let half_width = 0.5 * (hi - lo) / largest(&d.net_torque_n_m);
+            let z = (without.peak.net_torque_n_m - largest(&d.net_torque_n_m)) / without.peak.std_error_n_m;
             let j_error = with_j.peak.net_torque_n_m / largest(&truth) - 1.0;
             let (mut off, mut size) = (0.0, 0.0);
             for (i, s) in with_j.samples.iter().enumerate() {
@@ -97,16 +100,17 @@ fn main() {
                 rotary_error,
                 held,
                 half_width,
+                z,
             })
         })
         .collect();
     println!(
         "seed   static peak error %   with J error %   measured as a corner   said rounded off   rotary term RMS error %   \
-         static interval half-width %   holds"
+         static interval half-width %   holds   error in standard errors"
     );
     for r in &rows {
         println!(
-            "{}  {:>+8.1}  {:>+8.1}  {}  {}  {:>6.1}  {:>5.2}  {}",
+            "{}  {:>+8.1}  {:>+8.1}  {}  {}  {:>6.1}  {:>5.2}  {}  {:>+6.2}",
             r.seed,
             100.0 * r.static_error,
             100.0 * r.j_error,
@@ -114,7 +118,8 @@ fn main() {
             r.rounded,
             100.0 * r.rotary_error,
             100.0 * r.half_width,
-            r.held
+            r.held,
+            r.z
         );
     }
     let range = |f: fn(&Row) -> f64| {
@@ -133,7 +138,8 @@ fn main() {
     println!(
         "{} records: static peak {:+.1} % to {:+.1} % ({} more than 5 % low, {} more than 10 %), with J {:+.1} % to \
          {:+.1} %; {} measured as a corner, {} said rounded off; the static peak's 95 % interval holds the \
-         simulator's largest torque in {}; the rotary term's RMS error {:.0} % to {:.0} % of its own",
+         simulator's largest torque in {} (of the misses, {} within 4 standard errors and {} beyond); the rotary \
+         term's RMS error {:.0} % to {:.0} % of its own",
         rows.len(),
         100.0 * s.0,
         100.0 * s.1,
@@ -144,6 +150,8 @@ fn main() {
         rows.iter().filter(|r| r.corner).count(),
         rows.iter().filter(|r| r.rounded).count(),
         rows.iter().filter(|r| r.held).count(),
+        rows.iter().filter(|r| !r.held && r.z.abs() <= 4.0).count(),
+        rows.iter().filter(|r| !r.held && r.z.abs() > 4.0).count(),
         100.0 * rot.0,
         100.0 * rot.1
     );
