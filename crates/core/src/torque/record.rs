@@ -5,8 +5,8 @@
 //! that the gearbox torque carries the geometry's uncertainty.
 //!
 //! [`RecordTorque::new`] checks everything that can be checked before the
-//! identification (lengths, bounds, that a rating and a counterbalance
-//! source are given); [`analyse_record`] runs [`analyse`] once the
+//! identification (lengths, bounds, that a counterbalance source is
+//! given); [`analyse_record`] runs [`analyse`] once the
 //! identification has given the unit and the API crank angles.
 
 use crate::identify::quality::{Quality, Verdict};
@@ -142,9 +142,10 @@ impl RecordTorque {
     /// Checks the channels of a record of `samples` samples and the unit's
     /// data: each channel one value per sample within its bounds (loads
     /// within +-[`MAX_LOAD_N`], beyond any rod string), times strictly
-    /// increasing, the data within theirs; a gear reducer's rating
-    /// (declared or designated) and a counterbalance (declared, or motor
-    /// power with times or a declared speed) to analyse with.
+    /// increasing, the data within theirs; a counterbalance (declared, or
+    /// motor power with times or a declared speed) to analyse with. A gear
+    /// reducer's rating (declared or designated) is optional: without one
+    /// the analysis has no loading and no envelope.
     pub fn new(samples: usize, channels: LoadChannelsRecord, data: UnitData) -> Result<Self, InputError> {
         Self::with_fallback(samples, channels, data, CounterbalanceFallback::Refused)
     }
