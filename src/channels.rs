@@ -173,11 +173,11 @@ pub const CHANNELS: &[ChannelSpec] = &[
         used_by: "the gearbox torque",
         doc: "The load cell's reading per sample (N), the dynamometer card's load\n\
               channel: with it the answer carries the gearbox torque (a job's\n\
-              `result.torque`), which needs a gear reducer's rating\n\
-              (`api_designation` or `gearbox_rating_n_m`), a counterbalance\n\
-              (`counterbalance`, or `motor_power_w` with `time_s`) and, in a job,\n\
-              `displacement_m` too (for the front arm). Give this or\n\
-              `polished_rod_load_lbf`.",
+              `result.torque`), which needs a counterbalance (`counterbalance`,\n\
+              or `motor_power_w` with `time_s`) and, in a job, `displacement_m`\n\
+              too (for the front arm); its gearbox loading needs a gear\n\
+              reducer's rating (`api_designation` or `gearbox_rating_n_m`).\n\
+              Give this or `polished_rod_load_lbf`.",
     },
     ChannelSpec {
         name: "time_s",

@@ -565,7 +565,7 @@ pub struct TorqueReport {
     /// The minimum net torque.
     pub minimum: TorqueExtreme,
     /// The gearbox's loading; null without a gearbox rating (neither
-    /// `unit.gearbox_rating_n_m` nor `unit.api_designation` given).
+    /// `gearbox_rating_n_m` nor `api_designation` given).
     pub gearbox: Option<GearboxReport>,
     /// The structure's rating (N), if known.
     pub structure_rating_n: Option<f64>,
