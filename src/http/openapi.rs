@@ -4,7 +4,7 @@
 //! method declared once in its `#[utoipa::path]`.
 //! `openapi/openapi.json` is this document, pretty-printed;
 //! regenerate it with `cargo run -- openapi > openapi/openapi.json`
-//! (`tests/openapi.rs` fails when the two differ).
+//! (`tests/service/openapi.rs` fails when the two differ).
 //!
 //! The answers that every JSON-body endpoint can give before its handler
 //! runs (400, 413, 415 and 422 from the body extractor, 408 from the

@@ -1,4 +1,4 @@
-//! The declarations property of `tests/declarations.rs` over many more
+//! The declarations property of `tests/suite/declarations.rs` over many more
 //! cases: every combination of `unit_class`, `cycle.beam_angle_positive`,
 //! `rotation`, `crank_angle_at_bdc_deg` (absent, true or false), stroke
 //! flags, displacement and the load channels, on records of both lever classes with noise,

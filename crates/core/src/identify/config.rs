@@ -122,7 +122,7 @@ impl Algorithm {
 /// v_max = 0.25 of each range, stopping once the best cost has fallen by
 /// less than 0.1 % over 10 iterations (the other settings Table 2's), on 64
 /// samples spread evenly in crank angle. Measured on seeded field-like
-/// records of five units (`tests/accuracy.rs`), this finds the basin of the
+/// records of five units (`tests/suite/accuracy.rs`), this finds the basin of the
 /// beam-angle fit every time at a tenth of Table 2's cost.
 pub mod field_defaults {
     /// Swarm size.

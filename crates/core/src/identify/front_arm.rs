@@ -13,7 +13,7 @@
 //!   BDC divides noise by almost nothing, while the slope weighs each sample
 //!   by its lever `theta_m - theta_i`, which is what makes it efficient;
 //!   measured over seeded noisy cycles it has the smaller error
-//!   (`tests/accuracy.rs`), so the field pipeline uses it.
+//!   (`tests/suite/accuracy.rs`), so the field pipeline uses it.
 
 /// Samples whose beam angle is within this fraction of the beam swing of
 /// theta_m count as BDC points and are left out of eq 14's quotients:

@@ -272,7 +272,7 @@ mod tests {
     #[test]
     fn real_designations_read_as_their_type_class_and_ratings_in_oilfield_units_and_si() {
         // C-320D-256-120: the conventional unit of SLB's catalogue quoted in
-        // tests/api11e.rs; M-912D-365-168: Lufkin's Mark II of
+        // tests/suite/api11e.rs; M-912D-365-168: Lufkin's Mark II of
         // tests/common (the AIB-DIGITAL-TWIN unit file); A-640D-365-168: an
         // air-balanced unit of the same structure and stroke.
         let cases = [

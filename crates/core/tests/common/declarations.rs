@@ -1,7 +1,7 @@
 //! Records of every declaration a job can carry, for the property that an
 //! identification ends in a result or a typed error, never a panic, and
 //! that a true declaration never makes the answer worse
-//! (`tests/declarations.rs`, `examples/declarations_sweep.rs`).
+//! (`tests/suite/declarations.rs`, `examples/declarations_sweep.rs`).
 //!
 //! A case draws a unit of the mixed fleet (both lever classes), the
 //! sensor's zero, rotation and tilt convention, the start phase, 0.9 to 3

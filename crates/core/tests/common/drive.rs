@@ -1,6 +1,6 @@
 //! Records of units turned by an induction motor (`bpu_ssp_core::drive`)
 //! for the crank-angle reconstruction's tests and its sweep
-//! (`tests/crank_angle.rs`, `examples/crank_sweep.rs`).
+//! (`tests/suite/crank_angle.rs`, `examples/crank_sweep.rs`).
 //!
 //! A record draws from its seed: the unit (the paper's Table 1 unit as
 //! Class I, or the Mark II M-912D-365-168 on its longest crank hole as

@@ -1,5 +1,5 @@
 //! A mixed fleet of seeded field-like records, for the calibration of the
-//! 95 % intervals (`tests/coverage.rs`, `examples/fleet_sweep.rs`).
+//! 95 % intervals (`tests/suite/fleet_coverage.rs`, `examples/fleet_sweep.rs`).
 //!
 //! Record `i` is of unit `i % 9` of [`fleet`] (the five Class I units of
 //! [`super::units`], the Mark II's three crank holes and the Table 1

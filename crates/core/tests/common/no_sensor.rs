@@ -5,7 +5,7 @@
 //! (`crank_reading::ratio_sensitivity`, `add_ratio_uncertainty`) and, with
 //! the load channel, the torque analysis of the unit identified
 //! (`torque::analyse_record`). What the coverage sweep
-//! (`tests/crank_coverage.rs`, `examples/crank_coverage.rs`) counts.
+//! (`tests/suite/crank_coverage.rs`, `examples/crank_coverage.rs`) counts.
 
 use super::drive::{drive_record, drive_units};
 use bpu_ssp_core::crank_reading::{self, CrankChannels, Found, Method};

@@ -3,7 +3,7 @@
 //! verdict, reproducibility on any number of threads, the observer, and
 //! what a crank angle interpolated from time costs.
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::identify::{
     identify, identify_quietly, Algorithm, IdentifyConfig, IdentifyError, IdentifyProgress, Measurements,

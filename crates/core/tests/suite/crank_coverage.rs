@@ -9,9 +9,9 @@
 //! Mark II alternating, every rotation and tilt, 2 to 3 turns, the crank's
 //! speed varying 3 % to 15 % within the turn.
 //!
-//! `cargo test --release -p bpu-ssp-core --test crank_coverage -- --nocapture`
+//! `cargo test --release -p bpu-ssp-core --test suite crank_coverage:: -- --nocapture`
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::crank_reading::Method;
 use bpu_ssp_core::identify::Verdict;
@@ -117,20 +117,23 @@ fn intervals_of_a_constant_speed_reading_either_miss_its_lengths_or_span_a_third
     // Cramer-Rao bound they still hold short of the 93 % aimed at; with
     // the shift to the K = 2 fit added they come near it only by spanning
     // a large part of each length, far beyond the 1.5 % that would make
-    // a length of use.
+    // a length of use. On the first third of the records: the widening is
+    // a fit of its own per record, the largest share of this binary's
+    // time over all 300, and the three figures sit far from their limits
+    // (3.2 %, 85.9 % and 33.6 % over the 300, `examples/crank_coverage.rs`).
+    const WIDENED: usize = RECORDS / 3;
     let (mut pairs, mut own, mut bound, mut shifted) = (0, 0, 0, 0);
     let mut widths = Vec::new();
-    // Widened on the rayon pool (each is a fit of its own), counted in
-    // order.
+    // Widened on the rayon pool, counted in order.
     let widened: Vec<Option<common::no_sensor::TimeWidened>> = {
         use rayon::prelude::*;
-        records(RECORDS)
+        records(WIDENED)
             .par_iter()
             .zip(outcomes(Method::Time))
             .map(|(r, o)| time_widened(r, o))
             .collect()
     };
-    for ((r, o), w) in records(RECORDS).iter().zip(outcomes(Method::Time)).zip(widened) {
+    for ((r, o), w) in records(WIDENED).iter().zip(outcomes(Method::Time)).zip(widened) {
         pairs += 4;
         own += o.held().iter().filter(|h| **h).count();
         let Some(w) = w else { continue };
@@ -159,7 +162,7 @@ fn intervals_of_a_constant_speed_reading_either_miss_its_lengths_or_span_a_third
 #[test]
 fn the_torque_of_a_unit_identified_without_a_crank_sensor_passes_the_energy_identity_within_half_a_percent() {
     // The identity the measured crank angle's records pass
-    // (`tests/record_torque.rs`): the motor's work through the fitted
+    // (`tests/suite/record_torque.rs`): the motor's work through the fitted
     // efficiency against the static net torque's work and the change of
     // `J w^2 / 2`, over the whole record.
     let n = 100;

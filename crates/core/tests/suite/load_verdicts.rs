@@ -4,7 +4,7 @@
 //! is never wrong. The sweep over 240 records is
 //! `examples/load_verdicts.rs`.
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::crank_reading;
 use common::drive::drive_record;

@@ -7,7 +7,7 @@
 //! class; and repeat records of unchanged units raise
 //! no more false alarms than the significance (0.27 %) implies.
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::changes::{compare, grade, length_chi_square, ChangeKind, Snapshot, SIGNIFICANCE};
 use bpu_ssp_core::identify::{identify_quietly, Identification, IdentifyConfig, Source, Verdict};

@@ -5,7 +5,7 @@
 //! turn; with little inertia the speed lies on the slip line; and the
 //! speed varies less with more inertia and with less slip.
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::drive::record::{DriveCycle, DriveRecord};
 use common::drive::drive_record;

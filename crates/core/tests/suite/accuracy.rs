@@ -4,7 +4,7 @@
 //! beam-angle spikes), judged against the truth and against the
 //! Cramer-Rao bound of each record. Every seed is fixed.
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::identify::{identify_quietly, FrontArmMethod, IdentifyConfig, Verdict};
 use bpu_ssp_core::synthetic::Noise;

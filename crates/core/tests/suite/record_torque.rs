@@ -163,8 +163,7 @@ fn the_counterbalance_from_motor_power_and_the_peak_of_identified_units_have_int
     }
 }
 
-#[path = "common/mod.rs"]
-mod common;
+use crate::common;
 
 use common::drive::{drive_outcome, drive_outcome_of, drive_record, stiff_record};
 

@@ -7,7 +7,7 @@
 //! same sweep, with more records or every record listed, is
 //! `cargo run --release -p bpu-ssp-core --example fleet_sweep`.
 
-mod common;
+use crate::common;
 
 use common::fleet::{report, sweep, Coverage, Failures, NAMES, RECORDS};
 

@@ -9,7 +9,7 @@
 //! `common/declarations.rs`). `examples/declarations_sweep.rs` runs many
 //! more cases and prints how they ended.
 
-mod common;
+use crate::common;
 
 use common::declarations::{case, check, Declarations, Declared};
 use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRunner};

@@ -7,7 +7,7 @@
 //! the identification's lengths from it within 1.5 %; the constant-speed
 //! baseline between switch marks measured on the same records.
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::crank_angle::{fit_slip_scale, from_motor_speed, from_switch, RatioSource};
 use bpu_ssp_core::identify::IdentifyConfig;

@@ -4,7 +4,7 @@
 //! unit file's letters and rod string), each card from the rod-string
 //! model (Gibbs' damped wave equation).
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::model::{LeverClass, Rotation};
 use bpu_ssp_core::torque::card::{LOAD_FIELD, MAX_LOAD_N};

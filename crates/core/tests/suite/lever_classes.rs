@@ -4,7 +4,7 @@
 //! against the Cramer-Rao bound, with the class and the sign found or
 //! reported undetermined.
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, LeverSpec, Source, Verdict};
 use bpu_ssp_core::model::api11e::inches;

@@ -8,7 +8,7 @@
 //! noise-free load, plus J times the crank's true acceleration, which is
 //! the torque the motor turned the crank with (`J dw/dt = T_d - T_net`).
 
-mod common;
+use crate::common;
 
 use bpu_ssp_core::crank_reading::{self, CrankChannels, Method};
 use bpu_ssp_core::drive::record::DriveCycle;
