@@ -10,7 +10,8 @@
 //!
 //! Run with `cargo run --release -p bpu-ssp-core --example sensorless_sweep -- 300`
 //! (`--from K` starts at record K; `--job` runs one job of 511 samples, for callgrind, with `--class-iii` on the Mark II, which elsewhere runs the Mark II's records alone, `--class-i` the Table 1 unit's; `--crb` prints each record's Cramer-Rao bounds per information set at
-//! the load method's estimate instead; `--offset` declares the
+//! the load method's estimate instead, and `--crb-declared` adds the load
+//! and switch's bound with parts of the drive declared ([`declared_bounds`]); `--offset` declares the
 //! counterbalance's offset, 0 for the Class I unit and 180 deg for the Mark
 //! II, as simulated; `--no-time` and `--no-load` leave a method out;
 //! `--no-walk` leaves out the load method's walk along the valley;
@@ -133,7 +134,8 @@ fn main() {
         .position(|a| a == "--from")
         .and_then(|i| args.get(i + 1)?.parse().ok())
         .unwrap_or(0);
-    let crb = args.iter().any(|a| a == "--crb");
+    let crb_declared = args.iter().any(|a| a == "--crb-declared");
+    let crb = crb_declared || args.iter().any(|a| a == "--crb");
     let offset_known = args.iter().any(|a| a == "--offset");
     let skip_time = args.iter().any(|a| a == "--no-time");
     let skip_load = args.iter().any(|a| a == "--no-load");
@@ -229,6 +231,9 @@ fn main() {
                     let all = b.pinned.iter().all(|p| *p);
                     print!(" {:>21.2}{}", 100.0 * Z_95 * worst, if all { "*" } else { " " });
                 }
+                if crb_declared && !offset_known {
+                    print!("  {}", declared_bounds(f, &noise));
+                }
                 println!();
             }
             continue;
@@ -309,6 +314,64 @@ fn main() {
             time_claims.0, time_claims.1
         );
     }
+}
+
+/// The load and switch's bound (1.96 sd of the worst length, %) at the
+/// load method's estimate when parts of the drive are declared rather
+/// than fitted: `M`, the counterbalance's moment and offset (c2 and c3
+/// then follow c1 in the ratio the fit found: `c1 A W_ref` is the slip
+/// per net torque, `c2, c3` the same slip times M's two components);
+/// `slip`, the slip line's slope c1 and the lag's time constant (the
+/// motor's nameplate, the drive ratio and J); and both. `bias` is the
+/// worst length's shift (%) that a declared moment 1 % off the fitted one
+/// brings, to first order: the least-squares answer to the residuals it
+/// leaves. Only for the offset free, with the inertia.
+fn declared_bounds(f: &bpu_ssp_core::sensorless::load::LoadFit, noise: &SensorNoise) -> String {
+    use nalgebra::DMatrix;
+    let x = &f.estimate.parameters;
+    let mut joint = f.joint.clone();
+    joint.sigma_theta = noise.beam_angle_deg.to_radians();
+    let Some(lag) = joint.time_constant_index() else {
+        return "no lag".into();
+    };
+    let Some((_, jac)) = joint.jacobian(x) else {
+        return "no jacobian".into();
+    };
+    let (c1, c2, c3) = (6, 7, 8);
+    // M declared: one column along c1 with c2, c3 in proportion.
+    let mut tied = jac.clone();
+    let along = jac.column(c1) + jac.column(c2) * (x[c2] / x[c1]) + jac.column(c3) * (x[c3] / x[c1]);
+    tied.set_column(c1, &along);
+    let keep_of = |fixed: &[usize]| -> Vec<usize> { (0..x.len()).filter(|i| !fixed.contains(i)).collect() };
+    let sub =
+        |j: &DMatrix<f64>, keep: &[usize]| DMatrix::from_fn(j.nrows(), keep.len(), |r, c| j[(r, keep[c])]);
+    let worst_sd = |j: &DMatrix<f64>| -> Option<(DMatrix<f64>, f64)> {
+        let cov = (j.transpose() * j).try_inverse()?;
+        let w = (0..4)
+            .map(|k| cov[(k, k)].max(0.0).sqrt() / x[k])
+            .fold(0.0f64, f64::max);
+        Some((cov, w))
+    };
+    let show = |v: Option<f64>| v.map_or("singular".to_string(), |w| format!("{:.2}", 100.0 * Z_95 * w));
+    let none = worst_sd(&jac).map(|(_, w)| w);
+    let m_keep = keep_of(&[c2, c3]);
+    let m_jac = sub(&tied, &m_keep);
+    let m = worst_sd(&m_jac);
+    let slip = worst_sd(&sub(&jac, &keep_of(&[c1, lag]))).map(|(_, w)| w);
+    let both = worst_sd(&sub(&jac, &keep_of(&[c1, c2, c3, lag]))).map(|(_, w)| w);
+    let bias = m.as_ref().map(|(cov, _)| {
+        let shift = jac.column(c2) * (0.01 * x[c2]) + jac.column(c3) * (0.01 * x[c3]);
+        let b = cov * (m_jac.transpose() * shift);
+        (0..4).map(|k| (b[k] / x[k]).abs()).fold(0.0f64, f64::max)
+    });
+    format!(
+        "none {} M {} slip {} both {} bias per 1 % of M {}",
+        show(none),
+        show(m.map(|(_, w)| w)),
+        show(slip),
+        show(both),
+        bias.map_or("-".into(), |b| format!("{:.2}", 100.0 * b))
+    )
 }
 
 /// The counterbalance's offset the records of unit `which` are simulated
