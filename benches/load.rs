@@ -57,9 +57,11 @@ fn main() {
         print("(a) one instance, redb", &r);
         drop(app);
 
-        let Some(db) = TestDatabase::create("the PostgreSQL load") else {
+        if let Err(why) = common::pg::server() {
+            println!("(b) two instances on PostgreSQL: not run, {why}");
             return;
-        };
+        }
+        let db = TestDatabase::create("the PostgreSQL load");
         let config = ServiceConfig {
             storage: Storage::Postgres(db.url.clone()),
             ..load::service_config(dir.path(), JOBS)

@@ -464,9 +464,12 @@ fn main() {
         for store in &args.stores {
             let store = match *store {
                 "redb" => Store::Redb(tempfile::tempdir().expect("a temporary directory")),
-                _ => match TestDatabase::create("the PostgreSQL soak") {
-                    Some(db) => Store::Postgres(db),
-                    None => continue,
+                _ => match common::pg::server() {
+                    Ok(_) => Store::Postgres(TestDatabase::create("the PostgreSQL soak")),
+                    Err(why) => {
+                        println!("postgres: not run, {why}");
+                        continue;
+                    }
                 },
             };
             let name = store.name();

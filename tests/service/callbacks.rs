@@ -4,7 +4,7 @@
 //! where it must be (no secret, a private address without the flag, a name
 //! that resolves to one), part of the idempotency fingerprint. (The crash
 //! test with the real binary is in `crash`, the two instances on
-//! PostgreSQL in `instances`.)
+//! PostgreSQL in the `postgres` binary's `instances`.)
 
 use std::time::Duration;
 

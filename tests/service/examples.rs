@@ -7,8 +7,9 @@
 //! - `<!-- example: NAME -->` before a `sh` block: run by this test. The
 //!   blocks of one NAME in one file are one script, run in their order, so
 //!   that a later block may use what an earlier one set.
-//! - `<!-- example: NAME needs: postgres -->`: the same, run when a
-//!   PostgreSQL server answers (see `common::pg`), else reported skipped.
+//! - `<!-- example: NAME needs: postgres -->`: the same, run on a database
+//!   of its own by the `postgres` test binary ([`postgres`]), whose harness
+//!   reports it ignored when no server answers (see `common::pg`).
 //! - `<!-- output: NAME -->` before a `text` block: what the preceding block
 //!   of NAME prints on stdout, compared line for line (job ids, which are
 //!   drawn at random, are compared as `<uuid>`).
@@ -344,17 +345,11 @@ fn listing(dir: &Path) -> Vec<PathBuf> {
 /// printed with what its document shows.
 async fn check(name: &str, example: &Example) -> Result<(), String> {
     let mut env: Vec<(String, String)> = Vec::new();
-    let _db = if example.needs_postgres {
-        match TestDatabase::create(name) {
-            Some(db) => {
-                env.push(("DATABASE_URL".into(), db.url.clone()));
-                Some(db)
-            }
-            None => return Ok(()),
-        }
-    } else {
-        None
-    };
+    let _db = example.needs_postgres.then(|| {
+        let db = TestDatabase::create(name);
+        env.push(("DATABASE_URL".into(), db.url.clone()));
+        db
+    });
     let data = tempfile::tempdir().unwrap();
     let server = binary::start(&binary::args([
         "--data-dir".into(),
@@ -392,6 +387,18 @@ async fn check(name: &str, example: &Example) -> Result<(), String> {
     Ok(())
 }
 
+/// Runs every example that `needs_postgres` or not, and fails with each
+/// one that printed other than its document shows.
+async fn run_examples(all: &BTreeMap<String, Example>, needs_postgres: bool) {
+    let mut failures = Vec::new();
+    for (name, example) in all.iter().filter(|(_, e)| e.needs_postgres == needs_postgres) {
+        if let Err(e) = check(name, example).await {
+            failures.push(e);
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_example_of_the_readme_and_the_manual_runs_as_shown() {
     let all = examples();
@@ -404,11 +411,24 @@ async fn every_example_of_the_readme_and_the_manual_runs_as_shown() {
     ] {
         assert!(all.contains_key(must), "{must} is an example: {:?}", all.keys());
     }
-    let mut failures = Vec::new();
-    for (name, example) in &all {
-        if let Err(e) = check(name, example).await {
-            failures.push(e);
-        }
+    run_examples(&all, false).await;
+}
+
+/// The examples that need PostgreSQL. Run by the `postgres` test binary
+/// (`tests/postgres/main.rs`), whose harness reports them ignored when no
+/// server answers, which cargo's harness (this binary's) cannot; compiled
+/// here, never run.
+#[allow(dead_code)]
+pub(crate) mod postgres {
+    use super::*;
+
+    pub(crate) async fn every_example_that_needs_postgresql_runs_as_shown() {
+        let all = examples();
+        assert!(
+            all.values().any(|e| e.needs_postgres),
+            "an example is marked `needs: postgres`: {:?}",
+            all.keys()
+        );
+        run_examples(&all, true).await;
     }
-    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
 }

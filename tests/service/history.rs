@@ -11,7 +11,6 @@ use bpu_ssp::config::{ServiceConfig, Storage};
 use bpu_ssp::http::auth::ApiKey;
 use serde_json::{json, Value};
 
-use crate::common::pg::TestDatabase;
 use crate::common::*;
 
 const NORTH: &str = "north-key-0123456789abcdef";
@@ -312,14 +311,6 @@ async fn a_wells_history_is_its_own_succeeded_jobs_in_the_order_they_finished_pa
 }
 
 #[tokio::test]
-async fn a_wells_history_is_its_own_succeeded_jobs_in_the_order_they_finished_page_by_page_on_postgres() {
-    let Some(db) = TestDatabase::create("history::a_wells_history_..._on_postgres") else {
-        return;
-    };
-    history_on(Storage::Postgres(db.url.clone())).await;
-}
-
-#[tokio::test]
 async fn a_redb_history_survives_a_restart_and_a_job_that_succeeds_later_comes_last() {
     let dir = tempfile::tempdir().unwrap();
     let storage = Storage::Directory(dir.path().to_path_buf());
@@ -400,57 +391,6 @@ async fn a_redb_file_of_every_earlier_build_serves_the_history_of_its_wells() {
 }
 
 #[tokio::test]
-async fn a_postgres_database_of_every_earlier_build_gets_the_history_index_and_serves_its_wells() {
-    for name in ["postgres-c2e525f", "postgres-57e0fa6", "postgres-9aa8b9e"] {
-        let Some(db) = TestDatabase::create(&format!("history::{name}")) else {
-            return;
-        };
-        db.execute(&std::fs::read_to_string(fixture(name).join("dump.sql")).unwrap());
-        let app = spawn_app_with(ServiceConfig {
-            workers: 1,
-            storage: Storage::Postgres(db.url.clone()),
-            ..ServiceConfig::default()
-        })
-        .await;
-        serves_the_fixtures_history(&app, name).await;
-        app.stop().await;
-    }
-}
-
-#[tokio::test]
-async fn a_jobs_unit_match_reads_back_from_postgres_as_it_was_found() {
-    let Some(db) = TestDatabase::create("history::a_jobs_unit_match_reads_back_from_postgres") else {
-        return;
-    };
-    let pg = Storage::Postgres(db.url.clone());
-    let app = spawn_app_with(ServiceConfig {
-        workers: 1,
-        storage: pg.clone(),
-        ..ServiceConfig::default()
-    })
-    .await;
-    let body = body(&As::new(&app, "no-key-needed"), "W-1", 11, false).await;
-    let id = app.submit_ok(&body).await;
-    let job = app.wait_finished(&id).await;
-    assert_eq!(job["status"], "succeeded", "{job}");
-    let found = job["result"]["unit_match"].clone();
-    assert!(
-        found["candidates"].as_array().is_some_and(|c| !c.is_empty()),
-        "{found}"
-    );
-    app.stop().await;
-    // Another instance, which has only the database to read it from.
-    let app = spawn_app_with(ServiceConfig {
-        workers: 1,
-        storage: pg,
-        ..ServiceConfig::default()
-    })
-    .await;
-    assert_eq!(app.job(&id).await["result"]["unit_match"], found);
-    app.stop().await;
-}
-
-#[tokio::test]
 async fn the_documents_example_of_a_history_is_a_history_with_the_fields_of_an_answer() {
     use bpu_ssp::http::wire::wells::WellHistory;
     let doc: Value = serde_json::from_str(
@@ -470,4 +410,66 @@ async fn the_documents_example_of_a_history_is_a_history_with_the_fields_of_an_a
     assert_eq!(keys(&example), keys(&answer));
     assert_eq!(keys(&example["entries"][0]), keys(&answer["entries"][0]));
     app.stop().await;
+}
+
+/// The history on PostgreSQL. Run by the `postgres` test binary
+/// (`tests/postgres/main.rs`), whose harness reports them ignored when no
+/// server answers, which cargo's harness (this binary's) cannot; compiled
+/// here, never run.
+#[allow(dead_code)]
+pub(crate) mod postgres {
+    use super::*;
+    use crate::common::pg::TestDatabase;
+
+    pub(crate) async fn a_wells_history_is_its_own_succeeded_jobs_in_the_order_they_finished_page_by_page_on_postgres(
+    ) {
+        let db = TestDatabase::create("history::a_wells_history_..._on_postgres");
+        history_on(Storage::Postgres(db.url.clone())).await;
+    }
+
+    pub(crate) async fn a_postgres_database_of_every_earlier_build_gets_the_history_index_and_serves_its_wells(
+    ) {
+        for name in ["postgres-c2e525f", "postgres-57e0fa6", "postgres-9aa8b9e"] {
+            let db = TestDatabase::create(&format!("history::{name}"));
+            db.execute(&std::fs::read_to_string(fixture(name).join("dump.sql")).unwrap());
+            let app = spawn_app_with(ServiceConfig {
+                workers: 1,
+                storage: Storage::Postgres(db.url.clone()),
+                ..ServiceConfig::default()
+            })
+            .await;
+            serves_the_fixtures_history(&app, name).await;
+            app.stop().await;
+        }
+    }
+
+    pub(crate) async fn a_jobs_unit_match_reads_back_from_postgres_as_it_was_found() {
+        let db = TestDatabase::create("history::a_jobs_unit_match_reads_back_from_postgres");
+        let pg = Storage::Postgres(db.url.clone());
+        let app = spawn_app_with(ServiceConfig {
+            workers: 1,
+            storage: pg.clone(),
+            ..ServiceConfig::default()
+        })
+        .await;
+        let body = body(&As::new(&app, "no-key-needed"), "W-1", 11, false).await;
+        let id = app.submit_ok(&body).await;
+        let job = app.wait_finished(&id).await;
+        assert_eq!(job["status"], "succeeded", "{job}");
+        let found = job["result"]["unit_match"].clone();
+        assert!(
+            found["candidates"].as_array().is_some_and(|c| !c.is_empty()),
+            "{found}"
+        );
+        app.stop().await;
+        // Another instance, which has only the database to read it from.
+        let app = spawn_app_with(ServiceConfig {
+            workers: 1,
+            storage: pg,
+            ..ServiceConfig::default()
+        })
+        .await;
+        assert_eq!(app.job(&id).await["result"]["unit_match"], found);
+        app.stop().await;
+    }
 }

@@ -1,6 +1,10 @@
 //! The service end to end, as an integrator sees it: the real HTTP API on
 //! 127.0.0.1 with a real client (and, for crashes and start-up failures,
-//! the real binary). One test binary, so that the suite links once.
+//! the real binary). One test binary, so that the suite links once; the
+//! tests that need PostgreSQL are the `postgres` binary's
+//! (`tests/postgres/main.rs`), whose harness reports them ignored when no
+//! server answers, and their files' `postgres` modules are compiled here
+//! but run there.
 
 mod common;
 
@@ -18,7 +22,6 @@ mod fleet;
 mod formats;
 mod healthcheck;
 mod history;
-mod instances;
 mod job_torque;
 mod kinematics;
 mod layout;
@@ -26,7 +29,6 @@ mod load;
 mod manual;
 mod metrics;
 mod openapi;
-mod outage;
 mod plot;
 mod robustness;
 mod simulate_drive;

@@ -1,6 +1,6 @@
 //! The store conformance suite: every behaviour the runner relies on,
 //! checked on every store (memory, the embedded redb database, and
-//! PostgreSQL when a server answers: see `common::pg`).
+//! PostgreSQL in [`postgres`], which the `postgres` test binary runs).
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -705,202 +705,187 @@ fn the_memory_store_keeps_a_finished_job_beyond_its_retention_while_its_callback
     assert_eq!(store.counts().unwrap(), [0, 0, 0, 1, 0]);
 }
 
-#[test]
-fn the_postgres_store_conforms() {
+/// The conformance suite and the leases on PostgreSQL. Run by the `postgres` test binary
+/// (`tests/postgres/main.rs`), whose harness reports them ignored when no
+/// server answers, which cargo's harness (this binary's) cannot; compiled
+/// here, never run.
+#[allow(dead_code)]
+pub(crate) mod postgres {
+    use super::*;
     use crate::common::pg::TestDatabase;
-    use bpu_ssp::storage::postgres::PostgresStore;
-    if TestDatabase::create("the_postgres_store_conforms").is_none() {
-        return;
+
+    pub(crate) fn the_postgres_store_conforms() {
+        use bpu_ssp::storage::postgres::PostgresStore;
+        let databases = std::cell::RefCell::new(Vec::new());
+        conformance(&|| {
+            let db = TestDatabase::create("the_postgres_store_conforms");
+            let store = Arc::new(PostgresStore::open(&db.url).expect("the test database opens"));
+            databases.borrow_mut().push(db);
+            store
+        });
     }
-    let databases = std::cell::RefCell::new(Vec::new());
-    conformance(&|| {
-        let db = TestDatabase::create("the_postgres_store_conforms").expect("the variable is set");
-        let store = Arc::new(PostgresStore::open(&db.url).expect("the test database opens"));
-        databases.borrow_mut().push(db);
-        store
-    });
-}
 
-#[test]
-fn a_lapsed_lease_on_postgres_passes_the_job_to_another_instance_and_the_first_one_loses_it() {
-    use crate::common::pg::TestDatabase;
-    use bpu_ssp::storage::postgres::PostgresStore;
-    let Some(db) = TestDatabase::create("a_lapsed_lease_on_postgres_passes_the_job_to_another_instance")
-    else {
-        return;
-    };
-    let (a, b) = (
-        PostgresStore::open(&db.url).unwrap(),
-        PostgresStore::open(&db.url).unwrap(),
-    );
-    let id = insert(&a, "w");
-    let short = Duration::from_millis(300);
-    assert_eq!(a.claim("one", short).unwrap().unwrap().job.id, id);
-    assert!(b.claim("two", short).unwrap().is_none(), "the lease holds");
-    std::thread::sleep(Duration::from_millis(600));
-    let again = b.claim("two", LEASE).unwrap().expect("the lapsed job");
-    assert_eq!((again.job.id, again.job.status), (id, JobStatus::Running));
-    assert_eq!(a.heartbeat(id, "one", None, LEASE).unwrap(), Lease::Lost);
-    assert!(!a.finish(id, "one", an_outcome()).unwrap());
-    assert!(b.finish(id, "two", an_outcome()).unwrap());
-    drop((a, b));
-}
-
-#[test]
-fn a_lapsed_callback_lease_on_postgres_passes_the_attempt_to_another_instance() {
-    use crate::common::pg::TestDatabase;
-    use bpu_ssp::storage::postgres::PostgresStore;
-    let Some(db) = TestDatabase::create("a_lapsed_callback_lease_on_postgres") else {
-        return;
-    };
-    let (a, b) = (
-        PostgresStore::open(&db.url).unwrap(),
-        PostgresStore::open(&db.url).unwrap(),
-    );
-    let new = with_callback(3);
-    let id = new.job.id;
-    a.insert(new, 10).unwrap();
-    a.cancel(id).unwrap();
-    let short = Duration::from_millis(300);
-    assert_eq!(a.claim_delivery("one", short).unwrap().unwrap().attempt.number, 1);
-    assert!(
-        b.claim_delivery("two", LEASE).unwrap().is_none(),
-        "the lease holds"
-    );
-    std::thread::sleep(Duration::from_millis(600));
-    let again = b
-        .claim_delivery("two", LEASE)
-        .unwrap()
-        .expect("the lapsed attempt");
-    assert_eq!(again.attempt.number, 2);
-    assert_eq!(
-        a.finish_delivery(id, &attempt("one", 1, None, true)).unwrap(),
-        None,
-        "the first one's late outcome does not count"
-    );
-    assert_eq!(
-        b.finish_delivery(id, &attempt("two", 2, None, true)).unwrap(),
-        Some(DeliveryState::Delivered)
-    );
-    drop((a, b));
-}
-
-#[test]
-fn a_database_of_schema_1_is_migrated_and_its_jobs_read_back() {
-    use crate::common::pg::TestDatabase;
-    use bpu_ssp::storage::postgres::{PostgresStore, MIGRATIONS};
-    use bpu_ssp::storage::record::{encode_input, encode_job};
-    let Some(db) = TestDatabase::create("a_database_of_schema_1_is_migrated") else {
-        return;
-    };
-    // What a build before callbacks left: schema 1 and a finished job
-    // whose record has no callback.
-    let new = new_job("w", Some("old-key"), 4);
-    let job = new.job.cancelled(Utc::now()).unwrap();
-    let hex = |b: Vec<u8>| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
-    db.execute(&format!(
-        "CREATE TABLE bpu_ssp_schema (version bigint NOT NULL); INSERT INTO bpu_ssp_schema VALUES (1); {}          INSERT INTO bpu_ssp_jobs (id, well_id, status, record, input, idempotency_key, finished_at)          VALUES ('{}', 'w', 'cancelled', decode('{}', 'hex'), decode('{}', 'hex'), 'old-key', now());",
-        MIGRATIONS[0],
-        job.id,
-        hex(encode_job(&job)),
-        hex(encode_input(&new.input)),
-    ));
-    let store = PostgresStore::open(&db.url).expect("migrated");
-    assert_eq!(store.get(job.id).unwrap(), Some(job.clone()));
-    assert!(store.claim_delivery("one", LEASE).unwrap().is_none());
-    assert!(matches!(
-        store.insert(new_job("w", Some("old-key"), 5), 10).unwrap(),
-        Inserted::Existing(_)
-    ));
-    // And the migrated database takes callbacks.
-    let called = with_callback(6);
-    let id = called.job.id;
-    store.insert(called, 10).unwrap();
-    store.cancel(id).unwrap();
-    assert_eq!(store.claim_delivery("one", LEASE).unwrap().unwrap().job.id, id);
-    drop(store);
-    // A second start finds the schema current.
-    PostgresStore::open(&db.url).expect("opens again");
-}
-
-#[test]
-fn instances_on_postgres_claim_every_job_once_and_share_idempotency_keys() {
-    use crate::common::pg::TestDatabase;
-    use bpu_ssp::storage::postgres::PostgresStore;
-    let Some(db) = TestDatabase::create("instances_on_postgres_claim_every_job_once") else {
-        return;
-    };
-    let stores: Vec<Arc<PostgresStore>> = (0..2)
-        .map(|_| Arc::new(PostgresStore::open(&db.url).unwrap()))
-        .collect();
-    let mut made = std::collections::BTreeSet::new();
-    for i in 0..40 {
-        made.insert(insert(stores[i % 2].as_ref(), "w"));
+    pub(crate) fn a_lapsed_lease_on_postgres_passes_the_job_to_another_instance_and_the_first_one_loses_it() {
+        use bpu_ssp::storage::postgres::PostgresStore;
+        let db = TestDatabase::create("a_lapsed_lease_on_postgres_passes_the_job_to_another_instance");
+        let (a, b) = (
+            PostgresStore::open(&db.url).unwrap(),
+            PostgresStore::open(&db.url).unwrap(),
+        );
+        let id = insert(&a, "w");
+        let short = Duration::from_millis(300);
+        assert_eq!(a.claim("one", short).unwrap().unwrap().job.id, id);
+        assert!(b.claim("two", short).unwrap().is_none(), "the lease holds");
+        std::thread::sleep(Duration::from_millis(600));
+        let again = b.claim("two", LEASE).unwrap().expect("the lapsed job");
+        assert_eq!((again.job.id, again.job.status), (id, JobStatus::Running));
+        assert_eq!(a.heartbeat(id, "one", None, LEASE).unwrap(), Lease::Lost);
+        assert!(!a.finish(id, "one", an_outcome()).unwrap());
+        assert!(b.finish(id, "two", an_outcome()).unwrap());
+        drop((a, b));
     }
-    // Four workers over two instances claim at once.
-    let claimed: Vec<JobId> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..4)
-            .map(|w| {
-                let store = stores[w % 2].clone();
-                s.spawn(move || {
-                    let mut mine = Vec::new();
-                    while let Some(c) = store.claim(&format!("worker-{w}"), LEASE).unwrap() {
-                        mine.push(c.job.id);
-                    }
-                    mine
+
+    pub(crate) fn a_lapsed_callback_lease_on_postgres_passes_the_attempt_to_another_instance() {
+        use bpu_ssp::storage::postgres::PostgresStore;
+        let db = TestDatabase::create("a_lapsed_callback_lease_on_postgres");
+        let (a, b) = (
+            PostgresStore::open(&db.url).unwrap(),
+            PostgresStore::open(&db.url).unwrap(),
+        );
+        let new = with_callback(3);
+        let id = new.job.id;
+        a.insert(new, 10).unwrap();
+        a.cancel(id).unwrap();
+        let short = Duration::from_millis(300);
+        assert_eq!(a.claim_delivery("one", short).unwrap().unwrap().attempt.number, 1);
+        assert!(
+            b.claim_delivery("two", LEASE).unwrap().is_none(),
+            "the lease holds"
+        );
+        std::thread::sleep(Duration::from_millis(600));
+        let again = b
+            .claim_delivery("two", LEASE)
+            .unwrap()
+            .expect("the lapsed attempt");
+        assert_eq!(again.attempt.number, 2);
+        assert_eq!(
+            a.finish_delivery(id, &attempt("one", 1, None, true)).unwrap(),
+            None,
+            "the first one's late outcome does not count"
+        );
+        assert_eq!(
+            b.finish_delivery(id, &attempt("two", 2, None, true)).unwrap(),
+            Some(DeliveryState::Delivered)
+        );
+        drop((a, b));
+    }
+
+    pub(crate) fn a_database_of_schema_1_is_migrated_and_its_jobs_read_back() {
+        use bpu_ssp::storage::postgres::{PostgresStore, MIGRATIONS};
+        use bpu_ssp::storage::record::{encode_input, encode_job};
+        let db = TestDatabase::create("a_database_of_schema_1_is_migrated");
+        // What a build before callbacks left: schema 1 and a finished job
+        // whose record has no callback.
+        let new = new_job("w", Some("old-key"), 4);
+        let job = new.job.cancelled(Utc::now()).unwrap();
+        let hex = |b: Vec<u8>| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
+        db.execute(&format!(
+            "CREATE TABLE bpu_ssp_schema (version bigint NOT NULL); INSERT INTO bpu_ssp_schema VALUES (1); {}          INSERT INTO bpu_ssp_jobs (id, well_id, status, record, input, idempotency_key, finished_at)          VALUES ('{}', 'w', 'cancelled', decode('{}', 'hex'), decode('{}', 'hex'), 'old-key', now());",
+            MIGRATIONS[0],
+            job.id,
+            hex(encode_job(&job)),
+            hex(encode_input(&new.input)),
+        ));
+        let store = PostgresStore::open(&db.url).expect("migrated");
+        assert_eq!(store.get(job.id).unwrap(), Some(job.clone()));
+        assert!(store.claim_delivery("one", LEASE).unwrap().is_none());
+        assert!(matches!(
+            store.insert(new_job("w", Some("old-key"), 5), 10).unwrap(),
+            Inserted::Existing(_)
+        ));
+        // And the migrated database takes callbacks.
+        let called = with_callback(6);
+        let id = called.job.id;
+        store.insert(called, 10).unwrap();
+        store.cancel(id).unwrap();
+        assert_eq!(store.claim_delivery("one", LEASE).unwrap().unwrap().job.id, id);
+        drop(store);
+        // A second start finds the schema current.
+        PostgresStore::open(&db.url).expect("opens again");
+    }
+
+    pub(crate) fn instances_on_postgres_claim_every_job_once_and_share_idempotency_keys() {
+        use bpu_ssp::storage::postgres::PostgresStore;
+        let db = TestDatabase::create("instances_on_postgres_claim_every_job_once");
+        let stores: Vec<Arc<PostgresStore>> = (0..2)
+            .map(|_| Arc::new(PostgresStore::open(&db.url).unwrap()))
+            .collect();
+        let mut made = std::collections::BTreeSet::new();
+        for i in 0..40 {
+            made.insert(insert(stores[i % 2].as_ref(), "w"));
+        }
+        // Four workers over two instances claim at once.
+        let claimed: Vec<JobId> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..4)
+                .map(|w| {
+                    let store = stores[w % 2].clone();
+                    s.spawn(move || {
+                        let mut mine = Vec::new();
+                        while let Some(c) = store.claim(&format!("worker-{w}"), LEASE).unwrap() {
+                            mine.push(c.job.id);
+                        }
+                        mine
+                    })
                 })
-            })
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    });
-    assert_eq!(claimed.len(), 40, "no job claimed twice");
-    assert_eq!(
-        claimed.into_iter().collect::<std::collections::BTreeSet<_>>(),
-        made
-    );
-    // The same key at both instances at once: one job.
-    let results: Vec<Inserted> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..8)
-            .map(|i| {
-                let store = stores[i % 2].clone();
-                s.spawn(move || store.insert(new_job("w", Some("shared-key"), 9), 100).unwrap())
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    assert_eq!(
-        results.iter().filter(|r| **r == Inserted::Created).count(),
-        1,
-        "{results:?}"
-    );
-    assert_eq!(stores[0].counts().unwrap()[JobStatus::Queued.index()], 1);
-    drop(stores);
-}
+                .collect();
+            handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
+        });
+        assert_eq!(claimed.len(), 40, "no job claimed twice");
+        assert_eq!(
+            claimed.into_iter().collect::<std::collections::BTreeSet<_>>(),
+            made
+        );
+        // The same key at both instances at once: one job.
+        let results: Vec<Inserted> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..8)
+                .map(|i| {
+                    let store = stores[i % 2].clone();
+                    s.spawn(move || store.insert(new_job("w", Some("shared-key"), 9), 100).unwrap())
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        assert_eq!(
+            results.iter().filter(|r| **r == Inserted::Created).count(),
+            1,
+            "{results:?}"
+        );
+        assert_eq!(stores[0].counts().unwrap()[JobStatus::Queued.index()], 1);
+        drop(stores);
+    }
 
-#[test]
-fn a_postgres_store_queries_on_the_runtime_it_was_opened_from_and_is_unavailable_once_that_stops() {
-    use crate::common::pg::TestDatabase;
-    use bpu_ssp::storage::postgres::PostgresStore;
-    let Some(db) = TestDatabase::create("a_postgres_store_queries_on_the_runtime_it_was_opened_from") else {
-        return;
-    };
-    let service = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .unwrap();
-    let url = db.url.clone();
-    let store = service
-        .block_on(async { tokio::task::spawn_blocking(move || PostgresStore::open(&url)).await })
-        .unwrap()
-        .expect("the test database opens");
-    // From a thread of no runtime, as a worker calls it.
-    let id = insert(&store, "w");
-    assert_eq!(store.get(id).unwrap().map(|j| j.status), Some(JobStatus::Queued));
-    service.shutdown_timeout(Duration::from_secs(5));
-    // No runtime of the store's own answers in its place.
-    assert!(
-        matches!(store.get(id), Err(StoreError::Unavailable(_))),
-        "the service's runtime has stopped"
-    );
+    pub(crate) fn a_postgres_store_queries_on_the_runtime_it_was_opened_from_and_is_unavailable_once_that_stops(
+    ) {
+        use bpu_ssp::storage::postgres::PostgresStore;
+        let db = TestDatabase::create("a_postgres_store_queries_on_the_runtime_it_was_opened_from");
+        let service = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .enable_all()
+            .build()
+            .unwrap();
+        let url = db.url.clone();
+        let store = service
+            .block_on(async { tokio::task::spawn_blocking(move || PostgresStore::open(&url)).await })
+            .unwrap()
+            .expect("the test database opens");
+        // From a thread of no runtime, as a worker calls it.
+        let id = insert(&store, "w");
+        assert_eq!(store.get(id).unwrap().map(|j| j.status), Some(JobStatus::Queued));
+        service.shutdown_timeout(Duration::from_secs(5));
+        // No runtime of the store's own answers in its place.
+        assert!(
+            matches!(store.get(id), Err(StoreError::Unavailable(_))),
+            "the service's runtime has stopped"
+        );
+    }
 }

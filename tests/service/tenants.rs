@@ -1,4 +1,4 @@
-//! Tenants over HTTP, on each store: a job belongs to the tenant of the key
+//! Tenants over HTTP, on each store (PostgreSQL's in [`postgres`]): a job belongs to the tenant of the key
 //! that submitted it; another tenant's key gets 404 for it on every route
 //! and does not list it; admin keys see and manage every job; an
 //! Idempotency-Key is the tenant's own; and a tenant keeps its jobs when
@@ -12,7 +12,6 @@ use bpu_ssp::jobs::store::JobStore;
 use bpu_ssp::server;
 use serde_json::{json, Value};
 
-use crate::common::pg::TestDatabase;
 use crate::common::*;
 
 const NORTH: &str = "north-key-0123456789abcdef";
@@ -39,19 +38,15 @@ fn config(storage: Storage, north_keys: &[&str]) -> ServiceConfig {
     }
 }
 
-/// The stores the tests run on: memory, redb in a fresh directory and, if
-/// a test server is configured, a fresh PostgreSQL database (dropped with
-/// the returned guard).
-fn stores(test: &str) -> Vec<(Storage, Option<tempfile::TempDir>, Option<TestDatabase>)> {
+/// The stores the tests here run on: memory and redb in a fresh directory
+/// (kept while the returned guard lives). The same tests on PostgreSQL are
+/// in [`postgres`].
+fn stores() -> Vec<(Storage, Option<tempfile::TempDir>)> {
     let dir = tempfile::tempdir().unwrap();
-    let mut stores = vec![
-        (Storage::Memory { retention: 100 }, None, None),
-        (Storage::Directory(dir.path().to_path_buf()), Some(dir), None),
-    ];
-    if let Some(db) = TestDatabase::create(test) {
-        stores.push((Storage::Postgres(db.url.clone()), None, Some(db)));
-    }
-    stores
+    vec![
+        (Storage::Memory { retention: 100 }, None),
+        (Storage::Directory(dir.path().to_path_buf()), Some(dir)),
+    ]
 }
 
 /// What the tenant tests ask of a tenant's client.
@@ -148,8 +143,8 @@ async fn another_tenants_job_is_answered_as_no_job(storage: Storage) {
 }
 
 #[tokio::test]
-async fn another_tenants_job_is_not_found_on_get_plot_cancel_and_delete_on_every_store() {
-    for (storage, _dir, _db) in stores("another_tenants_job_is_not_found") {
+async fn another_tenants_job_is_not_found_on_get_plot_cancel_and_delete_in_memory_and_on_redb() {
+    for (storage, _dir) in stores() {
         another_tenants_job_is_answered_as_no_job(storage).await;
     }
 }
@@ -196,8 +191,8 @@ async fn lists_are_kept_apart(storage: Storage) {
 }
 
 #[tokio::test]
-async fn each_tenant_lists_only_its_jobs_page_by_page_and_an_admin_lists_all_on_every_store() {
-    for (storage, _dir, _db) in stores("each_tenant_lists_only_its_jobs") {
+async fn each_tenant_lists_only_its_jobs_page_by_page_and_an_admin_lists_all_in_memory_and_on_redb() {
+    for (storage, _dir) in stores() {
         lists_are_kept_apart(storage).await;
     }
 }
@@ -238,8 +233,8 @@ async fn idempotency_is_per_tenant(storage: Storage) {
 }
 
 #[tokio::test]
-async fn an_idempotency_key_makes_one_job_per_tenant_on_every_store() {
-    for (storage, _dir, _db) in stores("an_idempotency_key_makes_one_job_per_tenant") {
+async fn an_idempotency_key_makes_one_job_per_tenant_in_memory_and_on_redb() {
+    for (storage, _dir) in stores() {
         idempotency_is_per_tenant(storage).await;
     }
 }
@@ -276,8 +271,8 @@ async fn rotation_keeps_jobs(storage: Storage, store: Arc<dyn JobStore>) {
 }
 
 #[tokio::test]
-async fn a_tenant_whose_key_is_replaced_keeps_its_jobs_on_every_store() {
-    for (storage, _dir, _db) in stores("a_tenant_whose_key_is_replaced_keeps_its_jobs") {
+async fn a_tenant_whose_key_is_replaced_keeps_its_jobs_in_memory_and_on_redb() {
+    for (storage, _dir) in stores() {
         // One store over the three services, as over restarts.
         let store = server::open_store_async(&config(storage.clone(), &[]))
             .await
@@ -340,4 +335,42 @@ async fn one_key_given_to_two_tenants_stops_the_start_up_without_showing_it() {
     let e = e.to_string();
     assert!(e.contains("\"ops-south\"") && e.contains("\"ops-west\""), "{e}");
     assert!(!e.contains(SOUTH), "{e}");
+}
+
+/// The tenants on PostgreSQL. Run by the `postgres` test binary
+/// (`tests/postgres/main.rs`), whose harness reports them ignored when no
+/// server answers, which cargo's harness (this binary's) cannot; compiled
+/// here, never run.
+#[allow(dead_code)]
+pub(crate) mod postgres {
+    use super::*;
+    use crate::common::pg::TestDatabase;
+
+    fn database(test: &str) -> (Storage, TestDatabase) {
+        let db = TestDatabase::create(&format!("tenants::{test}"));
+        (Storage::Postgres(db.url.clone()), db)
+    }
+
+    pub(crate) async fn another_tenants_job_is_not_found_on_get_plot_cancel_and_delete_on_postgres() {
+        let (storage, _db) = database("another_tenants_job_is_not_found");
+        another_tenants_job_is_answered_as_no_job(storage).await;
+    }
+
+    pub(crate) async fn each_tenant_lists_only_its_jobs_page_by_page_and_an_admin_lists_all_on_postgres() {
+        let (storage, _db) = database("each_tenant_lists_only_its_jobs");
+        lists_are_kept_apart(storage).await;
+    }
+
+    pub(crate) async fn an_idempotency_key_makes_one_job_per_tenant_on_postgres() {
+        let (storage, _db) = database("an_idempotency_key_makes_one_job_per_tenant");
+        idempotency_is_per_tenant(storage).await;
+    }
+
+    pub(crate) async fn a_tenant_whose_key_is_replaced_keeps_its_jobs_on_postgres() {
+        let (storage, _db) = database("a_tenant_whose_key_is_replaced_keeps_its_jobs");
+        let store = server::open_store_async(&config(storage.clone(), &[]))
+            .await
+            .unwrap();
+        rotation_keeps_jobs(storage, store).await;
+    }
 }

@@ -8,7 +8,6 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::common::pg::TestDatabase;
 use crate::common::*;
 use bpu_ssp::config::{ServiceConfig, Storage};
 use serde_json::Value;
@@ -177,30 +176,10 @@ async fn open_redb(name: &str) -> (TestApp, tempfile::TempDir) {
     (app, dir)
 }
 
-async fn open_postgres(test: &str, name: &str) -> Option<(TestApp, TestDatabase)> {
-    let db = TestDatabase::create(test)?;
-    db.execute(&std::fs::read_to_string(fixture(name).join("dump.sql")).unwrap());
-    let app = spawn_app_with(ServiceConfig {
-        workers: 1,
-        storage: Storage::Postgres(db.url.clone()),
-        ..ServiceConfig::default()
-    })
-    .await;
-    Some((app, db))
-}
-
 #[tokio::test]
 async fn a_redb_file_of_the_build_deployed_today_serves_every_job_as_it_did() {
     let (app, _dir) = open_redb("redb-9aa8b9e").await;
     serves_every_job_as_before(&app, "redb-9aa8b9e", true, &[]).await;
-}
-
-#[tokio::test]
-async fn a_postgres_database_of_the_build_deployed_today_serves_every_job_as_it_did() {
-    let Some((app, _db)) = open_postgres("upgrades::postgres-9aa8b9e", "postgres-9aa8b9e").await else {
-        return;
-    };
-    serves_every_job_as_before(&app, "postgres-9aa8b9e", true, &[]).await;
 }
 
 #[tokio::test]
@@ -210,25 +189,9 @@ async fn a_redb_file_of_schema_2_with_callbacks_serves_every_job_as_it_did() {
 }
 
 #[tokio::test]
-async fn a_postgres_database_of_migrations_1_and_2_serves_every_job_as_it_did() {
-    let Some((app, _db)) = open_postgres("upgrades::postgres-57e0fa6", "postgres-57e0fa6").await else {
-        return;
-    };
-    serves_every_job_as_before(&app, "postgres-57e0fa6", true, &[]).await;
-}
-
-#[tokio::test]
 async fn a_redb_file_of_schema_2_before_callbacks_serves_every_job_as_it_did() {
     let (app, _dir) = open_redb("redb-c2e525f").await;
     serves_every_job_as_before(&app, "redb-c2e525f", true, &[]).await;
-}
-
-#[tokio::test]
-async fn a_postgres_database_of_the_first_build_that_had_it_serves_every_job_as_it_did() {
-    let Some((app, _db)) = open_postgres("upgrades::postgres-c2e525f", "postgres-c2e525f").await else {
-        return;
-    };
-    serves_every_job_as_before(&app, "postgres-c2e525f", true, &[]).await;
 }
 
 #[tokio::test]
@@ -244,4 +207,41 @@ async fn a_redb_file_of_schema_1_is_converted_and_serves_every_job_as_it_did() {
         job["result"]["quality"], "questionable",
         "no quality check was made then"
     );
+}
+
+/// The databases earlier builds left on PostgreSQL. Run by the `postgres` test binary
+/// (`tests/postgres/main.rs`), whose harness reports them ignored when no
+/// server answers, which cargo's harness (this binary's) cannot; compiled
+/// here, never run.
+#[allow(dead_code)]
+pub(crate) mod postgres {
+    use super::*;
+    use crate::common::pg::TestDatabase;
+
+    async fn open_postgres(test: &str, name: &str) -> (TestApp, TestDatabase) {
+        let db = TestDatabase::create(test);
+        db.execute(&std::fs::read_to_string(fixture(name).join("dump.sql")).unwrap());
+        let app = spawn_app_with(ServiceConfig {
+            workers: 1,
+            storage: Storage::Postgres(db.url.clone()),
+            ..ServiceConfig::default()
+        })
+        .await;
+        (app, db)
+    }
+
+    pub(crate) async fn a_postgres_database_of_the_build_deployed_today_serves_every_job_as_it_did() {
+        let (app, _db) = open_postgres("upgrades::postgres-9aa8b9e", "postgres-9aa8b9e").await;
+        serves_every_job_as_before(&app, "postgres-9aa8b9e", true, &[]).await;
+    }
+
+    pub(crate) async fn a_postgres_database_of_migrations_1_and_2_serves_every_job_as_it_did() {
+        let (app, _db) = open_postgres("upgrades::postgres-57e0fa6", "postgres-57e0fa6").await;
+        serves_every_job_as_before(&app, "postgres-57e0fa6", true, &[]).await;
+    }
+
+    pub(crate) async fn a_postgres_database_of_the_first_build_that_had_it_serves_every_job_as_it_did() {
+        let (app, _db) = open_postgres("upgrades::postgres-c2e525f", "postgres-c2e525f").await;
+        serves_every_job_as_before(&app, "postgres-c2e525f", true, &[]).await;
+    }
 }

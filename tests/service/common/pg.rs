@@ -4,15 +4,12 @@
 //! answers there, so that `cargo test --release` runs them wherever a
 //! PostgreSQL is installed.
 //!
-//! When neither is there, the tests that need one pass without running. A
-//! passing test's output is hidden by cargo, so a skip is written straight
-//! to the process's standard error, which cargo's harness does not capture
-//! (it captures only what the print macros write): whoever runs the suite
-//! sees each skipped test named, beside the harness's own lines. (A test
-//! cannot report "skipped" to cargo's harness, and a summary test of its
-//! own would run before the others had finished.)
+//! The tests that need one are the `postgres` test binary's
+//! (`tests/postgres/main.rs`). Its harness asks [`server`] once, before any
+//! test runs, and reports every one of them `ignored` when none answers,
+//! so the summary a user reads counts them as not run (cargo's own harness
+//! has no way for a test to say so at run time).
 
-use std::io::Write;
 use std::str::FromStr;
 use std::sync::OnceLock;
 use std::time::Duration;
@@ -61,12 +58,6 @@ pub fn server() -> Result<String, String> {
         .clone()
 }
 
-/// Says that `test` was skipped and why, where the user sees it.
-pub fn skipped(test: &str, why: &str) {
-    let line = format!("skipped {test} (needs PostgreSQL): {why}\n");
-    let _ = std::io::stderr().lock().write_all(line.as_bytes());
-}
-
 /// A fresh database, dropped on drop.
 pub struct TestDatabase {
     admin: String,
@@ -85,7 +76,7 @@ fn run<T: Send + 'static>(f: impl std::future::Future<Output = T> + Send + 'stat
             .block_on(f)
     })
     .join()
-    .expect("the database helper")
+    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
 }
 
 async fn execute(url: String, sql: String) {
@@ -118,21 +109,16 @@ fn with_database(url: &str, name: &str) -> String {
 }
 
 impl TestDatabase {
-    /// A new database, or `None` (recording the skip) without a server.
-    pub fn create(test: &str) -> Option<TestDatabase> {
-        let admin = match server() {
-            Ok(url) => url,
-            Err(why) => {
-                skipped(test, &why);
-                return None;
-            }
-        };
+    /// A new database for `test`. The harness runs the tests that call this
+    /// only when [`server`] found one, so a failure here is the server's.
+    pub fn create(test: &str) -> TestDatabase {
+        let admin = server().unwrap_or_else(|why| panic!("{test} needs PostgreSQL: {why}"));
         tokio_postgres::Config::from_str(&admin)
             .unwrap_or_else(|e| panic!("{TEST_DATABASE_URL} does not parse: {e}"));
         let name = format!("bpu_ssp_test_{}", uuid::Uuid::new_v4().simple());
         run(execute(admin.clone(), format!("CREATE DATABASE {name}")));
         let url = with_database(&admin, &name);
-        Some(TestDatabase { admin, name, url })
+        TestDatabase { admin, name, url }
     }
 }
 

@@ -45,17 +45,24 @@ fn listener(port: u16) -> tokio::net::TcpListener {
     try_listener(port).unwrap_or_else(|e| panic!("bind 127.0.0.1:{port}: {e}"))
 }
 
+/// Why a proxy cannot stand in front of the server at `url`, if it cannot:
+/// the server is reached over a Unix socket, not TCP.
+pub fn not_over_tcp(url: &str) -> Option<String> {
+    let config = tokio_postgres::Config::from_str(url).ok()?;
+    match config.get_hosts().first() {
+        Some(tokio_postgres::config::Host::Tcp(_)) => None,
+        _ => Some(format!("{url} is not reached over TCP, which a proxy needs")),
+    }
+}
+
 /// A proxy in front of the PostgreSQL server of `db`, and the URL of `db`
-/// through it; `None` (saying that `test` was skipped) if the server is not
-/// reached over TCP, which a proxy cannot stand in front of.
-pub async fn in_front_of(db: &TestDatabase, test: &str) -> Option<(Proxy, String)> {
+/// through it. The harness runs the tests that call this only when
+/// [`not_over_tcp`] finds nothing against the server.
+pub async fn in_front_of(db: &TestDatabase) -> (Proxy, String) {
     let config = tokio_postgres::Config::from_str(&db.url).unwrap();
     let host = match config.get_hosts().first() {
         Some(tokio_postgres::config::Host::Tcp(h)) => h.clone(),
-        _ => {
-            println!("skipped {test}: the test server is not reached over TCP");
-            return None;
-        }
+        _ => panic!("{}", not_over_tcp(&db.url).unwrap_or_default()),
     };
     let port = config.get_ports().first().copied().unwrap_or(5432);
     let target = tokio::net::lookup_host((host.as_str(), port))
@@ -67,7 +74,7 @@ pub async fn in_front_of(db: &TestDatabase, test: &str) -> Option<(Proxy, String
     let dbname = config.get_dbname().unwrap();
     let user = config.get_user().unwrap_or("postgres");
     let url = format!("host=127.0.0.1 port={} user={user} dbname={dbname}", proxy.port);
-    Some((proxy, url))
+    (proxy, url)
 }
 
 impl Proxy {

@@ -5,7 +5,7 @@
 //! every accepted job succeeds and is listed once; submissions are
 //! accepted again soon after the database returns; `/healthz` and
 //! `/metrics` say what happened. The figures are printed (`--nocapture`).
-//! Without `BPU_SSP_TEST_DATABASE_URL` the test says it was skipped.
+//! Without a PostgreSQL server the harness reports it ignored.
 
 use std::collections::BTreeSet;
 use std::sync::{Arc, Mutex};
@@ -147,16 +147,11 @@ fn secs(d: Duration) -> f64 {
     d.as_secs_f64()
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_ten_second_database_outage_under_a_stream_of_submissions_to_two_instances_answers_503s_and_loses_no_accepted_job(
+pub(crate) async fn a_ten_second_database_outage_under_a_stream_of_submissions_to_two_instances_answers_503s_and_loses_no_accepted_job(
 ) {
     const NAME: &str = "a_ten_second_database_outage";
-    let Some(db) = TestDatabase::create(NAME) else {
-        return;
-    };
-    let Some((proxy, url)) = in_front_of(&db, NAME).await else {
-        return;
-    };
+    let db = TestDatabase::create(NAME);
+    let (proxy, url) = in_front_of(&db).await;
     let servers = [Arc::new(instance(&url).await), Arc::new(instance(&url).await)];
     let record = servers[0].record(64, 7).await;
     for s in &servers {

@@ -2,8 +2,8 @@
 //! shared queue that survives the loss of an instance, idempotency and
 //! cancel across instances, a database that goes away and comes back, and
 //! one that is not there at start-up. The tests that need a server take it
-//! from `common::pg` (`BPU_SSP_TEST_DATABASE_URL`, else the local server)
-//! and are reported skipped without one.
+//! from `common::pg` (`BPU_SSP_TEST_DATABASE_URL`, else the local server);
+//! the harness reports them ignored without one.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
@@ -51,11 +51,8 @@ async fn all_jobs(server: &Server) -> Vec<Value> {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn two_instances_share_one_queue_and_finish_every_job_once_after_one_is_killed() {
-    let Some(db) = TestDatabase::create("two_instances_share_one_queue") else {
-        return;
-    };
+pub(crate) async fn two_instances_share_one_queue_and_finish_every_job_once_after_one_is_killed() {
+    let db = TestDatabase::create("two_instances_share_one_queue");
     let a = instance(&db.url, "2s").await;
     let record = a.record(128, 3).await;
     // A job long enough to be caught mid-run on the first instance.
@@ -103,11 +100,8 @@ async fn two_instances_share_one_queue_and_finish_every_job_once_after_one_is_ki
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_same_idempotency_key_sent_to_two_instances_at_once_makes_one_job() {
-    let Some(db) = TestDatabase::create("the_same_idempotency_key_sent_to_two_instances") else {
-        return;
-    };
+pub(crate) async fn the_same_idempotency_key_sent_to_two_instances_at_once_makes_one_job() {
+    let db = TestDatabase::create("the_same_idempotency_key_sent_to_two_instances");
     let (a, b) = (instance(&db.url, "15s").await, instance(&db.url, "15s").await);
     let body = with_options(a.record(64, 1).await, json!({"seed": 1}));
     for i in 0..10 {
@@ -140,11 +134,8 @@ async fn the_same_idempotency_key_sent_to_two_instances_at_once_makes_one_job() 
     assert_eq!(r.status(), 422, "the key is the database's, not one instance's");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_job_running_on_one_instance_is_cancelled_from_the_other_and_stops() {
-    let Some(db) = TestDatabase::create("a_job_running_on_one_instance_is_cancelled") else {
-        return;
-    };
+pub(crate) async fn a_job_running_on_one_instance_is_cancelled_from_the_other_and_stops() {
+    let db = TestDatabase::create("a_job_running_on_one_instance_is_cancelled");
     let a = instance(&db.url, "15s").await;
     let long = with_options(
         a.record(128, 2).await,
@@ -179,14 +170,9 @@ async fn a_job_running_on_one_instance_is_cancelled_from_the_other_and_stops() {
     assert_eq!(a.job(&id).await["status"], "cancelled");
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_database_lost_and_back_gets_503s_meanwhile_and_loses_no_accepted_job() {
-    let Some(db) = TestDatabase::create("a_database_lost_and_back") else {
-        return;
-    };
-    let Some((proxy, url)) = in_front_of(&db, "a_database_lost_and_back").await else {
-        return;
-    };
+pub(crate) async fn a_database_lost_and_back_gets_503s_meanwhile_and_loses_no_accepted_job() {
+    let db = TestDatabase::create("a_database_lost_and_back");
+    let (proxy, url) = in_front_of(&db).await;
     let a = instance(&url, "3s").await;
     let record = a.record(128, 5).await;
     let first = a.submit(&with_options(record.clone(), json!({"seed": 1}))).await;
@@ -230,8 +216,7 @@ async fn a_database_lost_and_back_gets_503s_meanwhile_and_loses_no_accepted_job(
     );
 }
 
-#[test]
-fn a_database_that_cannot_be_reached_at_start_up_stops_it_with_a_message_naming_it() {
+pub(crate) fn a_database_that_cannot_be_reached_at_start_up_stops_it_with_a_message_naming_it() {
     let port = free_port();
     let stderr = start_fails(&args([
         "--database-url",
@@ -243,14 +228,10 @@ fn a_database_that_cannot_be_reached_at_start_up_stops_it_with_a_message_naming_
     );
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn two_instances_on_one_database_make_each_callback_attempt_once() {
+pub(crate) async fn two_instances_on_one_database_make_each_callback_attempt_once() {
     use crate::common::receiver::{verify_signature, Receiver};
     const SECRET: &str = "whsec-instances-0123456789";
-    let Some(db) = TestDatabase::create("two_instances_on_one_database_make_each_callback_attempt_once")
-    else {
-        return;
-    };
+    let db = TestDatabase::create("two_instances_on_one_database_make_each_callback_attempt_once");
     let receiver = Receiver::start(&[500, 500]).await;
     let with_callbacks = || async {
         start(&args([
