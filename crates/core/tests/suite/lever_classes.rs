@@ -464,13 +464,14 @@ fn physical_stroke_flags_identify_every_class_and_rotation_with_the_paper_preset
             );
             // The physical flags hold both strokes where the rod rises and falls.
             assert!(c.stroke.contains(&Stroke::Up) && c.stroke.contains(&Stroke::Down));
-            let as_branches = m.clone().with_stroke_meaning(StrokeMeaning::PaperBranch);
-            let old = identify_quietly(&as_branches, &config).unwrap();
             // A physical stroke is its paper branch on a Class I unit read
             // the paper's way and on a Class III unit read against it (the
-            // two flips cancel); on the others, the branches are wrong.
+            // two flips cancel): nothing to compare there. On the others,
+            // the branches are wrong.
             let same = (class == LeverClass::I) == (rotation == Rotation::Counterclockwise);
             if !same {
+                let as_branches = m.clone().with_stroke_meaning(StrokeMeaning::PaperBranch);
+                let old = identify_quietly(&as_branches, &config).unwrap();
                 assert!(
                     old.objective_deg > 10.0 * r.objective_deg.max(1e-3),
                     "{class:?} {rotation:?}: {} against {}",
