@@ -632,30 +632,34 @@ pub fn simulate(
     let total = wave.steps * (sim.settle_strokes + 1);
     let record_from = wave.steps * sim.settle_strokes;
     let mut recording = Recording::new();
+    // The polished rod's position at a step is the top's boundary value a
+    // step before, so each is computed once; its speed and acceleration,
+    // and the load they give, only in the recorded stroke (the settling
+    // strokes, eight of nine by default, need the boundary alone).
+    let mut position = unit.position(wave.angle_at(0));
     for step in 0..=total {
-        let theta = wave.angle_at(step);
-        let phi = unit.paper_angle(theta);
-        let motion = unit.motion();
-        let s = unit.position(theta);
-        let (v_rod, a_rod) = (
-            motion.velocity(phi, wave.omega),
-            motion.acceleration(phi, wave.omega),
-        );
         wave.step_interior();
         let pump_load = wave.step_plunger();
         // The top follows the polished rod.
-        wave.u_next[0] = -unit.position(wave.angle_at(step + 1));
-        let polished = wave.polished_load(v_rod, a_rod);
+        let next_position = unit.position(wave.angle_at(step + 1));
+        wave.u_next[0] = -next_position;
         if step >= record_from {
+            let phi = unit.paper_angle(wave.angle_at(step));
+            let motion = unit.motion();
+            let (v_rod, a_rod) = (
+                motion.velocity(phi, wave.omega),
+                motion.acceleration(phi, wave.omega),
+            );
             let at = Instant {
-                polished,
+                polished: wave.polished_load(v_rod, a_rod),
                 v_rod,
                 pump_load,
-                position: s,
+                position,
             };
             recording.record(&wave, (step, record_from, total), &at);
         }
         wave.advance();
+        position = next_position;
     }
     Ok(wave.card(recording, rods, well, sim.samples_per_stroke))
 }
@@ -788,10 +792,11 @@ impl Wave {
             .collect()
     }
 
-    /// A step on.
+    /// A step on: the three states' buffers rotated rather than copied,
+    /// as the next step writes every node of `u_next` before it reads one.
     fn advance(&mut self) {
-        self.u_prev.clone_from(&self.u);
-        self.u.clone_from(&self.u_next);
+        std::mem::swap(&mut self.u_prev, &mut self.u);
+        std::mem::swap(&mut self.u, &mut self.u_next);
     }
 
     /// The recorded card.
