@@ -32,7 +32,8 @@ fn main() {
         seed += 1;
         let which = (seed % 2) as usize;
         let outcome = if stiff {
-            drive_outcome_of(&stiff_record(which, seed), seed, 0.0..=0.01)
+            let (rec, curve) = stiff_record(which, seed);
+            drive_outcome_of(&rec, &curve, seed, 0.0..=0.01)
         } else {
             drive_outcome(which, seed)
         };

@@ -1299,6 +1299,9 @@ pub fn simulated_drive_job(
             ),
         ));
     }
+    // The load curve the motor is sized on, which the record is then made
+    // on: the rod string's simulation is most of a record's cost.
+    let mut sized_on = None;
     if spec.rated_power_w.is_none() {
         let rotation = synthetic.class.named_rotation(synthetic.frame.rotation);
         let unit = TorqueUnit::new(
@@ -1322,6 +1325,7 @@ pub fn simulated_drive_job(
         // motor's range.
         motor.rated_power_w = (sized.motor.rated_power_w * sized.motor.efficiency / motor.efficiency)
             .clamp(1.0, MAX_RATED_POWER_W);
+        sized_on = Some(curve);
     }
     let drive = Drive {
         motor,
@@ -1358,7 +1362,11 @@ pub fn simulated_drive_job(
         switch_deg: spec.switch_deg,
         settle_turns: SETTLE_TURNS,
     };
-    let d = record.generate().map_err(drive_error)?;
+    let d = match &sized_on {
+        Some(curve) => record.generate_on(curve),
+        None => record.generate(),
+    }
+    .map_err(drive_error)?;
     check_record_ranges(synthetic, &d.cycle.beam_angle_deg, &d.cycle.displacement_m)?;
     let mut channels = Channels::default();
     let with_load = load.is_some();

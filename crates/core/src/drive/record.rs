@@ -18,7 +18,7 @@ use std::f64::consts::TAU;
 use crate::identify::stroke::paper_branch;
 use crate::identify::InputError;
 use crate::model::angles::{wrap_360, wrap_tau};
-use crate::model::CrankAngleReference;
+use crate::model::{CrankAngleReference, Kinematics};
 use crate::synthetic::{Synthetic, SyntheticCycle};
 use crate::torque::counterbalance::ideal_counterbalance;
 use crate::torque::net::{torque_at, Counterbalance, TorqueUnit};
@@ -92,8 +92,35 @@ pub struct DriveCycle {
 }
 
 impl DriveRecord {
-    /// Simulates the drive on the unit and samples the record.
+    /// Simulates the rod string and the drive on the unit and samples the
+    /// record.
     pub fn generate(&self) -> Result<DriveCycle, DriveError> {
+        let (kinematics, unit) = self.checked()?;
+        let curve = LoadCurve::new(&unit, &self.load)?;
+        self.sample(kinematics, unit, &curve)
+    }
+
+    /// [`DriveRecord::generate`] on the load curve that
+    /// [`LoadCurve::new`] made beforehand of this record's unit and load
+    /// model, as a caller that sized the record's counterbalance or motor
+    /// on it has ([`balanced_counterbalance`], [`mean_net_torque_n_m`]):
+    /// the rod string's simulation is most of a record's cost. A curve of
+    /// another unit, rod string, well or speed is refused.
+    pub fn generate_on(&self, curve: &LoadCurve) -> Result<DriveCycle, DriveError> {
+        let (kinematics, unit) = self.checked()?;
+        if !curve.is_of(&unit, &self.load) {
+            return Err(DriveError::Invalid {
+                field: "load_curve",
+                rule: "must be the load curve of the record's unit, rod string, well and strokes per minute"
+                    .into(),
+            });
+        }
+        self.sample(kinematics, unit, curve)
+    }
+
+    /// The record's settings checked: the unit's kinematics and the unit as
+    /// the torque analysis sees it.
+    fn checked(&self) -> Result<(Kinematics, TorqueUnit), DriveError> {
         let s = &self.synthetic;
         let kinematics = s.check()?;
         if !(0.0..=MAX_SPEED_NOISE_FRACTION).contains(&self.motor_speed_noise_fraction) {
@@ -119,7 +146,17 @@ impl DriveRecord {
         }
         let rotation = s.class.named_rotation(s.frame.rotation);
         let unit = TorqueUnit::new(s.unit, s.class, rotation, self.load.structural_unbalance_n)?;
-        let curve = LoadCurve::new(&unit, &self.load)?;
+        Ok((kinematics, unit))
+    }
+
+    /// The drive run on `curve`'s load and the record sampled, with noise.
+    fn sample(
+        &self,
+        kinematics: Kinematics,
+        unit: TorqueUnit,
+        curve: &LoadCurve,
+    ) -> Result<DriveCycle, DriveError> {
+        let s = &self.synthetic;
         let cb = self.load.counterbalance;
         let net = |deg: f64| {
             let a = deg.rem_euclid(360.0);

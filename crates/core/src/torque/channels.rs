@@ -21,7 +21,7 @@ use rand_distr::{Distribution, Normal};
 use std::f64::consts::TAU;
 
 use crate::identify::InputError;
-use crate::model::CrankAngleReference;
+use crate::model::{CrankAngleReference, LeverClass, PumpingUnit, Rotation};
 use crate::synthetic::SyntheticCycle;
 
 use super::counterbalance::{check_efficiency, motor_power_w};
@@ -83,6 +83,34 @@ impl LoadModel {
 pub struct LoadCurve {
     /// (API crank angle in [0, 360) deg, load N), sorted by angle.
     curve: Vec<(f64, f64)>,
+    /// What it was simulated from.
+    source: CurveSource,
+}
+
+/// What a [`LoadCurve`] depends on: the unit's geometry and the way it
+/// turns, the rod string, the well and the crank's speed (not the
+/// counterbalance, the structural unbalance, the efficiency or the noise).
+#[derive(Debug, Clone, PartialEq)]
+struct CurveSource {
+    unit: PumpingUnit,
+    class: LeverClass,
+    rotation: Rotation,
+    rods: RodString,
+    well: Well,
+    strokes_per_minute: f64,
+}
+
+impl CurveSource {
+    fn of(unit: &TorqueUnit, model: &LoadModel) -> Self {
+        CurveSource {
+            unit: *unit.unit(),
+            class: unit.class(),
+            rotation: unit.rotation(),
+            rods: model.rods.clone(),
+            well: model.well,
+            strokes_per_minute: model.strokes_per_minute,
+        }
+    }
 }
 
 impl LoadCurve {
@@ -102,7 +130,16 @@ impl LoadCurve {
             .map(|(a, w)| (a.rem_euclid(360.0), *w))
             .collect();
         curve.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Ok(LoadCurve { curve })
+        Ok(LoadCurve {
+            curve,
+            source: CurveSource::of(unit, model),
+        })
+    }
+
+    /// Whether this is the curve [`LoadCurve::new`] makes of `unit` and
+    /// `model`.
+    pub fn is_of(&self, unit: &TorqueUnit, model: &LoadModel) -> bool {
+        self.source == CurveSource::of(unit, model)
     }
 
     /// The polished-rod load (N) at the API crank angle (deg, any turn).

@@ -38,6 +38,13 @@ pub fn drive_units() -> [(&'static str, PumpingUnit, LeverClass); 2] {
 /// The settings of record `seed` of unit `which` (0 or 1 of
 /// [`drive_units`]).
 pub fn drive_record(which: usize, seed: u64) -> DriveRecord {
+    drive_record_on_curve(which, seed).0
+}
+
+/// [`drive_record`] with the load curve its counterbalance and motor were
+/// sized on, which [`DriveRecord::generate_on`] takes instead of
+/// simulating the rod string again.
+pub fn drive_record_on_curve(which: usize, seed: u64) -> (DriveRecord, LoadCurve) {
     let (_, unit, class) = drive_units()[which];
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut s = Synthetic::of(unit);
@@ -71,7 +78,7 @@ pub fn drive_record(which: usize, seed: u64) -> DriveRecord {
         rng.random_range(2.5e4..8.0e4),
         rng.random_range(0.93..0.97),
     );
-    DriveRecord {
+    let record = DriveRecord {
         synthetic: s,
         load,
         drive,
@@ -79,7 +86,8 @@ pub fn drive_record(which: usize, seed: u64) -> DriveRecord {
         switch_jitter_s: 0.002,
         switch_deg: rng.random_range(0.0..360.0),
         settle_turns: 4.0,
-    }
+    };
+    (record, curve)
 }
 
 /// The worst relative error (%) of the lengths identified from `crank`
@@ -141,14 +149,16 @@ pub struct DriveOutcome {
 }
 
 pub fn drive_outcome(which: usize, seed: u64) -> Option<DriveOutcome> {
-    drive_outcome_of(&drive_record(which, seed), seed, 0.03..=0.15)
+    let (rec, curve) = drive_record_on_curve(which, seed);
+    drive_outcome_of(&rec, &curve, seed, 0.03..=0.15)
 }
 
 /// A stiff motor's record: record `seed` of unit `which` turned by a NEMA
 /// D motor of rated slip 0.5 % to 1.5 % (the rest as [`drive_record`]),
-/// whose crank speed varies by about 1 % or less within the turn.
-pub fn stiff_record(which: usize, seed: u64) -> DriveRecord {
-    let mut rec = drive_record(which, seed);
+/// whose crank speed varies by about 1 % or less within the turn; with
+/// its load curve, as [`drive_record_on_curve`].
+pub fn stiff_record(which: usize, seed: u64) -> (DriveRecord, LoadCurve) {
+    let (mut rec, curve) = drive_record_on_curve(which, seed);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5717_ff00);
     let (_, unit, class) = drive_units()[which];
     let torque_unit = TorqueUnit::new(
@@ -158,7 +168,6 @@ pub fn stiff_record(which: usize, seed: u64) -> DriveRecord {
         0.0,
     )
     .expect("a working unit");
-    let curve = LoadCurve::new(&torque_unit, &rec.load).expect("the example well");
     let mean = mean_net_torque_n_m(&torque_unit, &curve, &rec.load.counterbalance);
     rec.drive = sized_drive(
         mean,
@@ -168,19 +177,20 @@ pub fn stiff_record(which: usize, seed: u64) -> DriveRecord {
         rng.random_range(2.5e4..8.0e4),
         rng.random_range(0.93..0.97),
     );
-    rec
+    (rec, curve)
 }
 
-/// [`drive_outcome`] of the record `rec` (seeded `seed`), `None` unless
-/// its crank speed varies within `variation`.
+/// [`drive_outcome`] of the record `rec` (seeded `seed`) made on its load
+/// curve `curve`, `None` unless its crank speed varies within `variation`.
 pub fn drive_outcome_of(
     rec: &DriveRecord,
+    curve: &LoadCurve,
     seed: u64,
     variation: std::ops::RangeInclusive<f64>,
 ) -> Option<DriveOutcome> {
     use bpu_ssp_core::torque::{analyse, crank_motion, Card, MotorPower};
     use rand_distr::{Distribution, Normal};
-    let d = rec.generate().ok()?;
+    let d = rec.generate_on(curve).ok()?;
     if !variation.contains(&d.speed_variation) {
         return None;
     }

@@ -7,7 +7,7 @@
 //! (`torque::analyse_record`). What the coverage sweep
 //! (`tests/suite/crank_coverage.rs`, `examples/crank_coverage.rs`) counts.
 
-use super::drive::{drive_record, drive_units};
+use super::drive::{drive_record_on_curve, drive_units};
 use bpu_ssp_core::crank_reading::{self, CrankChannels, Found, Method};
 use bpu_ssp_core::drive::record::DriveCycle;
 use bpu_ssp_core::identify::uncertainty::Z_95;
@@ -58,9 +58,10 @@ pub fn sweep_records(n: usize) -> std::vec::IntoIter<SweepRecord> {
             .into_par_iter()
             .filter_map(|seed| {
                 let which = (seed % 2) as usize;
-                let mut rec = drive_record(which, seed);
+                let (mut rec, curve) = drive_record_on_curve(which, seed);
+                // The tilt sign is not the load curve's.
                 rec.synthetic.tilt = tilt_of(seed);
-                let cycle = rec.generate().ok()?;
+                let cycle = rec.generate_on(&curve).ok()?;
                 SPEED_VARIATION
                     .contains(&cycle.speed_variation)
                     .then_some(SweepRecord { seed, which, cycle })

@@ -146,3 +146,25 @@ fn the_speed_varies_less_with_more_inertia_and_with_less_slip() {
     println!("amplitude by J 2e4, 2e5, 2e6: {by_inertia:?}; by slip 12, 8, 4 %: {by_slip:?}");
     assert!(by_slip.windows(2).all(|w| w[1] < w[0]), "{by_slip:?}");
 }
+
+#[test]
+fn a_record_made_on_its_own_load_curve_is_the_record_made_from_scratch_and_another_curve_is_refused() {
+    use common::drive::drive_record_on_curve;
+    for which in 0..2 {
+        let (r, curve) = drive_record_on_curve(which, 7);
+        let (on, anew) = (r.generate_on(&curve).expect("a record"), generate(&r));
+        assert_eq!(on.polished_rod_load_n, anew.polished_rod_load_n, "unit {which}");
+        assert_eq!(on.cycle.beam_angle_deg, anew.cycle.beam_angle_deg, "unit {which}");
+        assert_eq!(on.motor_power_w, anew.motor_power_w, "unit {which}");
+        // The curve of the other unit, and of this one at another speed.
+        let (_, other) = drive_record_on_curve(1 - which, 7);
+        let mut faster = r.clone();
+        faster.load.strokes_per_minute += 1.0;
+        for (wrong, what) in [(&r, &other), (&faster, &curve)] {
+            let e = wrong
+                .generate_on(what)
+                .expect_err("another unit's or speed's curve");
+            assert!(e.to_string().starts_with("load_curve: must be"), "{e}");
+        }
+    }
+}

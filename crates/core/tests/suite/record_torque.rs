@@ -251,7 +251,8 @@ fn below_one_percent_of_speed_variation_the_counterbalance_interval_carries_the_
     let mut seed = 70_000;
     while n < 100 {
         seed += 1;
-        let Some(o) = drive_outcome_of(&stiff_record((seed % 2) as usize, seed), seed, 0.0..=0.01) else {
+        let (rec, curve) = stiff_record((seed % 2) as usize, seed);
+        let Some(o) = drive_outcome_of(&rec, &curve, seed, 0.0..=0.01) else {
             continue;
         };
         n += 1;
