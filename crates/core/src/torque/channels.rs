@@ -181,6 +181,34 @@ pub fn load_channels(
     model: &LoadModel,
     seed: u64,
 ) -> Result<LoadChannels, InputError> {
+    let unit = checked_unit(cycle, model)?;
+    let curve = LoadCurve::new(&unit, model)?;
+    channels_on(cycle, model, &unit, &curve, seed)
+}
+
+/// [`load_channels`] on the load curve that [`LoadCurve::new`] made
+/// beforehand of `cycle`'s unit and `model`: the rod string's simulation
+/// is most of the cost, and records of one unit in one well share it. A
+/// curve of another unit, rod string, well or speed is refused.
+pub fn load_channels_on(
+    cycle: &SyntheticCycle,
+    model: &LoadModel,
+    curve: &LoadCurve,
+    seed: u64,
+) -> Result<LoadChannels, InputError> {
+    let unit = checked_unit(cycle, model)?;
+    if !curve.is_of(&unit, model) {
+        return Err(InputError::new(
+            "load_curve",
+            "must be the load curve of the record's unit, rod string, well and strokes per minute",
+        ));
+    }
+    channels_on(cycle, model, &unit, curve, seed)
+}
+
+/// The model's noise and efficiency checked, and `cycle`'s unit as the
+/// torque analysis sees it.
+fn checked_unit(cycle: &SyntheticCycle, model: &LoadModel) -> Result<TorqueUnit, InputError> {
     if !(model.load_noise_n.is_finite() && model.load_noise_n >= 0.0) {
         return Err(InputError::new(
             "load.noise_n",
@@ -203,8 +231,17 @@ pub fn load_channels(
     }
     check_efficiency("load.motor_efficiency", model.motor_efficiency)?;
     let rotation = cycle.class.named_rotation(cycle.frame.rotation);
-    let unit = TorqueUnit::new(cycle.unit, cycle.class, rotation, model.structural_unbalance_n)?;
-    let curve = LoadCurve::new(&unit, model)?;
+    TorqueUnit::new(cycle.unit, cycle.class, rotation, model.structural_unbalance_n)
+}
+
+/// The channels of `cycle` on `unit` and its load curve `curve`.
+fn channels_on(
+    cycle: &SyntheticCycle,
+    model: &LoadModel,
+    unit: &TorqueUnit,
+    curve: &LoadCurve,
+    seed: u64,
+) -> Result<LoadChannels, InputError> {
     let load_at = |angle: f64| curve.load_n(angle);
     let api = unit.motion().crank_frame(CrankAngleReference::TwelveOClock);
     let omega = model.strokes_per_minute * TAU / 60.0;
@@ -221,7 +258,7 @@ pub fn load_channels(
         }
         previous = Some(angle);
         let w = load_at(angle);
-        let net = torque_at(&unit, &model.counterbalance, angle, w, None).net_torque_n_m;
+        let net = torque_at(unit, &model.counterbalance, angle, w, None).net_torque_n_m;
         clean_power.push(motor_power_w(net, omega, model.motor_efficiency));
         time.push(progress.to_radians() / omega);
         load.push(w + load_noise.sample(&mut rng));
@@ -324,5 +361,30 @@ mod tests {
             load_channels(&cycle, &m, 1).unwrap_err().field,
             "load.motor_efficiency"
         );
+    }
+
+    #[test]
+    fn channels_on_a_shared_load_curve_are_those_made_from_scratch_and_another_curve_is_refused() {
+        let cycle = Synthetic::of(PumpingUnit::TABLE1).generate().unwrap();
+        let m = model(50_000.0);
+        let rotation = LeverClass::I.named_rotation(cycle.frame.rotation);
+        let unit = TorqueUnit::new(cycle.unit, LeverClass::I, rotation, 0.0).unwrap();
+        let curve = LoadCurve::new(&unit, &m).unwrap();
+        // The counterbalance is not the curve's: one curve serves both.
+        let heavier = model(70_000.0);
+        for model in [&m, &heavier] {
+            assert_eq!(
+                load_channels_on(&cycle, model, &curve, 3).unwrap(),
+                load_channels(&cycle, model, 3).unwrap()
+            );
+        }
+        let mut faster = m.clone();
+        faster.strokes_per_minute += 1.0;
+        assert_eq!(
+            load_channels_on(&cycle, &faster, &curve, 3).unwrap_err().field,
+            "load_curve"
+        );
+        let other = TorqueUnit::new(cycle.unit, LeverClass::I, rotation.opposite(), 0.0).unwrap();
+        assert!(!LoadCurve::new(&other, &m).unwrap().is_of(&unit, &m));
     }
 }

@@ -112,7 +112,7 @@ pub use analysis::{
     analyse, CounterbalanceReport, CounterbalanceSource, IdealReport, TorqueAnalysis, TorqueInput,
 };
 pub use card::Card;
-pub use channels::{load_channels, LoadChannels, LoadCurve, LoadModel};
+pub use channels::{load_channels, load_channels_on, LoadChannels, LoadCurve, LoadModel};
 pub use counterbalance::{
     counterbalance_effect_n, fit_from_motor_power, ideal_counterbalance, CounterbalanceFit, Counterweight,
     CounterweightLayout, Cranks, IdealCounterbalance, ImpliedCounterbalance, MotorPower,

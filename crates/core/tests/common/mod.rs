@@ -221,3 +221,36 @@ pub fn cramer_rao(s: &Synthetic, c: &SyntheticCycle) -> [f64; 5] {
         inv[(5, 5)].sqrt(),
     ]
 }
+
+/// [`bpu_ssp_core::torque::load_channels`] of `cycle` under `model`, the
+/// rod string simulated once for all the records of one unit, rotation,
+/// well and speed (most of a record's cost; the suite's torque records
+/// come from a few of them).
+pub fn shared_load_channels(
+    cycle: &SyntheticCycle,
+    model: &bpu_ssp_core::torque::LoadModel,
+    seed: u64,
+) -> Result<bpu_ssp_core::torque::LoadChannels, bpu_ssp_core::identify::InputError> {
+    use bpu_ssp_core::torque::{load_channels_on, net::TorqueUnit, LoadCurve};
+    use std::sync::Mutex;
+    static CURVES: Mutex<Vec<LoadCurve>> = Mutex::new(Vec::new());
+    let rotation = cycle.class.named_rotation(cycle.frame.rotation);
+    let unit = TorqueUnit::new(cycle.unit, cycle.class, rotation, model.structural_unbalance_n)?;
+    let known = {
+        let curves = CURVES.lock().expect("no test panicked holding it");
+        curves.iter().find(|c| c.is_of(&unit, model)).cloned()
+    };
+    let curve = match known {
+        Some(c) => c,
+        // Made outside the lock, so that other records' threads go on.
+        None => {
+            let c = LoadCurve::new(&unit, model)?;
+            CURVES
+                .lock()
+                .expect("no test panicked holding it")
+                .push(c.clone());
+            c
+        }
+    };
+    load_channels_on(cycle, model, &curve, seed)
+}

@@ -14,7 +14,7 @@ use bpu_ssp_core::identify::{identify_quietly, Identification, IdentifyConfig, S
 use bpu_ssp_core::model::{CrankFrame, LeverClass, PumpingUnit, Rotation, TiltConvention};
 use bpu_ssp_core::synthetic::{Noise, Synthetic};
 use bpu_ssp_core::torque::{
-    analyse_record, load_channels, LoadChannelsRecord, LoadModel, RecordTorque, TorqueAnalysis, UnitData,
+    analyse_record, LoadChannelsRecord, LoadModel, RecordTorque, TorqueAnalysis, UnitData,
 };
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -280,7 +280,7 @@ fn torque_record(moment_n_m: f64, seed: u64) -> (Identification, TorqueAnalysis)
         load_noise_n: 300.0,
         ..LoadModel::example(moment_n_m, 4.0).unwrap()
     };
-    let l = load_channels(&cycle, &model, seed).unwrap();
+    let l = common::shared_load_channels(&cycle, &model, seed).unwrap();
     let measurements = cycle.measurements(false).unwrap();
     let record = RecordTorque::new(
         measurements.len(),

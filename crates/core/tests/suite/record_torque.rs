@@ -12,8 +12,8 @@ use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig};
 use bpu_ssp_core::model::{CrankAngleReference, CrankFrame, LeverClass, Rotation};
 use bpu_ssp_core::synthetic::{Noise, Synthetic};
 use bpu_ssp_core::torque::{
-    analyse, analyse_record, load_channels, Card, Counterbalance, CounterbalanceSource, LoadChannelsRecord,
-    LoadModel, RecordTorque, TorqueInput, TorqueUnit, UnitData,
+    analyse, analyse_record, Card, Counterbalance, CounterbalanceSource, LoadChannelsRecord, LoadModel,
+    RecordTorque, TorqueInput, TorqueUnit, UnitData,
 };
 
 const MOMENT_N_M: f64 = 60_000.0;
@@ -50,7 +50,7 @@ fn one(seed: u64) -> Outcome {
     s.frame = CrankFrame::new(40.0, Rotation::Clockwise);
     s.seed = seed;
     let cycle = s.generate().unwrap();
-    let l = load_channels(&cycle, &model(300.0), seed).unwrap();
+    let l = common::shared_load_channels(&cycle, &model(300.0), seed).unwrap();
     let measurements = cycle.measurements(false).unwrap();
     let record = RecordTorque::new(
         measurements.len(),
@@ -74,7 +74,7 @@ fn one(seed: u64) -> Outcome {
 
     // The truth: the true unit, the noiseless load at the true crank
     // angles, the counterbalance as simulated.
-    let clean = load_channels(&cycle, &model(0.0), seed).unwrap();
+    let clean = common::shared_load_channels(&cycle, &model(0.0), seed).unwrap();
     let rotation = LeverClass::I.named_rotation(cycle.frame.rotation);
     let unit = TorqueUnit::new(cycle.unit, LeverClass::I, rotation, 0.0).unwrap();
     let api = unit.motion().crank_frame(CrankAngleReference::TwelveOClock);
