@@ -21,7 +21,7 @@
 //! holds within 0.5 %, and whose counterbalance interval holds the true
 //! moment.
 //!
-//! `cargo run --release -p bpu-ssp-core --example crank_coverage -- 300`
+//! `cargo run --release -p bpu-ssp-sweeps --example crank_coverage -- 300`
 //! (`--torque` for the energy identity; `--quiet` without a line a record;
 //! `--from K` to skip the first K records).
 

@@ -24,7 +24,7 @@
 //! the drive ratio's share (`crank_reading::add_ratio_uncertainty`), or
 //! for `load` the joint fit's covariance.
 //!
-//! `cargo run --release -p bpu-ssp-core --example crank_methods -- 10`
+//! `cargo run --release -p bpu-ssp-sweeps --example crank_methods -- 10`
 //! sweeps 10 records; `-- 1 --only speed` runs one method on one record
 //! (for `valgrind --tool=callgrind`); `-- --csv SEED` prints record SEED
 //! as a controller without a crank sensor exports it (time, beam angle,

@@ -13,7 +13,7 @@
 //! - `switch`: the crank angle at constant speed between switch marks, what
 //!   field packages do.
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example crank_sweep -- 50`
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example crank_sweep -- 50`
 //! (add `--no-switch` to leave the switch out of the reconstruction).
 
 #[path = "../tests/common/mod.rs"]

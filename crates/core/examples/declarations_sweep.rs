@@ -6,7 +6,7 @@
 //! they ended; exits non-zero at the first case that breaks the property
 //! (after shrinking it).
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example
 //! declarations_sweep` (2,000 cases, seed 23) or `... -- 10000 7` for
 //! 10,000 cases of seed 7.
 

@@ -27,10 +27,10 @@
 //! simulator's, motor times drive, beside it), its standard error with the
 //! prior and without, and the efficiency's scatter over the draws.
 //!
-//! `cargo run --release -p bpu-ssp-core --example energy_noise -- 300 10`
+//! `cargo run --release -p bpu-ssp-sweeps --example energy_noise -- 300 10`
 //! (records, draws a record; `--quiet` without a line a record; `--only
 //! 40079,40189` those records alone);
-//! `cargo run --release -p bpu-ssp-core --example energy_noise -- 120 --measured`.
+//! `cargo run --release -p bpu-ssp-sweeps --example energy_noise -- 120 --measured`.
 
 #[path = "../tests/common/mod.rs"]
 mod common;

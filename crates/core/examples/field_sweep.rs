@@ -3,7 +3,7 @@
 //! beam-angle spikes) with the field preset and prints how many came out
 //! wrong, the worst length error, and the time per record.
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example field_sweep -- 300`.
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example field_sweep -- 300`.
 
 #[path = "../tests/common/mod.rs"]
 mod common;

@@ -7,8 +7,8 @@
 //! length, per samples per turn, per imperfection and per unit, then the
 //! worst errors and the failures.
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example fleet_sweep`
-//! (300 records) or `cargo run --release -p bpu-ssp-core --example
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example fleet_sweep`
+//! (300 records) or `cargo run --release -p bpu-ssp-sweeps --example
 //! fleet_sweep -- 1000`; add `--verbose` to list every record, or give
 //! `--record I` to see record I's settings and identification in full.
 

@@ -10,7 +10,7 @@
 //! the truth by more than its own width), which must be none. The torque
 //! stage, which can only lower a verdict, is left out.
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example load_verdicts -- 200`
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example load_verdicts -- 200`
 //! (`--from K` skips the first K records; `--seeds A,B` runs only those; `--offset` declares the
 //! counterbalance's offset as the unit data would).
 

@@ -12,7 +12,7 @@
 //! times the simulator's: the RMS of the difference over the RMS of the
 //! simulator's.
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example peak_sweep -- 30`.
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example peak_sweep -- 30`.
 
 #[path = "../tests/common/mod.rs"]
 mod common;

@@ -7,7 +7,7 @@
 //! runs) and its global-stage work, for a profiler to run under (one
 //! kind, one run: `valgrind --tool=callgrind target/release/examples/profile_job class-iii 1`).
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example profile_job -- [KIND] [RUNS] [SAMPLES]`,
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example profile_job -- [KIND] [RUNS] [SAMPLES]`,
 //! KIND one of `class-i-displacement`, `class-i`, `class-iii-displacement`,
 //! `class-iii`, or `all` (the default); RUNS 11 by default; SAMPLES over
 //! the one turn, 511 by default (`benches/kinds.rs` also times 4,096).

@@ -6,7 +6,7 @@
 //! efficiency not declared): how often M's 95 % interval holds the true
 //! moment, the worst error, and the energy identity.
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example rotary_sweep -- 120`.
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example rotary_sweep -- 120`.
 //! With `--stiff`, stiff motors' records instead (`common::drive::stiff_record`:
 //! rated slip 0.5 % to 1.5 %, the crank's speed varying by less than 1 %),
 //! where J is taken from its prior range and the range's uncertainty carried.

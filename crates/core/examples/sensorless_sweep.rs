@@ -8,7 +8,7 @@
 //! implies against the simulated one (error, standard error, whether its
 //! 95 % interval holds it) and the offset it implies when estimated.
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example sensorless_sweep -- 300`
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example sensorless_sweep -- 300`
 //! (`--from K` starts at record K; `--job` runs one job of 511 samples, for callgrind, with `--class-iii` on the Mark II, which elsewhere runs the Mark II's records alone, `--class-i` the Table 1 unit's; `--crb` prints each record's Cramer-Rao bounds per information set at
 //! the load method's estimate instead, and `--crb-declared` adds the load
 //! and switch's bound with parts of the drive declared ([`declared_bounds`]); `--offset` declares the

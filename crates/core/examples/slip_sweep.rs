@@ -3,7 +3,7 @@
 //! worst length error with the nameplate taken as it is, and with its slip
 //! scaled to fit the beam angle (`crank_angle::fit_slip_scale`).
 //!
-//! Run with `cargo run --release -p bpu-ssp-core --example slip_sweep -- 20 1.2`
+//! Run with `cargo run --release -p bpu-ssp-sweeps --example slip_sweep -- 20 1.2`
 //! (records, the nameplate's slip over the true one).
 
 #[path = "../tests/common/mod.rs"]

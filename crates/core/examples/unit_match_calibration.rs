@@ -2,7 +2,7 @@
 //! records of the paper's Table 1 unit (as [`field_record`]-like draws)
 //! matched against a library holding that unit exactly; prints the mean
 //! chi-square per degree of freedom and the share within 3 standard
-//! errors. `cargo run --release -p bpu-ssp-core --example unit_match_calibration`
+//! errors. `cargo run --release -p bpu-ssp-sweeps --example unit_match_calibration`
 
 use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig};
 use bpu_ssp_core::model::{CrankFrame, PumpingUnit, Rotation};

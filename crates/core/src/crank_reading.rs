@@ -115,7 +115,7 @@ impl Method {
 /// reading as exact, so its intervals held 39 of 1,200 (record, length)
 /// pairs of the coverage sweep (3.2 %), and no local figure brings that to
 /// the 93 % to 97 % aimed at (docs/crank-angle.md, "Uncertainty of the
-/// time method"; `cargo run --release -p bpu-ssp-core --example
+/// time method"; `cargo run --release -p bpu-ssp-sweeps --example
 /// crank_coverage -- 300`): widened by the Cramer-Rao bound of the
 /// switch-and-time information set with two free harmonics of speed
 /// (`sensorless::crb`, at the constant-speed estimate) they held 85.9 %

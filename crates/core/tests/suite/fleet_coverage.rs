@@ -5,7 +5,7 @@
 //! sensors, realistic noise, a dropout and spikes: `common/fleet.rs`),
 //! each identified with the field preset from displacement and angles. The
 //! same sweep, with more records or every record listed, is
-//! `cargo run --release -p bpu-ssp-core --example fleet_sweep`.
+//! `cargo run --release -p bpu-ssp-sweeps --example fleet_sweep`.
 
 use crate::common;
 
