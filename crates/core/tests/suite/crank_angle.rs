@@ -345,6 +345,54 @@ mod sensorless {
         }
     }
 
+    /// The load method's implied moment and inertia on record `r`, the
+    /// counterbalance's offset declared (0 deg, as the unit data would).
+    fn implied_moment_and_inertia(
+        r: &bpu_ssp_core::drive::record::DriveRecord,
+    ) -> (
+        bpu_ssp_core::sensorless::load::Estimate,
+        bpu_ssp_core::sensorless::load::Estimate,
+    ) {
+        let d = r.generate().unwrap();
+        let settings = LoadSettings {
+            counterbalance_offset_deg: Some(0.0),
+            ..LoadSettings::default()
+        };
+        let fit = from_load(&record(&d, r.synthetic.unit.linkage.crank_radius), &settings).unwrap();
+        (
+            fit.drive.counterbalance_moment_n_m.expect("an implied moment"),
+            fit.drive.rotary_inertia_kg_m2.expect("an implied inertia"),
+        )
+    }
+
+    /// The 60 Table 1 records of the sweep (40,000 to 40,118, even seeds)
+    /// with [`implied_moment_and_inertia`], fitted once for the tests that
+    /// read them.
+    fn offset_declared_table1_fits() -> &'static [(
+        bpu_ssp_core::drive::record::DriveRecord,
+        bpu_ssp_core::sensorless::load::Estimate,
+        bpu_ssp_core::sensorless::load::Estimate,
+    )] {
+        use rayon::prelude::*;
+        use std::sync::OnceLock;
+        type Fitted = (
+            bpu_ssp_core::drive::record::DriveRecord,
+            bpu_ssp_core::sensorless::load::Estimate,
+            bpu_ssp_core::sensorless::load::Estimate,
+        );
+        static FITS: OnceLock<Vec<Fitted>> = OnceLock::new();
+        FITS.get_or_init(|| {
+            (0..60u64)
+                .into_par_iter()
+                .map(|i| {
+                    let r = drive_record(0, 40_000 + 2 * i);
+                    let (m, j) = implied_moment_and_inertia(&r);
+                    (r, m, j)
+                })
+                .collect()
+        })
+    }
+
     #[test]
     fn the_counterbalance_and_the_inertia_the_load_method_implies_are_the_simulated_ones_within_their_intervals(
     ) {
@@ -357,25 +405,15 @@ mod sensorless {
         // worst error 5.13 standard errors: a declared moment is questioned
         // beyond 6 (`load::DECLARED_MOMENT_Z`).
         use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
-        use rayon::prelude::*;
-        let out: Vec<[(f64, f64); 2]> = (0..60u64)
-            .into_par_iter()
-            .map(|i| {
-                let r = drive_record(0, 40_000 + 2 * i);
-                let d = r.generate().unwrap();
-                let settings = LoadSettings {
-                    counterbalance_offset_deg: Some(0.0),
-                    ..LoadSettings::default()
-                };
-                let fit = from_load(&record(&d, r.synthetic.unit.linkage.crank_radius), &settings).unwrap();
-                let m = fit.drive.counterbalance_moment_n_m.expect("an implied moment");
-                let j = fit.drive.rotary_inertia_kg_m2.expect("an implied inertia");
+        let out: Vec<[(f64, f64); 2]> = offset_declared_table1_fits()
+            .iter()
+            .map(|(r, m, j)| {
                 let off = |e: bpu_ssp_core::sensorless::load::Estimate, truth: f64| {
                     ((e.value - truth) / truth, (e.value - truth) / e.std_error)
                 };
                 [
-                    off(m, r.load.counterbalance.max_moment_n_m()),
-                    off(j, r.drive.inertia_kg_m2),
+                    off(*m, r.load.counterbalance.max_moment_n_m()),
+                    off(*j, r.drive.inertia_kg_m2),
                 ]
             })
             .collect();
@@ -411,23 +449,15 @@ mod sensorless {
         // recorded twice with its own noise, the offset declared.
         use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
         use rayon::prelude::*;
-        let z: Vec<f64> = (0..40u64)
-            .into_par_iter()
-            .map(|i| {
-                let mut r = drive_record(0, 40_000 + 2 * i);
-                let settings = LoadSettings {
-                    counterbalance_offset_deg: Some(0.0),
-                    ..LoadSettings::default()
-                };
-                let implied = |r: &bpu_ssp_core::drive::record::DriveRecord| {
-                    let d = r.generate().unwrap();
-                    let fit =
-                        from_load(&record(&d, r.synthetic.unit.linkage.crank_radius), &settings).unwrap();
-                    fit.drive.counterbalance_moment_n_m.expect("an implied moment")
-                };
-                let a = implied(&r);
-                r.synthetic.seed += 1_000_000;
-                let b = implied(&r);
+        // The first record of each pair is the first 40 of
+        // `offset_declared_table1_fits`; the second, the same unit with the
+        // noise drawn again.
+        let z: Vec<f64> = offset_declared_table1_fits()[..40]
+            .par_iter()
+            .map(|(r, a, _)| {
+                let mut again = r.clone();
+                again.synthetic.seed += 1_000_000;
+                let (b, _) = implied_moment_and_inertia(&again);
                 (b.value - a.value) / a.std_error.hypot(b.std_error)
             })
             .collect();
