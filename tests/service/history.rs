@@ -329,12 +329,6 @@ async fn a_redb_history_survives_a_restart_and_a_job_that_succeeds_later_comes_l
     app.stop().await;
 }
 
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(name)
-}
-
 /// The fixture's succeeded job as its build answered it.
 fn fixture_succeeded(name: &str) -> Value {
     let text = std::fs::read_to_string(fixture(name).join("jobs.json")).unwrap();
@@ -419,7 +413,7 @@ async fn the_documents_example_of_a_history_is_a_history_with_the_fields_of_an_a
 #[allow(dead_code)]
 pub(crate) mod postgres {
     use super::*;
-    use crate::common::pg::TestDatabase;
+    use crate::common::pg::{open_fixture, TestDatabase};
 
     pub(crate) async fn a_wells_history_is_its_own_succeeded_jobs_in_the_order_they_finished_page_by_page_on_postgres(
     ) {
@@ -430,14 +424,7 @@ pub(crate) mod postgres {
     pub(crate) async fn a_postgres_database_of_every_earlier_build_gets_the_history_index_and_serves_its_wells(
     ) {
         for name in ["postgres-c2e525f", "postgres-57e0fa6", "postgres-9aa8b9e"] {
-            let db = TestDatabase::create(&format!("history::{name}"));
-            db.execute(&std::fs::read_to_string(fixture(name).join("dump.sql")).unwrap());
-            let app = spawn_app_with(ServiceConfig {
-                workers: 1,
-                storage: Storage::Postgres(db.url.clone()),
-                ..ServiceConfig::default()
-            })
-            .await;
+            let (app, _db) = open_fixture(&format!("history::{name}"), name).await;
             serves_the_fixtures_history(&app, name).await;
             app.stop().await;
         }

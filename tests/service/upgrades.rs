@@ -5,18 +5,11 @@
 //! the job that was waiting in the queue runs.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::common::*;
 use bpu_ssp::config::{ServiceConfig, Storage};
 use serde_json::Value;
-
-fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures")
-        .join(name)
-}
 
 /// What the old build answered to `GET /v1/jobs/{id}`, by role.
 fn answers(name: &str) -> BTreeMap<String, Value> {
@@ -216,32 +209,20 @@ async fn a_redb_file_of_schema_1_is_converted_and_serves_every_job_as_it_did() {
 #[allow(dead_code)]
 pub(crate) mod postgres {
     use super::*;
-    use crate::common::pg::TestDatabase;
-
-    async fn open_postgres(test: &str, name: &str) -> (TestApp, TestDatabase) {
-        let db = TestDatabase::create(test);
-        db.execute(&std::fs::read_to_string(fixture(name).join("dump.sql")).unwrap());
-        let app = spawn_app_with(ServiceConfig {
-            workers: 1,
-            storage: Storage::Postgres(db.url.clone()),
-            ..ServiceConfig::default()
-        })
-        .await;
-        (app, db)
-    }
+    use crate::common::pg::open_fixture;
 
     pub(crate) async fn a_postgres_database_of_the_build_deployed_today_serves_every_job_as_it_did() {
-        let (app, _db) = open_postgres("upgrades::postgres-9aa8b9e", "postgres-9aa8b9e").await;
+        let (app, _db) = open_fixture("upgrades::postgres-9aa8b9e", "postgres-9aa8b9e").await;
         serves_every_job_as_before(&app, "postgres-9aa8b9e", true, &[]).await;
     }
 
     pub(crate) async fn a_postgres_database_of_migrations_1_and_2_serves_every_job_as_it_did() {
-        let (app, _db) = open_postgres("upgrades::postgres-57e0fa6", "postgres-57e0fa6").await;
+        let (app, _db) = open_fixture("upgrades::postgres-57e0fa6", "postgres-57e0fa6").await;
         serves_every_job_as_before(&app, "postgres-57e0fa6", true, &[]).await;
     }
 
     pub(crate) async fn a_postgres_database_of_the_first_build_that_had_it_serves_every_job_as_it_did() {
-        let (app, _db) = open_postgres("upgrades::postgres-c2e525f", "postgres-c2e525f").await;
+        let (app, _db) = open_fixture("upgrades::postgres-c2e525f", "postgres-c2e525f").await;
         serves_every_job_as_before(&app, "postgres-c2e525f", true, &[]).await;
     }
 }

@@ -9,6 +9,7 @@ pub mod pg;
 pub mod proxy;
 pub mod receiver;
 
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -381,4 +382,12 @@ impl As {
     pub async fn submit_ok(&self, body: &Value) -> String {
         self.submit(body, None).await.1
     }
+}
+
+/// The store an earlier build left, under `tests/fixtures` (made as its
+/// README says).
+pub fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
 }

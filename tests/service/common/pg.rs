@@ -151,3 +151,18 @@ fn a_database_name_replaces_the_one_in_a_url() {
     );
     assert_eq!(with_database("host=h user=u", "x"), "host=h user=u dbname=x");
 }
+
+/// A database of its own for `test` holding the PostgreSQL dump an earlier
+/// build left (`tests/fixtures/NAME/dump.sql`), and a service of one worker
+/// on it.
+pub async fn open_fixture(test: &str, name: &str) -> (super::TestApp, TestDatabase) {
+    let db = TestDatabase::create(test);
+    db.execute(&std::fs::read_to_string(super::fixture(name).join("dump.sql")).unwrap());
+    let app = super::spawn_app_with(bpu_ssp::config::ServiceConfig {
+        workers: 1,
+        storage: bpu_ssp::config::Storage::Postgres(db.url.clone()),
+        ..bpu_ssp::config::ServiceConfig::default()
+    })
+    .await;
+    (app, db)
+}
