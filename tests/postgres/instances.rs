@@ -229,7 +229,7 @@ pub(crate) fn a_database_that_cannot_be_reached_at_start_up_stops_it_with_a_mess
 }
 
 pub(crate) async fn two_instances_on_one_database_make_each_callback_attempt_once() {
-    use crate::common::receiver::{verify_signature, Receiver};
+    use crate::common::receiver::{signed_attempt_numbers, Receiver};
     const SECRET: &str = "whsec-instances-0123456789";
     let db = TestDatabase::create("two_instances_on_one_database_make_each_callback_attempt_once");
     let receiver = Receiver::start(&[500, 500]).await;
@@ -266,13 +266,7 @@ pub(crate) async fn two_instances_on_one_database_make_each_callback_attempt_onc
     tokio::time::sleep(Duration::from_millis(600)).await;
     for id in &ids {
         let got = receiver.for_job(id);
-        let numbers: Vec<u64> = got
-            .iter()
-            .map(|r| {
-                verify_signature(SECRET, r);
-                r.json()["callback"]["attempts"].as_u64().unwrap()
-            })
-            .collect();
+        let numbers = signed_attempt_numbers(SECRET, &got);
         assert_eq!(numbers, [1, 2, 3], "job {id}: each attempt exactly once");
         assert_eq!(
             got.iter().map(|r| r.answered).collect::<Vec<_>>(),

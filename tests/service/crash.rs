@@ -123,7 +123,7 @@ fn a_data_directory_that_is_a_file_stops_the_start_up() {
 
 #[tokio::test]
 async fn a_callback_interrupted_by_sigkill_between_attempts_is_delivered_after_a_restart() {
-    use crate::common::receiver::{verify_signature, Receiver};
+    use crate::common::receiver::{signed_attempt_numbers, Receiver};
     const SECRET: &str = "whsec-crash-0123456789abcdef";
     let receiver = Receiver::start(&[500, 500]).await;
     let dir = tempfile::tempdir().unwrap();
@@ -164,13 +164,7 @@ async fn a_callback_interrupted_by_sigkill_between_attempts_is_delivered_after_a
     let got = receiver.for_job(&id);
     assert!(got.len() > before_restart, "attempts were made after the restart");
     assert_eq!(got.last().unwrap().answered, 200, "the last one was accepted");
-    let numbers: Vec<u64> = got
-        .iter()
-        .map(|r| {
-            verify_signature(SECRET, r);
-            r.json()["callback"]["attempts"].as_u64().unwrap()
-        })
-        .collect();
+    let numbers = signed_attempt_numbers(SECRET, &got);
     assert!(numbers.windows(2).all(|w| w[0] < w[1]), "{numbers:?}");
     assert_eq!(job["callback"]["attempts"], *numbers.last().unwrap(), "{job}");
     assert!(*numbers.last().unwrap() >= 3, "{numbers:?}");

@@ -161,6 +161,18 @@ impl Receiver {
     }
 }
 
+/// The attempt numbers (`callback.attempts`) of the deliveries `got`, in
+/// the order received, each delivery's signature checked under `secret`
+/// ([`verify_signature`]).
+pub fn signed_attempt_numbers(secret: &str, got: &[Received]) -> Vec<u64> {
+    got.iter()
+        .map(|r| {
+            verify_signature(secret, r);
+            r.json()["callback"]["attempts"].as_u64().unwrap()
+        })
+        .collect()
+}
+
 /// Checks `Bpu-Ssp-Signature` as a receiver would (written here from the
 /// README's recipe, not with the service's code): `t=<unix seconds>,v1=<hex
 /// HMAC-SHA256 of "<t>." + body>` under `secret`, and `t` within 5 minutes
