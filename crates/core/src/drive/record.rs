@@ -20,6 +20,7 @@ use crate::identify::InputError;
 use crate::model::angles::{wrap_360, wrap_tau};
 use crate::model::{CrankAngleReference, Kinematics};
 use crate::synthetic::{Synthetic, SyntheticCycle};
+use crate::torque::channels::LOAD_CURVE_RULE;
 use crate::torque::counterbalance::ideal_counterbalance;
 use crate::torque::net::{torque_at, Counterbalance, TorqueUnit};
 use crate::torque::{LoadCurve, LoadModel};
@@ -111,8 +112,7 @@ impl DriveRecord {
         if !curve.is_of(&unit, &self.load) {
             return Err(DriveError::Invalid {
                 field: "load_curve",
-                rule: "must be the load curve of the record's unit, rod string, well and strokes per minute"
-                    .into(),
+                rule: LOAD_CURVE_RULE.into(),
             });
         }
         self.sample(kinematics, unit, curve)

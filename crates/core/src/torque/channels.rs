@@ -174,6 +174,11 @@ pub struct LoadChannels {
     pub motor_power_w: Vec<f64>,
 }
 
+/// The rule a load curve given for a record breaks when it is another
+/// unit's, rod string's, well's or speed's (`load_curve`).
+pub const LOAD_CURVE_RULE: &str =
+    "must be the load curve of the record's unit, rod string, well and strokes per minute";
+
 /// The load, times and motor power of `cycle`'s samples under `model`,
 /// with noise drawn from `seed`.
 pub fn load_channels(
@@ -198,10 +203,7 @@ pub fn load_channels_on(
 ) -> Result<LoadChannels, InputError> {
     let unit = checked_unit(cycle, model)?;
     if !curve.is_of(&unit, model) {
-        return Err(InputError::new(
-            "load_curve",
-            "must be the load curve of the record's unit, rod string, well and strokes per minute",
-        ));
+        return Err(InputError::new("load_curve", LOAD_CURVE_RULE));
     }
     channels_on(cycle, model, &unit, curve, seed)
 }
