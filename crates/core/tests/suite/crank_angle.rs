@@ -345,6 +345,13 @@ mod sensorless {
         }
     }
 
+    /// A record with the moment and the inertia the load method implies.
+    type Fitted = (
+        bpu_ssp_core::drive::record::DriveRecord,
+        bpu_ssp_core::sensorless::load::Estimate,
+        bpu_ssp_core::sensorless::load::Estimate,
+    );
+
     /// The load method's implied moment and inertia on record `r`, the
     /// counterbalance's offset declared (0 deg, as the unit data would).
     fn implied_moment_and_inertia(
@@ -368,18 +375,9 @@ mod sensorless {
     /// The 60 Table 1 records of the sweep (40,000 to 40,118, even seeds)
     /// with [`implied_moment_and_inertia`], fitted once for the tests that
     /// read them.
-    fn offset_declared_table1_fits() -> &'static [(
-        bpu_ssp_core::drive::record::DriveRecord,
-        bpu_ssp_core::sensorless::load::Estimate,
-        bpu_ssp_core::sensorless::load::Estimate,
-    )] {
+    fn offset_declared_table1_fits() -> &'static [Fitted] {
         use rayon::prelude::*;
         use std::sync::OnceLock;
-        type Fitted = (
-            bpu_ssp_core::drive::record::DriveRecord,
-            bpu_ssp_core::sensorless::load::Estimate,
-            bpu_ssp_core::sensorless::load::Estimate,
-        );
         static FITS: OnceLock<Vec<Fitted>> = OnceLock::new();
         FITS.get_or_init(|| {
             (0..60u64)
