@@ -392,6 +392,10 @@ pub struct LoadFit {
     /// How many walks along the valley from the best start lowered the
     /// cost ([`walk_valley`]).
     pub valley_walks: usize,
+    /// The parameters the starts ended at, before the walks along the
+    /// valley: `estimate.parameters` when no walk lowered the cost, and
+    /// otherwise what the fit would have been without them.
+    pub searched: Vec<f64>,
 }
 
 impl LoadFit {
@@ -478,6 +482,7 @@ pub fn from_load_observed(
         x,
         starts_tried,
     } = found;
+    let searched = x.clone();
     let (x, valley_walks) = walk_valley_observed(
         &joint,
         x,
@@ -487,7 +492,7 @@ pub fn from_load_observed(
         settings.valley_walks,
         keep_going,
     )?;
-    finish(record, s, joint, w_ref, x, starts_tried, valley_walks)
+    finish(record, s, joint, w_ref, (searched, x), starts_tried, valley_walks)
 }
 
 /// The least-cost fit of the starts ([`START_HUMPS`], [`FURTHER_HUMPS`]).
@@ -706,7 +711,7 @@ fn finish(
     s: super::Start,
     joint: Joint,
     w_ref: f64,
-    x: Vec<f64>,
+    (searched, x): (Vec<f64>, Vec<f64>),
     starts_tried: usize,
     valley_walks: usize,
 ) -> Result<LoadFit, SensorlessError> {
@@ -754,6 +759,7 @@ fn finish(
         joint,
         starts_tried,
         valley_walks,
+        searched,
     })
 }
 

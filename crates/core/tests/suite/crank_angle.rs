@@ -265,6 +265,7 @@ mod sensorless {
     //! what it cannot pin.
 
     use super::common::drive::{drive_record, load_switch_record as record};
+    use bpu_ssp_core::drive::record::DriveRecord;
     use bpu_ssp_core::identify::uncertainty::Z_95;
     use bpu_ssp_core::optimize::lm::LeastSquares;
     use bpu_ssp_core::sensorless::crb::{InformationSet, SensorNoise};
@@ -276,6 +277,34 @@ mod sensorless {
     fn errors(fit: &LoadFit, truth: &[f64; 5]) -> [f64; 4] {
         let f = fit.estimate.linkage.to_vector();
         std::array::from_fn(|j| (f[j + 1] - truth[j + 1]) / truth[j + 1])
+    }
+
+    /// Drive record `seed` of unit `which` (`drive_units`) and the load
+    /// method's fit of it with the default settings, made once for the
+    /// tests that read it: a Class III fit costs seconds, and each is a
+    /// pure function of its record.
+    fn default_fit(which: usize, seed: u64) -> &'static (DriveRecord, LoadFit) {
+        use std::collections::BTreeMap;
+        use std::sync::{Mutex, OnceLock};
+        type Cell = &'static OnceLock<(DriveRecord, LoadFit)>;
+        static FITS: Mutex<BTreeMap<(usize, u64), Cell>> = Mutex::new(BTreeMap::new());
+        // The map's lock is held only to find the record's cell, so that
+        // fits of different records run side by side.
+        let cell: Cell = *FITS
+            .lock()
+            .unwrap()
+            .entry((which, seed))
+            .or_insert_with(|| Box::leak(Box::new(OnceLock::new())));
+        cell.get_or_init(|| {
+            let r = drive_record(which, seed);
+            let d = r.generate().unwrap();
+            let fit = from_load(
+                &record(&d, r.synthetic.unit.linkage.crank_radius),
+                &LoadSettings::default(),
+            )
+            .unwrap();
+            (r, fit)
+        })
     }
 
     #[test]
@@ -316,13 +345,7 @@ mod sensorless {
         // reaches the truth's valley (seeds 7 and 19 of the sweep; others
         // stop in the constant-speed solution's, see docs/crank-angle.md).
         for (which, seed) in [(0usize, 8u64), (1, 7), (1, 19)] {
-            let r = drive_record(which, 40_000 + seed);
-            let d = r.generate().unwrap();
-            let fit = from_load(
-                &record(&d, r.synthetic.unit.linkage.crank_radius),
-                &LoadSettings::default(),
-            )
-            .unwrap();
+            let (r, fit) = default_fit(which, 40_000 + seed);
             let e = errors(&fit, &r.synthetic.unit.linkage.to_vector());
             let bounds = fit.bounds(&SensorNoise::default()).unwrap();
             let b = bounds
@@ -347,7 +370,7 @@ mod sensorless {
 
     /// A record with the moment and the inertia the load method implies.
     type Fitted = (
-        bpu_ssp_core::drive::record::DriveRecord,
+        DriveRecord,
         bpu_ssp_core::sensorless::load::Estimate,
         bpu_ssp_core::sensorless::load::Estimate,
     );
@@ -355,7 +378,7 @@ mod sensorless {
     /// The load method's implied moment and inertia on record `r`, the
     /// counterbalance's offset declared (0 deg, as the unit data would).
     fn implied_moment_and_inertia(
-        r: &bpu_ssp_core::drive::record::DriveRecord,
+        r: &DriveRecord,
     ) -> (
         bpu_ssp_core::sensorless::load::Estimate,
         bpu_ssp_core::sensorless::load::Estimate,
@@ -509,13 +532,7 @@ mod sensorless {
 
     #[test]
     fn the_cramer_rao_bounds_pin_the_lengths_with_a_crank_encoder_and_not_with_time_alone() {
-        let r = drive_record(0, 40_002);
-        let d = r.generate().unwrap();
-        let fit = from_load(
-            &record(&d, r.synthetic.unit.linkage.crank_radius),
-            &LoadSettings::default(),
-        )
-        .unwrap();
+        let (_, fit) = default_fit(0, 40_002);
         let bounds = fit.bounds(&SensorNoise::default()).unwrap();
         let of = |s: InformationSet| bounds.iter().find(|b| b.set == s).unwrap();
         for b in &bounds {
@@ -537,14 +554,8 @@ mod sensorless {
         // 96 % off in a length before the first sample's lag off the slip
         // line was a parameter and the larger humps were tried; now the
         // walk along the valley takes it there from the fifth start.
-        let r = drive_record(1, 40_011);
-        let d = r.generate().unwrap();
-        let fit = from_load(
-            &record(&d, r.synthetic.unit.linkage.crank_radius),
-            &LoadSettings::default(),
-        )
-        .unwrap();
-        let e = errors(&fit, &r.synthetic.unit.linkage.to_vector());
+        let (r, fit) = default_fit(1, 40_011);
+        let e = errors(fit, &r.synthetic.unit.linkage.to_vector());
         let bounds = fit.bounds(&SensorNoise::default()).unwrap();
         let b = bounds
             .iter()
@@ -573,34 +584,29 @@ mod sensorless {
         // and 23 % off in a length, at a cost 89 and 15 above a minimum
         // within 1.5 % of every length.
         for seed in [11u64, 35] {
-            let r = drive_record(1, 40_000 + seed);
-            let d = r.generate().unwrap();
-            let rec = record(&d, r.synthetic.unit.linkage.crank_radius);
+            let (r, walked) = default_fit(1, 40_000 + seed);
             let truth = r.synthetic.unit.linkage.to_vector();
-            let walked = from_load(&rec, &LoadSettings::default()).unwrap();
-            let unwalked = from_load(
-                &rec,
-                &LoadSettings {
-                    valley_walks: 0,
-                    ..LoadSettings::default()
-                },
-            )
-            .unwrap();
-            let cost = |f: &LoadFit| f.joint.cost(&f.estimate.parameters).unwrap();
-            let e = errors(&walked, &truth);
-            let e0 = errors(&unwalked, &truth);
+            // Where the starts ended, before the walk: the fit with
+            // `valley_walks: 0`.
+            let before = &walked.searched;
+            let cost = |x: &[f64]| walked.joint.cost(x).unwrap();
+            let e = errors(walked, &truth);
+            let e0: [f64; 4] = std::array::from_fn(|j| (before[j] - truth[j + 1]) / truth[j + 1]);
             let v = walked.estimate.linkage.to_vector();
             let se = walked.estimate.length_std_errors;
             println!(
                 "seed {seed}: {} walks, cost {:.3} from {:.3}, errors {:?} % from {:?} %",
                 walked.valley_walks,
-                cost(&walked),
-                cost(&unwalked),
+                cost(&walked.estimate.parameters),
+                cost(before),
                 e.map(|x| 100.0 * x),
                 e0.map(|x| 100.0 * x)
             );
             assert!(walked.valley_walks >= 1, "seed {seed}: no walk");
-            assert!(cost(&walked) < cost(&unwalked) - 10.0, "seed {seed}");
+            assert!(
+                cost(&walked.estimate.parameters) < cost(before) - 10.0,
+                "seed {seed}"
+            );
             assert!(
                 e0.iter().any(|e| e.abs() > 0.1),
                 "seed {seed}: {e0:?} without the walk"
@@ -632,14 +638,8 @@ mod sensorless {
         // constant was at its bound, 0, when this test was written, where a
         // step along the valley would take it below 0, out of the model,
         // unless held at the bound.
-        let r = drive_record(1, 40_013);
-        let d = r.generate().unwrap();
-        let fit = from_load(
-            &record(&d, r.synthetic.unit.linkage.crank_radius),
-            &LoadSettings::default(),
-        )
-        .unwrap();
-        let e = errors(&fit, &r.synthetic.unit.linkage.to_vector());
+        let (r, fit) = default_fit(1, 40_013);
+        let e = errors(fit, &r.synthetic.unit.linkage.to_vector());
         let v = fit.estimate.linkage.to_vector();
         let se = fit.estimate.length_std_errors;
         println!("{} walks: errors {:?} %", fit.valley_walks, e.map(|x| 100.0 * x));
@@ -651,14 +651,9 @@ mod sensorless {
     fn the_walk_along_the_valley_leaves_a_class_i_fit_where_it_is() {
         // On the Table 1 unit's records every start reaches one minimum:
         // no step along its valley lowers the cost.
-        let r = drive_record(0, 40_000);
-        let d = r.generate().unwrap();
-        let fit = from_load(
-            &record(&d, r.synthetic.unit.linkage.crank_radius),
-            &LoadSettings::default(),
-        )
-        .unwrap();
+        let (_, fit) = default_fit(0, 40_000);
         assert_eq!(fit.valley_walks, 0);
+        assert_eq!(fit.searched, fit.estimate.parameters);
     }
 
     #[test]
@@ -712,14 +707,8 @@ mod sensorless {
     fn two_starts_that_agree_end_the_search_on_a_class_i_record() {
         // Every start reaches one minimum on the Table 1 unit's records, so
         // the second agreeing with the first ends the search.
-        let r = drive_record(0, 40_000);
-        let d = r.generate().unwrap();
-        let fit = from_load(
-            &record(&d, r.synthetic.unit.linkage.crank_radius),
-            &LoadSettings::default(),
-        )
-        .unwrap();
-        let e = errors(&fit, &r.synthetic.unit.linkage.to_vector());
+        let (r, fit) = default_fit(0, 40_000);
+        let e = errors(fit, &r.synthetic.unit.linkage.to_vector());
         println!("starts {}: errors {:?} %", fit.starts_tried, e.map(|x| 100.0 * x));
         assert_eq!(fit.starts_tried, 2);
         assert!(e.iter().all(|e| e.abs() < 0.02), "{e:?}");
@@ -741,7 +730,7 @@ mod sensorless {
         .unwrap();
         // Asked at each start and walk, and answering on changes nothing.
         assert!(asked >= 2, "asked {asked} times");
-        assert_eq!(whole, from_load(&rec, &settings).unwrap());
+        assert_eq!(&whole, &default_fit(0, 40_000).1);
         let mut calls = 0;
         let stopped = from_load_observed(&rec, &settings, &mut || {
             calls += 1;
