@@ -22,10 +22,13 @@ const CLIENTS: usize = 3;
 /// A client's pause between two submissions: a steady stream of about
 /// `CLIENTS / PAUSE` submissions a second, light enough for two cores.
 const PAUSE: Duration = Duration::from_millis(400);
-/// The stream's phases: the database up, away, and back.
-const BEFORE: Duration = Duration::from_secs(6);
+/// The stream's phases: the database up, away, and back. Up long enough
+/// for about twenty submissions to be accepted and some to be in flight at
+/// the cut; back for two seconds past [`RECOVERY`], whose submissions must
+/// all be accepted.
+const BEFORE: Duration = Duration::from_secs(3);
 const OUTAGE: Duration = Duration::from_secs(10);
-const AFTER: Duration = Duration::from_secs(8);
+const AFTER: Duration = Duration::from_secs(7);
 /// Longest wait after the database's return for submissions to be
 /// accepted again.
 const RECOVERY: Duration = Duration::from_secs(5);
