@@ -98,7 +98,7 @@ macro_rules! trials {
 
 fn main() -> ExitCode {
     let mut args = Arguments::from_args();
-    // The outage test takes 25 s and a thread, mostly waiting on its
+    // The outage test takes about 21 s and a thread, mostly waiting on its
     // proxy, so a third thread keeps two for the rest on two cores: the
     // binary then takes about as long as that one test.
     if args.test_threads.is_none() && std::env::var_os("RUST_TEST_THREADS").is_none() {
