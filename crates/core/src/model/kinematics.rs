@@ -189,6 +189,9 @@ pub struct ForwardModel {
     horizontal_offset: f64,
     /// theta1 + phi0: the crank pin's polar angle about O1 at BDC.
     base_angle: f64,
+    /// Its sine and cosine, which turn the pin's angle back into the
+    /// crank angle's (angle subtraction).
+    base_sin_cos: (f64, f64),
     theta1: f64,
     phi0: f64,
     /// d phi0 / d[R, L, P, L_B].
@@ -217,6 +220,7 @@ impl ForwardModel {
             linkage: *linkage,
             horizontal_offset: linkage.horizontal_offset(),
             base_angle: theta1 + phi0,
+            base_sin_cos: (theta1 + phi0).sin_cos(),
             theta1,
             phi0,
             dphi0: [
@@ -294,6 +298,20 @@ impl ForwardModel {
     pub fn beam_angle_with_gradient(&self, phi: f64) -> BeamAngle {
         let (s, c) = (self.base_angle + phi).sin_cos();
         self.beam_angle_with_gradient_at_pin(s, c)
+    }
+
+    /// [`ForwardModel::beam_angle_with_gradient`] and `(sin phi, cos phi)`
+    /// from one `sin_cos`, the pin's: a model whose speed or torque terms
+    /// are harmonics of the crank angle (the drive's counterbalance torque,
+    /// a speed series) needs both at every sample of a trajectory.
+    #[inline]
+    pub fn beam_angle_with_gradient_and_crank(&self, phi: f64) -> (BeamAngle, (f64, f64)) {
+        let (s, c) = (self.base_angle + phi).sin_cos();
+        let (sb, cb) = self.base_sin_cos;
+        (
+            self.beam_angle_with_gradient_at_pin(s, c),
+            (s * cb - c * sb, c * cb + s * sb),
+        )
     }
 
     /// [`ForwardModel::beam_angle_with_gradient`] from the sine and cosine

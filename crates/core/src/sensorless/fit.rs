@@ -191,8 +191,19 @@ impl Joint {
         // The drive's linear target (the slip line's relative speed
         // change while driving) at the previous sample.
         let mut d_prev = 0.0;
+        // A declared offset's counterbalance term sin(sign (phi - twelve)
+        // + tau) is sign sin phi cos d + cos phi sin d, d = tau - sign
+        // twelve: from the crank angle's sine and cosine, which the beam
+        // angle's one `sin_cos` gives.
+        let declared = match self.speed {
+            SpeedModel::Torque {
+                counterbalance_offset_rad: Some(tau),
+                ..
+            } => (tau - self.sign * twelve).sin_cos(),
+            _ => (0.0, 1.0),
+        };
         for i in 0..n {
-            let b = fm.beam_angle_with_gradient(p);
+            let (b, (sp, cp)) = fm.beam_angle_with_gradient_and_crank(p);
             let w = match self.speed {
                 SpeedModel::Harmonics(k) => {
                     let mut f = 1.0;
@@ -209,11 +220,11 @@ impl Joint {
                 } => {
                     let load = self.load.as_ref().map_or(0.0, |l| l[i]);
                     let (cb, next) = match counterbalance_offset_rad {
-                        None => {
-                            let (s, co) = p.sin_cos();
-                            (c[1] * s + c[2] * co, 3)
+                        None => (c[1] * sp + c[2] * cp, 3),
+                        Some(_) => {
+                            let (sd, cd) = declared;
+                            (c[1] * (self.sign * sp * cd + cp * sd), 2)
                         }
-                        Some(tau) => (c[1] * (self.sign * (p - twelve) + tau).sin(), 2),
                     };
                     let d = c[0] * b.rate * load + cb;
                     let tau = if inertia { c[next] } else { 0.0 };

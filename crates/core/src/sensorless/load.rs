@@ -468,7 +468,7 @@ pub fn from_load_observed(
     let mut found = search(record, load_n, &free, keep_going)?;
     // On a Class III lever the declared model's intervals hold the truth
     // less often than they say (520 of 600 pairs of the sweep's Mark II
-    // records, against 558 with the offset estimated), so its offset
+    // records, against 565 with the offset estimated), so its offset
     // stays estimated there, declared or not.
     let class_iii = found.start.lever.class == Some(crate::model::LeverClass::III);
     if let Some(tau) = settings.counterbalance_offset_deg.filter(|_| !class_iii) {
@@ -1133,17 +1133,17 @@ impl Projected<'_> {
             SpeedModel::Harmonics(_) => None,
         };
         let twelve = super::fit::twelve_oclock(&fm);
+        // sin(sign (phi - twelve) + tau) by angle addition, as in
+        // `Joint::trajectory`.
+        let (sd, cd) = offset.map_or((0.0, 1.0), |tau| (tau - j.sign * twelve).sin_cos());
         for (travelled, w) in self.path.iter().zip(load) {
             let phi = x[4] + j.sign * travelled;
-            let b = fm.beam_angle_with_gradient(phi);
+            let (b, (s, c)) = fm.beam_angle_with_gradient_and_crank(phi);
             base.push(b.theta);
             rate.push(b.rate);
             q.push(match offset {
-                None => {
-                    let (s, c) = phi.sin_cos();
-                    [1.0, b.rate * w, s, c]
-                }
-                Some(tau) => [1.0, b.rate * w, (j.sign * (phi - twelve) + tau).sin(), 0.0],
+                None => [1.0, b.rate * w, s, c],
+                Some(_) => [1.0, b.rate * w, j.sign * s * cd + c * sd, 0.0],
             });
         }
         Some((base, rate, q))

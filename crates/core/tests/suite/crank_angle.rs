@@ -423,7 +423,7 @@ mod sensorless {
         // 40,118), the offset declared as the unit data would, against the
         // moment and the inertia the drive simulator turned. For the
         // moment 55 of 60 intervals held when this test was written, the
-        // worst error 5.13 standard errors: a declared moment is questioned
+        // worst error 4.25 standard errors: a declared moment is questioned
         // beyond 6 (`load::DECLARED_MOMENT_Z`).
         use bpu_ssp_core::sensorless::load::DECLARED_MOMENT_Z;
         let out: Vec<[(f64, f64); 2]> = offset_declared_table1_fits()
@@ -581,7 +581,7 @@ mod sensorless {
     fn a_class_iii_fit_stopped_short_along_the_valley_is_walked_to_the_lower_minimum_near_the_truth() {
         // Seeds 11 and 35 of the sweep (`examples/sensorless_sweep.rs
         // --class-iii --no-walk`): every start stops along one valley, 88 %
-        // and 23 % off in a length, at a cost 89 and 15 above a minimum
+        // and 23 % off in a length, at a cost 89 and 24 above a minimum
         // within 1.5 % of every length.
         for seed in [11u64, 35] {
             let (r, walked) = default_fit(1, 40_000 + seed);
