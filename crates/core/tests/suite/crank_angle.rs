@@ -346,7 +346,7 @@ mod sensorless {
         // stop in the constant-speed solution's, see docs/crank-angle.md).
         for (which, seed) in [(0usize, 8u64), (1, 7), (1, 19)] {
             let (r, fit) = default_fit(which, 40_000 + seed);
-            let e = errors(&fit, &r.synthetic.unit.linkage.to_vector());
+            let e = errors(fit, &r.synthetic.unit.linkage.to_vector());
             let bounds = fit.bounds(&SensorNoise::default()).unwrap();
             let b = bounds
                 .iter()
