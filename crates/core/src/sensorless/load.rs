@@ -468,7 +468,8 @@ pub fn from_load_observed(
     let mut found = search(record, load_n, &free, keep_going)?;
     // On a Class III lever the declared model's intervals hold the truth
     // less often than they say (520 of 600 pairs of the sweep's Mark II
-    // records, against 565 with the offset estimated), so its offset
+    // records, against 558 with the offset estimated, in the same
+    // sweep), so its offset
     // stays estimated there, declared or not.
     let class_iii = found.start.lever.class == Some(crate::model::LeverClass::III);
     if let Some(tau) = settings.counterbalance_offset_deg.filter(|_| !class_iii) {
