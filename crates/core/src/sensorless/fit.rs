@@ -191,16 +191,12 @@ impl Joint {
         // The drive's linear target (the slip line's relative speed
         // change while driving) at the previous sample.
         let mut d_prev = 0.0;
-        // A declared offset's counterbalance term sin(sign (phi - twelve)
-        // + tau) is sign sin phi cos d + cos phi sin d, d = tau - sign
-        // twelve: from the crank angle's sine and cosine, which the beam
-        // angle's one `sin_cos` gives.
         let declared = match self.speed {
             SpeedModel::Torque {
                 counterbalance_offset_rad: Some(tau),
                 ..
-            } => (tau - self.sign * twelve).sin_cos(),
-            _ => (0.0, 1.0),
+            } => Some(DeclaredOffsetTerm::new(twelve, self.sign, tau)),
+            _ => None,
         };
         for i in 0..n {
             let (b, (sp, cp)) = fm.beam_angle_with_gradient_and_crank(p);
@@ -216,15 +212,12 @@ impl Joint {
                 SpeedModel::Torque {
                     inertia,
                     generating_slope,
-                    counterbalance_offset_rad,
+                    ..
                 } => {
                     let load = self.load.as_ref().map_or(0.0, |l| l[i]);
-                    let (cb, next) = match counterbalance_offset_rad {
+                    let (cb, next) = match declared {
                         None => (c[1] * sp + c[2] * cp, 3),
-                        Some(_) => {
-                            let (sd, cd) = declared;
-                            (c[1] * (self.sign * sp * cd + cp * sd), 2)
-                        }
+                        Some(term) => (c[1] * term.at(sp, cp), 2),
                     };
                     let d = c[0] * b.rate * load + cb;
                     let tau = if inertia { c[next] } else { 0.0 };
@@ -463,6 +456,35 @@ fn lagged_step(e0: f64, d0: f64, d1: f64, dt: f64, tau: f64, generating_slope: f
 /// the API crank angle is `s (phi - this)`, s the paper's rotation sign.
 pub fn twelve_oclock(fm: &ForwardModel) -> f64 {
     std::f64::consts::FRAC_PI_2 - fm.theta1() - fm.phi0()
+}
+
+/// A declared counterbalance offset's torque term,
+/// `sin(sign (phi - twelve) + tau)`, from the crank angle's sine and cosine
+/// by angle addition: `sign sin phi cos d + cos phi sin d` with
+/// `d = tau - sign twelve`. A
+/// trajectory has them from the beam angle's one `sin_cos` a sample
+/// ([`ForwardModel::beam_angle_with_gradient_and_crank`]), so the term
+/// costs it no `sin` of its own.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct DeclaredOffsetTerm {
+    sign: f64,
+    sin_d: f64,
+    cos_d: f64,
+}
+
+impl DeclaredOffsetTerm {
+    /// For the twelve o'clock crank angle `twelve` ([`twelve_oclock`]),
+    /// the rotation's `sign` and the declared offset `tau` (rad).
+    pub(crate) fn new(twelve: f64, sign: f64, tau: f64) -> Self {
+        let (sin_d, cos_d) = (tau - sign * twelve).sin_cos();
+        DeclaredOffsetTerm { sign, sin_d, cos_d }
+    }
+
+    /// The term at a crank angle of sine `sin_phi` and cosine `cos_phi`.
+    #[inline]
+    pub(crate) fn at(&self, sin_phi: f64, cos_phi: f64) -> f64 {
+        self.sign * sin_phi * self.cos_d + cos_phi * self.sin_d
+    }
 }
 
 /// The inverse of a symmetric positive definite matrix, `None` when it is

@@ -1134,17 +1134,15 @@ impl Projected<'_> {
             SpeedModel::Harmonics(_) => None,
         };
         let twelve = super::fit::twelve_oclock(&fm);
-        // sin(sign (phi - twelve) + tau) by angle addition, as in
-        // `Joint::trajectory`.
-        let (sd, cd) = offset.map_or((0.0, 1.0), |tau| (tau - j.sign * twelve).sin_cos());
+        let declared = offset.map(|tau| super::fit::DeclaredOffsetTerm::new(twelve, j.sign, tau));
         for (travelled, w) in self.path.iter().zip(load) {
             let phi = x[4] + j.sign * travelled;
             let (b, (s, c)) = fm.beam_angle_with_gradient_and_crank(phi);
             base.push(b.theta);
             rate.push(b.rate);
-            q.push(match offset {
+            q.push(match declared {
                 None => [1.0, b.rate * w, s, c],
-                Some(_) => [1.0, b.rate * w, j.sign * s * cd + c * sd, 0.0],
+                Some(term) => [1.0, b.rate * w, term.at(s, c), 0.0],
             });
         }
         Some((base, rate, q))
