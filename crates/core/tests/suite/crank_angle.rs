@@ -275,8 +275,13 @@ mod sensorless {
 
     /// Relative errors of `[L, P, H, L_B]`.
     fn errors(fit: &LoadFit, truth: &[f64; 5]) -> [f64; 4] {
-        let f = fit.estimate.linkage.to_vector();
-        std::array::from_fn(|j| (f[j + 1] - truth[j + 1]) / truth[j + 1])
+        length_errors(&fit.estimate.linkage.to_vector()[1..], truth)
+    }
+
+    /// Relative errors of `lengths`, `[L, P, H, L_B]` (the first four of
+    /// the joint model's parameters), against `truth`, `[R, L, P, H, L_B]`.
+    fn length_errors(lengths: &[f64], truth: &[f64; 5]) -> [f64; 4] {
+        std::array::from_fn(|j| (lengths[j] - truth[j + 1]) / truth[j + 1])
     }
 
     /// Drive record `seed` of unit `which` (`drive_units`) and the load
@@ -591,7 +596,7 @@ mod sensorless {
             let before = &walked.searched;
             let cost = |x: &[f64]| walked.joint.cost(x).unwrap();
             let e = errors(walked, &truth);
-            let e0: [f64; 4] = std::array::from_fn(|j| (before[j] - truth[j + 1]) / truth[j + 1]);
+            let e0 = length_errors(before, &truth);
             let v = walked.estimate.linkage.to_vector();
             let se = walked.estimate.length_std_errors;
             println!(
