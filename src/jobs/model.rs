@@ -659,6 +659,11 @@ impl JobInput {
     }
 }
 
+/// The degrees the stand-in crank angle of a record without one turns
+/// through over the record ([`CrankInput::stand_in_crank_angle`]): short
+/// of a whole turn, so that its first and last samples stay apart.
+pub const STAND_IN_TURN_DEG: f64 = 359.0;
+
 /// The channels and the drive's data a record without a crank angle has,
 /// checked at submission: the stage before the identification finds its
 /// crank angle from them ([`crank_reading::find`]).
@@ -698,7 +703,7 @@ impl CrankInput {
             return Vec::new();
         };
         let span = (last - first).max(f64::MIN_POSITIVE);
-        t.iter().map(|v| 359.0 * (v - first) / span).collect()
+        t.iter().map(|v| STAND_IN_TURN_DEG * (v - first) / span).collect()
     }
 
     /// Runs `f` on the core's view of the channels with `beam_angle_deg`,

@@ -880,6 +880,16 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
         );
     }
     declared_counterbalance_findings(id, input, found);
+    if let Some(m) = &found.switch_ignored {
+        let reason = format!(
+            "cycle.crank_switch_times_s[{}] fired {:.3} s after the firing before it, where the beam angle repeats \
+             every {:.3} s: a once-per-turn switch fires once a turn (a bouncing contact fires twice, a missed \
+             firing leaves two turns), so the switch was left out and the crank angle found without it.",
+            m.index, m.interval_s, m.period_s
+        );
+        id.quality.flag(Verdict::Questionable, reason.clone());
+        id.warnings.push(reason);
+    }
     if let Some(why) = &found.load_failure {
         id.warnings.push(format!(
             "The load method's joint fit of the lengths and the crank's speed failed ({why}): the crank \

@@ -943,6 +943,58 @@ async fn a_measured_crank_angle_is_used_as_it_is_and_the_warnings_name_what_only
 }
 
 #[tokio::test]
+async fn a_switch_that_fires_twice_a_turn_or_misses_a_turn_is_left_out_and_the_result_is_not_good() {
+    // A three-turn record with the motor's speed, its switch's firings as
+    // a bouncing contact or a missed firing leave them: the switch would
+    // set the zero and the drive ratio.
+    let app = spawn_app().await;
+    let (unit, d) = drive_record(false, 40_006);
+    let marks = &d.switch_times_s;
+    assert!(
+        marks.len() == 3 && marks[2] <= d.time_s[d.time_s.len() - 1],
+        "{marks:?}"
+    );
+    let sent = body(
+        &unit,
+        &d,
+        Sensors {
+            switch: true,
+            ..SPEED
+        },
+        6,
+    );
+    let mut bodies = Vec::new();
+    for bad in [
+        vec![marks[0], marks[0] + 0.01, marks[1], marks[2]],
+        vec![marks[0], marks[2]],
+    ] {
+        let mut b = sent.clone();
+        b["cycle"]["crank_switch_times_s"] = json!(bad);
+        bodies.push(b);
+    }
+    bodies.push(sent);
+    let jobs = run_all(&app, &bodies).await;
+    let missed = format!("{:.3} s", marks[2] - marks[0]);
+    for (job, interval) in jobs[..2].iter().zip(["0.010 s", &missed]) {
+        let r = &job["result"];
+        assert_eq!(job["status"], "succeeded", "{job}");
+        assert_eq!(r["crank_angle"]["method"], "motor_speed", "{r}");
+        assert_eq!(r["crank_angle"]["zero_at_switch"], false, "{r}");
+        assert_eq!(r["quality"], "questionable", "{r}");
+        assert!(
+            warned(r, &["cycle.crank_switch_times_s[1] fired", interval, "left out"]),
+            "{r}"
+        );
+        assert!(percent_errors(r, &unit).iter().all(|e| e.abs() < 1.5), "{r}");
+    }
+    // A switch that fires once a turn is used, and says nothing.
+    let r = &jobs[2]["result"];
+    assert_eq!(r["crank_angle"]["zero_at_switch"], true, "{r}");
+    assert!(!warned(r, &["left out"]), "{r}");
+    app.stop().await;
+}
+
+#[tokio::test]
 async fn bad_crank_angle_inputs_are_refused_naming_the_field_and_the_rule() {
     let app = spawn_app().await;
     let (unit, d) = drive_record(false, 40_006);
@@ -1009,6 +1061,21 @@ async fn bad_crank_angle_inputs_are_refused_naming_the_field_and_the_rule() {
             let mut b = speed.clone();
             b["drive_ratio"] = json!(0.5);
             (b, "drive_ratio", "between 1 and 1000")
+        },
+        {
+            // A historian's outage within the record: the crank angle
+            // found from the time stamps would miss part of the turn, and
+            // the user sent time stamps, not a crank angle.
+            let mut b = speed.clone();
+            let t: Vec<f64> = d
+                .time_s
+                .iter()
+                .enumerate()
+                .map(|(i, t)| if i < 300 { *t } else { t + 1000.0 })
+                .collect();
+            b["cycle"]["time_s"] = json!(t);
+            b["cycle"].as_object_mut().unwrap().remove("crank_switch_times_s");
+            (b, "cycle.time_s[300]", "covers a whole turn")
         },
         {
             let mut b = speed.clone();

@@ -238,6 +238,9 @@ pub struct Found {
     /// from the covariance that carries the crank reading's uncertainty
     /// ([`relative_half_widths`]), once the lengths are identified.
     pub length_half_width: Option<[f64; 4]>,
+    /// Why the switch's firings were left out: they are not once a turn
+    /// of the beam angle's period ([`switch_mismatch`]).
+    pub switch_ignored: Option<SwitchMismatch>,
 }
 
 /// What the `load` method's joint fit found
@@ -353,6 +356,7 @@ impl Found {
         load: None,
         load_failure: None,
         length_half_width: None,
+        switch_ignored: None,
     };
 
     /// What the `load` method's fit implies about the drive, with standard
@@ -445,6 +449,79 @@ pub fn find_with(c: &CrankChannels, config: &IdentifyConfig) -> Result<(Found, V
 /// ([`crate::sensorless::load::from_load_observed`]): when it answers
 /// false the search stops with [`IdentifyError::Cancelled`].
 pub fn find_observed(
+    c: &CrankChannels,
+    config: &IdentifyConfig,
+    keep_going: &mut dyn FnMut() -> bool,
+) -> Result<(Found, Vec<f64>), CrankAngleError> {
+    let Some(mismatch) = switch_mismatch(c) else {
+        return find_by_method(c, config, keep_going);
+    };
+    let without_switch = CrankChannels {
+        switch_times_s: None,
+        ..*c
+    };
+    let (found, r) = find_by_method(&without_switch, config, keep_going)?;
+    let found = Found {
+        switch_ignored: Some(mismatch),
+        ..found
+    };
+    Ok((found, r))
+}
+
+/// How far an interval between a once-per-turn switch's successive
+/// firings may be from the beam angle's period, as a share of it, for the
+/// switch to be used. The crank's speed varies within a turn but little
+/// from one turn to the next, so a turn's interval stays within a few
+/// percent of the period; a bouncing contact (two firings milliseconds
+/// apart) or a missed firing (two turns) lies far outside.
+pub const SWITCH_PERIOD_TOLERANCE: f64 = 0.25;
+
+/// A once-per-turn switch whose firings are not once a turn: the interval
+/// that ends at firing `index` against the beam angle's period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwitchMismatch {
+    /// The index of the later firing of the two.
+    pub index: usize,
+    /// The interval between the two firings (s).
+    pub interval_s: f64,
+    /// The beam angle's period ([`period_from_beam_angle`], s).
+    pub period_s: f64,
+}
+
+/// The first interval between the switch's successive firings more than
+/// [`SWITCH_PERIOD_TOLERANCE`] from the beam angle's period; `None` with
+/// fewer than two firings, when every interval agrees, or when the beam
+/// angle gives no period to check against. Each method takes the
+/// switch's firings as whole turns (the constant speed between them, the
+/// drive ratio as motor turns between them, the joint fit's marks), so a
+/// switch that fails this is left out.
+pub fn switch_mismatch(c: &CrankChannels) -> Option<SwitchMismatch> {
+    let (first, last) = (*c.time_s.first()?, *c.time_s.last()?);
+    let all = c.switch_times_s?;
+    // The firings within the record, as the methods take them.
+    let skipped = all.iter().take_while(|t| **t < first).count();
+    let marks: Vec<f64> = all[skipped..]
+        .iter()
+        .copied()
+        .take_while(|t| *t <= last)
+        .collect();
+    if marks.len() < 2 {
+        return None;
+    }
+    let since: Vec<f64> = c.time_s.iter().map(|t| t - first).collect();
+    let period_s = period_from_beam_angle(&since, c.beam_angle_deg).ok()?.ratio;
+    marks
+        .windows(2)
+        .enumerate()
+        .map(|(i, w)| SwitchMismatch {
+            index: skipped + i + 1,
+            interval_s: w[1] - w[0],
+            period_s,
+        })
+        .find(|m| (m.interval_s / m.period_s - 1.0).abs() > SWITCH_PERIOD_TOLERANCE)
+}
+
+fn find_by_method(
     c: &CrankChannels,
     config: &IdentifyConfig,
     keep_going: &mut dyn FnMut() -> bool,

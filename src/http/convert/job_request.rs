@@ -3,6 +3,7 @@
 //! [`IdentifyConfig`]'s setters, and the request's fingerprint for
 //! idempotent retries.
 
+use bpu_ssp_core::identify::input::MAX_CRANK_GAP_DEG;
 use bpu_ssp_core::identify::{
     readings_tried, FrameSpec, FrontArmMethod, GlobalObjective, IdentifyConfig, LeverSpec, Measurements,
     Preset, Settings,
@@ -19,7 +20,7 @@ use crate::channels;
 use crate::http::error::ApiError;
 use crate::http::wire::{Cycle, FrontArmMethodName, GlobalObjectiveName, JobOptions, JobRequest, PresetName};
 use crate::jobs::callback::{check_target, CallbackPolicy, MAX_CALLBACK_URL_LEN};
-use crate::jobs::model::{CrankInput, Fingerprint, Job, JobInput, NewJob};
+use crate::jobs::model::{CrankInput, Fingerprint, Job, JobInput, NewJob, STAND_IN_TURN_DEG};
 use crate::options::{self, Draw, OPTIONS};
 use bpu_ssp_core::crank_reading::{DEFAULT_MOTOR_EFFICIENCY, MAX_DRIVE_RATIO, MIN_DRIVE_RATIO};
 use bpu_ssp_core::drive::{DriveError, InductionMotor};
@@ -276,7 +277,13 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
         displacement_m,
         stroke.map(|s| s.into_iter().map(Stroke::from).collect()),
         request.crank_radius_m,
-    )?
+    )
+    .map_err(|e| match (&request.cycle.crank_angle_deg, e.field) {
+        // The crank angle checked is the stand-in made from the time
+        // stamps: the user sent no crank angle, so the rule is theirs.
+        (None, "cycle.crank_angle_deg") => time_gap_error(&request.cycle).unwrap_or_else(|| e.into()),
+        _ => e.into(),
+    })?
     .with_crank_radius_std(request.crank_radius_std_m.unwrap_or(0.0))?
     .with_frame(FrameSpec {
         bdc_reading_deg: crank_angle_at_bdc_deg,
@@ -287,6 +294,33 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
         tilt: beam_angle_positive.map(Into::into),
     });
     Ok(m)
+}
+
+/// The coverage rule of [`Measurements::new`] (no gap over
+/// [`MAX_CRANK_GAP_DEG`] of the turn) said of the time stamps, for a cycle
+/// whose crank angle is to be found: the stand-in crank angle turns once
+/// over the record at constant speed, so a gap of more than that share of
+/// the record is one the found crank angle would have too.
+fn time_gap_error(cycle: &Cycle) -> Option<ApiError> {
+    let given = cycle_channels(cycle, false).ok()?;
+    let t = given.get(TIME)?;
+    let span = t.last()? - t.first()?;
+    let (i, gap) = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let share = MAX_CRANK_GAP_DEG / STAND_IN_TURN_DEG;
+    Some(ApiError::invalid(
+        format!("cycle.time_s[{}]", i + 1),
+        format!(
+            "must follow the sample before it within {:.3} s ({:.0} % of the record's {span:.3} s), so that \
+             the crank angle found from the time stamps covers a whole turn; got {gap:.3} s after \
+             cycle.time_s[{i}]",
+            share * span,
+            100.0 * share
+        ),
+    ))
 }
 
 /// The torque analysis a request asks for: its load channels and the

@@ -15,7 +15,9 @@ use crate::jobs::store::StoreError;
 use super::{parse, ChangeRecord};
 use crate::storage::torque_record::TorqueRecord;
 use crate::storage::unit_match_record::UnitMatchRecord;
-use bpu_ssp_core::crank_reading::{information_set, DriveRatio, Found, LoadReading, Method, RatioOrigin};
+use bpu_ssp_core::crank_reading::{
+    information_set, DriveRatio, Found, LoadReading, Method, RatioOrigin, SwitchMismatch,
+};
 use bpu_ssp_core::sensorless::load::{DriveCoefficients, Estimate};
 
 /// A result: the identification, field by field.
@@ -140,6 +142,12 @@ pub struct CrankAngleRecord {
     /// The 95 % half-width of `[L, P, H, L_B]` relative to each.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub length_half_width: Option<[f64; 4]>,
+    /// The switch's firings left out: the later firing's index, the
+    /// interval (s) and the beam angle's period (s); absent when the
+    /// switch was used, had fewer than two firings, or the result is from
+    /// a build before the check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switch_ignored: Option<(usize, f64, f64)>,
 }
 
 /// `bpu_ssp_core::crank_reading::LoadReading`.
@@ -259,6 +267,7 @@ impl From<&Found> for CrankAngleRecord {
             load: f.load.as_ref().map(LoadReadingRecord::from),
             load_failure: f.load_failure.clone(),
             length_half_width: f.length_half_width,
+            switch_ignored: f.switch_ignored.map(|m| (m.index, m.interval_s, m.period_s)),
         }
     }
 }
@@ -287,6 +296,13 @@ impl CrankAngleRecord {
                 .transpose()?,
             load_failure: self.load_failure.clone(),
             length_half_width: self.length_half_width,
+            switch_ignored: self
+                .switch_ignored
+                .map(|(index, interval_s, period_s)| SwitchMismatch {
+                    index,
+                    interval_s,
+                    period_s,
+                }),
         })
     }
 }

@@ -160,6 +160,45 @@ fn intervals_of_a_constant_speed_reading_either_miss_its_lengths_or_span_a_third
 }
 
 #[test]
+fn every_record_s_once_per_turn_switch_agrees_with_the_beam_angle_s_period_and_a_bouncing_one_does_not() {
+    // The check that leaves out a switch whose firings are not once a
+    // turn (`crank_reading::switch_mismatch`) must pass every switch the
+    // sweep's drive records carry, whatever their speed variation, class
+    // and rotation; the same switch bouncing (a second firing 10 ms after
+    // one) or missing a firing must fail it.
+    use bpu_ssp_core::crank_reading::{switch_mismatch, SWITCH_PERIOD_TOLERANCE};
+    use rayon::prelude::*;
+    let worst = records(RECORDS)
+        .par_iter()
+        .map(|r| {
+            let mut c = common::no_sensor::channels(&r.cycle, Method::Time);
+            assert_eq!(switch_mismatch(&c), None, "record {}", r.seed);
+            let m = &r.cycle.switch_times_s;
+            let bounced = [m[0], m[0] + 0.01, m[1]];
+            c.switch_times_s = Some(&bounced);
+            let b = switch_mismatch(&c).unwrap_or_else(|| panic!("record {} bounced", r.seed));
+            assert_eq!(b.index, 1, "record {}", r.seed);
+            // A missed firing, on the records whose third firing falls
+            // within them.
+            let last = r.cycle.time_s[r.cycle.time_s.len() - 1];
+            if m.len() >= 3 && m[2] <= last {
+                let missed = [m[0], m[2]];
+                c.switch_times_s = Some(&missed);
+                assert!(switch_mismatch(&c).is_some(), "record {} missed a firing", r.seed);
+            }
+            // How far the sent switch's turns are from the beam's period.
+            (m[1] - m[0]) / b.period_s - 1.0
+        })
+        .map(f64::abs)
+        .reduce(|| 0.0, f64::max);
+    println!(
+        "switch intervals within {:.2} % of the beam angle's period",
+        100.0 * worst
+    );
+    assert!(worst < SWITCH_PERIOD_TOLERANCE / 5.0, "{worst}");
+}
+
+#[test]
 fn the_torque_of_a_unit_identified_without_a_crank_sensor_passes_the_energy_identity_within_half_a_percent() {
     // The identity the measured crank angle's records pass
     // (`tests/suite/record_torque.rs`): the motor's work through the fitted
