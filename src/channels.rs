@@ -269,7 +269,8 @@ pub const CHANNELS: &[ChannelSpec] = &[
         used_by: CRANK_ANGLE,
         doc: "The times a once-per-turn crank switch fired (s from the first\n\
               time stamp, within the record, strictly increasing); in CSV a 0/1\n\
-              `crank_switch` column marking the samples. In a job whose cycle\n\
+              `crank_switch` column marking the samples, each run of marked\n\
+              samples one firing at its first (a logged switch state). In a job whose cycle\n\
               has no `crank_angle_deg`, its first firing is the crank angle's\n\
               zero, and with neither `motor_speed_rpm` nor `motor_power_w` the\n\
               crank turns at constant speed between its firings.",

@@ -632,8 +632,12 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
             cycle.insert(name.to_string(), Value::Array(v));
         }
     }
-    // A channel of events written as marks is the times of the samples
-    // marked (any number but 0).
+    // A channel of events written as marks is the times at which a run of
+    // marked samples (any number but 0) begins: a controller that logs the
+    // switch's state marks every sample while the crank arm passes it,
+    // and that is one firing, where the state rose. A run already under
+    // way at the first sample rose before the record, at a time it does
+    // not hold, unless it is that one sample.
     for spec in channels::table() {
         let Csv::Marks(column) = spec.csv else { continue };
         let Some(Value::Array(marks)) = cycle.remove(column) else {
@@ -644,10 +648,15 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
         };
         // The channel's times count from the first time stamp.
         let first = times.first().and_then(Value::as_f64).unwrap_or(0.0);
-        let fired = marks
+        let marked: Vec<bool> = marks.iter().map(|m| m.as_f64() != Some(0.0)).collect();
+        let rises = |i: usize| match i {
+            0 => marked[0] && !marked.get(1).copied().unwrap_or(false),
+            _ => marked[i] && !marked[i - 1],
+        };
+        let fired = times
             .iter()
-            .zip(times)
-            .filter(|(m, _)| m.as_f64() != Some(0.0))
+            .enumerate()
+            .filter(|(i, _)| *i < marked.len() && rises(*i))
             .map(|(_, t)| {
                 t.as_f64()
                     .map_or_else(|| t.clone(), |t| serde_json::json!(t - first))
@@ -682,6 +691,27 @@ mod tests {
         assert_eq!(record.lines, vec![3, 5]);
         assert!(!record.cycle.contains_key("time"));
         assert_eq!(record.separator, Separator::Comma);
+    }
+
+    #[test]
+    fn a_switch_column_logged_as_its_state_fires_once_where_each_run_of_marks_begins() {
+        // The state held for three samples while the crank arm passes is
+        // one firing, at 0.2 s; a single mark is one too; the run under
+        // way at the first sample rose before the record.
+        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,1\n10.1,2,1\n10.2,3,1\n10.3,4,1\n10.4,5,0\n\
+                    10.5,6,0\n10.6,7,1\n10.7,8,0\n";
+        let record = read(text.as_bytes()).unwrap();
+        let fired: Vec<f64> = record.cycle["crank_switch_times_s"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(fired.len(), 1, "{fired:?}");
+        assert!((fired[0] - 0.6).abs() < 1e-9, "{fired:?}");
+        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,1\n10.1,2,0\n10.2,3,2\n10.3,4,2\n";
+        let record = read(text.as_bytes()).unwrap();
+        assert_eq!(record.cycle["crank_switch_times_s"].as_array().unwrap().len(), 2);
     }
 
     #[test]
