@@ -131,6 +131,10 @@ pub struct ChannelSpec {
     pub sampling: Sampling,
     /// Whether each value must exceed the one before.
     pub increasing: bool,
+    /// Why a record whose every value is the same is refused, if it is:
+    /// a quantity that moves with every stroke of a working unit, so that
+    /// one value throughout is a stuck or disconnected sensor.
+    pub varies: Option<&'static str>,
     /// Its CSV form.
     pub csv: Csv,
     /// What it is unusable without.
@@ -168,6 +172,10 @@ pub const CHANNELS: &[ChannelSpec] = &[
         }),
         sampling: Sampling::PerSample,
         increasing: false,
+        varies: Some(
+            "a rod string's load rises and falls with every stroke, so a load cell that reads one value \
+             throughout is stuck or disconnected",
+        ),
         csv: Csv::Values { only_with: &[] },
         requires: &[LOAD_NEEDS_DISPLACEMENT],
         used_by: "the gearbox torque",
@@ -188,6 +196,7 @@ pub const CHANNELS: &[ChannelSpec] = &[
         alternative: None,
         sampling: Sampling::PerSample,
         increasing: true,
+        varies: None,
         csv: Csv::Values {
             only_with: &[
                 "polished_rod_load_n",
@@ -214,6 +223,10 @@ pub const CHANNELS: &[ChannelSpec] = &[
         alternative: None,
         sampling: Sampling::PerSample,
         increasing: false,
+        varies: Some(
+            "the motor's power follows the gearbox torque through every stroke, so a meter that reads one \
+             value throughout is stuck or disconnected",
+        ),
         csv: Csv::Values { only_with: &[] },
         requires: &[Requires::AnyOf(&[
             Consumer {
@@ -246,6 +259,7 @@ pub const CHANNELS: &[ChannelSpec] = &[
         alternative: None,
         sampling: Sampling::PerSample,
         increasing: false,
+        varies: None,
         csv: Csv::Values { only_with: &[] },
         requires: &[Requires::Channel("time_s"), Requires::CrankAngleSource],
         used_by: CRANK_ANGLE,
@@ -264,6 +278,7 @@ pub const CHANNELS: &[ChannelSpec] = &[
         alternative: None,
         sampling: Sampling::Events,
         increasing: true,
+        varies: None,
         csv: Csv::Marks("crank_switch"),
         requires: &[Requires::Channel("time_s"), Requires::CrankAngleSource],
         used_by: CRANK_ANGLE,
@@ -425,6 +440,15 @@ pub enum ChannelError {
         /// The value before.
         previous: f64,
     },
+    /// A channel that must move over the record reads one value at every
+    /// sample.
+    #[error("must vary over the record: {why}; got the same value at every sample")]
+    Flat {
+        /// The field (a wire name).
+        field: &'static str,
+        /// Why ([`ChannelSpec::varies`]).
+        why: &'static str,
+    },
     /// Both units of one channel.
     #[error("give the {quantity} in {base_words} ({base}) or in {alt_words} ({alt}), not both")]
     BothUnits {
@@ -515,6 +539,7 @@ impl ChannelError {
     pub fn field(&self) -> String {
         match self {
             ChannelError::Length { field, .. }
+            | ChannelError::Flat { field, .. }
             | ChannelError::Unused { field, .. }
             | ChannelError::Unusable { field, .. } => {
                 format!("cycle.{field}")
@@ -546,15 +571,20 @@ fn check_values(
             got: values.len(),
         });
     }
-    match values.iter().position(|v| !(v.is_finite() && v.abs() <= bound)) {
-        Some(index) => Err(ChannelError::OutOfBounds {
+    if let Some(index) = values.iter().position(|v| !(v.is_finite() && v.abs() <= bound)) {
+        return Err(ChannelError::OutOfBounds {
             field,
             index,
             bound: shown,
             unit,
             value: values[index],
-        }),
-        None => Ok(()),
+        });
+    }
+    match spec.varies {
+        Some(why) if values.len() >= 2 && values.iter().all(|v| *v == values[0]) => {
+            Err(ChannelError::Flat { field, why })
+        }
+        _ => Ok(()),
     }
 }
 

@@ -263,6 +263,22 @@ RULES += [
         "POST /v1/jobs",
         422,
         "invalid_field",
+        r"cycle\.time_s\[\d+\]",
+        r"cycle\.time_s\[\d+\]: must follow the sample before it within",
+        "times without a gap, where they give the crank angle: a bound on each step relative to the items' span",
+    ),
+    (
+        "POST /v1/jobs|POST /v1/torque",
+        422,
+        "invalid_field",
+        r"cycle\.(polished_rod_load_n|polished_rod_load_lbf|motor_power_w)",
+        r"cycle\.\w+: must vary over the record",
+        "a channel that moves: a bound on the spread of the items (max - min), not on each",
+    ),
+    (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
         r"cycle\.displacement_m|counterbalance|cycle\.time_s|gearbox_rating_n_m",
         r"(cycle\.displacement_m|counterbalance|cycle\.time_s|gearbox_rating_n_m): is needed with",
         "one field needs another: the load needs the displacement, a rating and a counterbalance (or motor "

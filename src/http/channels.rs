@@ -216,10 +216,15 @@ pub fn add_properties(openapi: &mut OpenApi) {
     for (name, _, _) in CYCLES {
         if let Some(RefOr::T(Schema::Object(o))) = components.schemas.get_mut(*name) {
             for spec in channels::table().iter().filter(|s| documented(name, s)) {
+                let doc = |doc: &str| match spec.varies {
+                    Some(why) => format!("{doc}\nRefused when every value is the same: {why}."),
+                    None => doc.to_string(),
+                };
                 o.properties
-                    .insert(spec.name.to_string(), RefOr::T(property(spec.doc)));
+                    .insert(spec.name.to_string(), RefOr::T(property(&doc(spec.doc))));
                 if let Some(a) = spec.alternative {
-                    o.properties.insert(a.name.to_string(), RefOr::T(property(a.doc)));
+                    o.properties
+                        .insert(a.name.to_string(), RefOr::T(property(&doc(a.doc))));
                 }
             }
         }
@@ -251,6 +256,7 @@ mod tests {
         alternative: None,
         sampling: Sampling::PerSample,
         increasing: false,
+        varies: None,
         csv: Csv::Values { only_with: &[] },
         requires: &[Requires::Channel("polished_rod_load_n")],
         used_by: "the gearbox torque",

@@ -767,25 +767,21 @@ async fn a_mark_ii_load_record_whose_bound_does_not_pin_the_lengths_is_not_good_
 }
 
 #[tokio::test]
-async fn a_load_record_whose_joint_fit_fails_falls_back_to_constant_speed_with_a_warning_saying_why() {
+async fn a_load_cell_that_reads_nothing_is_refused_before_the_load_method_can_fall_back() {
+    // A load of zero throughout cannot tie the crank's speed to the
+    // torque (the core's `crank_reading` falls back to constant speed for
+    // such a fit, saying why): the service refuses the record instead,
+    // naming the channel, and keeps nothing.
     let app = spawn_app().await;
     let (unit, d, (moment, offset)) = drive_record_and_counterbalance(false, 40_006);
     let mut b = body(&unit, &d, LOAD_AND_SWITCH, 6);
     b["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
-    // A load cell that reads nothing: the speed cannot be tied to it.
     b["cycle"]["polished_rod_load_n"] = json!(vec![0.0; d.time_s.len()]);
-    let jobs = run_all(&app, &[b]).await;
-    let r = &jobs[0]["result"];
-    assert_eq!(r["crank_angle_source"], "time", "{r}");
-    assert_eq!(r["quality"], "poor", "{r}");
-    assert!(
-        warned(r, &["load method's joint fit", "failed", "polished_rod_load_n"]),
-        "{r}"
-    );
-    assert_eq!(r["crank_angle"]["length_bounds"], Value::Null, "{r}");
-    // Its lengths are the time method's: not determined.
-    assert_eq!(r["ssp_interval_95"], Value::Null, "{r}");
-    assert_eq!(r["ssp_not_determined"]["lengths"], json!(LENGTHS), "{r}");
+    let r = app.post("/v1/jobs", &b).await;
+    let e = assert_error(r, 422, "invalid_field", Some("cycle.polished_rod_load_n")).await;
+    assert!(error_message(&e).contains("stuck or disconnected"), "{e}");
+    let page: Value = app.get("/v1/jobs").await.json().await.unwrap();
+    assert_eq!(page["jobs"].as_array().unwrap().len(), 0, "{page}");
     app.stop().await;
 }
 

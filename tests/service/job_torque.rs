@@ -181,6 +181,20 @@ async fn bad_torque_input_of_a_job_is_refused_naming_the_field_and_nothing_is_st
     let mut backwards = base.clone();
     backwards["cycle"]["time_s"][9] = json!(0.0);
     cases.push((backwards, "cycle.time_s[9]", "increase strictly"));
+    // A stuck load cell, in either unit, and a stuck power meter.
+    let mut stuck = base.clone();
+    stuck["cycle"]["polished_rod_load_n"] = json!(vec![50_000.0; n]);
+    cases.push((stuck, "cycle.polished_rod_load_n", "must vary over the record"));
+    let mut stuck = base.clone();
+    stuck["cycle"]
+        .as_object_mut()
+        .unwrap()
+        .remove("polished_rod_load_n");
+    stuck["cycle"]["polished_rod_load_lbf"] = json!(vec![11_000.0; n]);
+    cases.push((stuck, "cycle.polished_rod_load_lbf", "load cell"));
+    let mut stuck = base.clone();
+    stuck["cycle"]["motor_power_w"] = json!(vec![12_000.0; n]);
+    cases.push((stuck, "cycle.motor_power_w", "stuck or disconnected"));
     for (b, field, words) in cases {
         let (status, e) = app.submit(&b).await;
         assert_eq!(status, 422, "{field}: {e}");
