@@ -42,7 +42,7 @@ use tokio::sync::{watch, Notify};
 use std::borrow::Cow;
 
 use bpu_ssp_core::crank_angle::CrankAngleError;
-use bpu_ssp_core::crank_reading::{self, Found, Method};
+use bpu_ssp_core::crank_reading::{self, Found, Method, RatioOrigin};
 use bpu_ssp_core::identify::uncertainty::Z_95;
 use bpu_ssp_core::identify::{Measurements, Verdict};
 use bpu_ssp_core::sensorless::crb::InformationSet;
@@ -886,6 +886,24 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
              every {:.3} s: a once-per-turn switch fires once a turn (a bouncing contact fires twice, a missed \
              firing leaves two turns), so the switch was left out and the crank angle found without it.",
             m.index, m.interval_s, m.period_s
+        );
+        id.quality.flag(Verdict::Questionable, reason.clone());
+        id.warnings.push(reason);
+    }
+    if let (Some(r), Some(declared)) = (&found.ratio_contradicted, &found.drive_ratio) {
+        let se = r.std_error.map(|se| format!(" +- {se:.3}")).unwrap_or_default();
+        let reason = format!(
+            "drive_ratio declares {} motor turns per crank turn, where the record's {} gives {:.3}{se}: \
+             the crank angle from the declared ratio drifts by {:.1} % of a turn each turn. Check the \
+             sheaves and the gear reducer's ratio, or leave drive_ratio out to use the record's (belts \
+             slip a little under load).",
+            declared.ratio,
+            match r.origin {
+                RatioOrigin::Switch => "switch",
+                _ => "beam angle",
+            },
+            r.ratio,
+            100.0 * (declared.ratio - r.ratio).abs() / r.ratio
         );
         id.quality.flag(Verdict::Questionable, reason.clone());
         id.warnings.push(reason);

@@ -991,6 +991,31 @@ async fn a_switch_that_fires_twice_a_turn_or_misses_a_turn_is_left_out_and_the_r
 }
 
 #[tokio::test]
+async fn a_declared_drive_ratio_the_record_contradicts_is_named_with_the_record_s_own() {
+    // The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`
+    // with its drive ratio declared: the true one, then 3 % off (a wrong
+    // sheave), which drifts the crank angle by 3 % of a turn each turn.
+    let app = spawn_app().await;
+    let (unit, d) = drive_record(false, 40_001);
+    let n = d.drive.ratio;
+    let mut bodies = Vec::new();
+    for declared in [n, 1.03 * n] {
+        let mut b = body(&unit, &d, SPEED, 1);
+        b["drive_ratio"] = json!(declared);
+        bodies.push(b);
+    }
+    let jobs = run_all(&app, &bodies).await;
+    let (right, wrong) = (&jobs[0]["result"], &jobs[1]["result"]);
+    assert_eq!(right["quality"], "good", "{right}");
+    assert!(!warned(right, &["drive_ratio declares"]), "{right}");
+    assert_ne!(wrong["quality"], "good", "{wrong}");
+    // The record's own ratio, to its whole turns, and the drift.
+    let own = format!("the record's beam angle gives {}", n.trunc());
+    assert!(warned(wrong, &["drive_ratio declares", &own, "3.0 %"]), "{wrong}");
+    app.stop().await;
+}
+
+#[tokio::test]
 async fn bad_crank_angle_inputs_are_refused_naming_the_field_and_the_rule() {
     let app = spawn_app().await;
     let (unit, d) = drive_record(false, 40_006);

@@ -241,6 +241,9 @@ pub struct Found {
     /// Why the switch's firings were left out: they are not once a turn
     /// of the beam angle's period ([`switch_mismatch`]).
     pub switch_ignored: Option<SwitchMismatch>,
+    /// The record's own drive ratio, where the declared one (which the
+    /// reading uses) contradicts it ([`ratio_contradicts`]).
+    pub ratio_contradicted: Option<DriveRatio>,
 }
 
 /// What the `load` method's joint fit found
@@ -357,6 +360,7 @@ impl Found {
         load_failure: None,
         length_half_width: None,
         switch_ignored: None,
+        ratio_contradicted: None,
     };
 
     /// What the `load` method's fit implies about the drive, with standard
@@ -468,6 +472,30 @@ pub fn find_observed(
     Ok((found, r))
 }
 
+/// Standard errors of the record's own drive ratio beyond which a
+/// declared one contradicts it ([`ratio_contradicts`]), as
+/// `load::DECLARED_MOMENT_Z` does for a declared counterbalance.
+pub const DECLARED_RATIO_Z: f64 = 6.0;
+
+/// The least relative difference between a declared drive ratio and the
+/// record's that contradicts it, whatever the standard error (which a
+/// record of few turns can understate). On the Table 1 unit's simulated
+/// record of `/v1/simulate` seed 11 (N = 166.29 +- 0.013 from the beam
+/// angle), a declared ratio 0.4 % off already made the residuals
+/// systematic (`questionable`) and 9.8 % off made the fit `poor`.
+pub const DECLARED_RATIO_FRACTION: f64 = 0.002;
+
+/// Whether a declared drive ratio `declared` contradicts the one the
+/// record gives (`estimated`, from the beam angle's period or the
+/// switch): more than [`DECLARED_RATIO_Z`] of its standard errors and
+/// [`DECLARED_RATIO_FRACTION`] of it apart. The crank angle from a ratio
+/// off by a fraction f drifts by f of a turn each turn.
+pub fn ratio_contradicts(declared: f64, estimated: &DriveRatio) -> bool {
+    let d = (declared - estimated.ratio).abs();
+    d > DECLARED_RATIO_FRACTION * estimated.ratio
+        && estimated.std_error.is_none_or(|se| d > DECLARED_RATIO_Z * se)
+}
+
 /// How far an interval between a once-per-turn switch's successive
 /// firings may be from the beam angle's period, as a share of it, for the
 /// switch to be used. The crank's speed varies within a turn but little
@@ -550,6 +578,10 @@ fn find_by_method(
         },
         None => estimated,
     };
+    let ratio_contradicted = c
+        .drive_ratio
+        .filter(|n| ratio_contradicts(*n, &estimated))
+        .map(|_| estimated);
     let mut found = Found {
         method,
         drive_ratio: Some(drive_ratio),
@@ -558,6 +590,7 @@ fn find_by_method(
         speed_variation: Some(rec.speed_variation),
         speed_residual_rpm: Some(rec.speed_noise_rpm),
         zero_at_switch: rec.zero_at_switch,
+        ratio_contradicted,
         ..Found::MEASURED
     };
     if drive_ratio.origin == RatioOrigin::Given {

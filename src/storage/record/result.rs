@@ -148,6 +148,11 @@ pub struct CrankAngleRecord {
     /// a build before the check.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switch_ignored: Option<(usize, f64, f64)>,
+    /// The record's own drive ratio, its standard error and its origin,
+    /// where the declared one contradicts it; absent otherwise and from
+    /// the results of builds before the check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ratio_contradicted: Option<(f64, Option<f64>, String)>,
 }
 
 /// `bpu_ssp_core::crank_reading::LoadReading`.
@@ -256,9 +261,7 @@ impl From<&Found> for CrankAngleRecord {
     fn from(f: &Found) -> Self {
         CrankAngleRecord {
             method: f.method.as_str().into(),
-            drive_ratio: f
-                .drive_ratio
-                .map(|d| (d.ratio, d.std_error, d.origin.as_str().into())),
+            drive_ratio: f.drive_ratio.as_ref().map(ratio_record),
             period_s: f.period_s,
             first_reading_deg: f.first_reading_deg,
             speed_variation: f.speed_variation,
@@ -268,6 +271,7 @@ impl From<&Found> for CrankAngleRecord {
             load_failure: f.load_failure.clone(),
             length_half_width: f.length_half_width,
             switch_ignored: f.switch_ignored.map(|m| (m.index, m.interval_s, m.period_s)),
+            ratio_contradicted: f.ratio_contradicted.as_ref().map(ratio_record),
         }
     }
 }
@@ -276,14 +280,7 @@ impl CrankAngleRecord {
     fn to_found(&self) -> Result<Found, StoreError> {
         Ok(Found {
             method: parse("crank-angle method", &self.method, Method::parse)?,
-            drive_ratio: match &self.drive_ratio {
-                Some((ratio, std_error, origin)) => Some(DriveRatio {
-                    ratio: *ratio,
-                    std_error: *std_error,
-                    origin: parse("drive ratio origin", origin, RatioOrigin::parse)?,
-                }),
-                None => None,
-            },
+            drive_ratio: self.drive_ratio.as_ref().map(ratio_of).transpose()?,
             period_s: self.period_s,
             first_reading_deg: self.first_reading_deg,
             speed_variation: self.speed_variation,
@@ -303,8 +300,21 @@ impl CrankAngleRecord {
                     interval_s,
                     period_s,
                 }),
+            ratio_contradicted: self.ratio_contradicted.as_ref().map(ratio_of).transpose()?,
         })
     }
+}
+
+fn ratio_record(d: &DriveRatio) -> (f64, Option<f64>, String) {
+    (d.ratio, d.std_error, d.origin.as_str().into())
+}
+
+fn ratio_of((ratio, std_error, origin): &(f64, Option<f64>, String)) -> Result<DriveRatio, StoreError> {
+    Ok(DriveRatio {
+        ratio: *ratio,
+        std_error: *std_error,
+        origin: parse("drive ratio origin", origin, RatioOrigin::parse)?,
+    })
 }
 
 /// The five lengths of a linkage (m), in the order of version 2's array
