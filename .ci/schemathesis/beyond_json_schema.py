@@ -268,6 +268,14 @@ RULES += [
         "times without a gap, where they give the crank angle: a bound on each step relative to the items' span",
     ),
     (
+        "POST /v1/jobs",
+        422,
+        "invalid_field",
+        r"cycle\.time_s",
+        r"cycle\.time_s: must run at a pumping unit's pace",
+        "times at a pumping unit's pace: the beam angle's period in them, a relation between two arrays",
+    ),
+    (
         "POST /v1/jobs|POST /v1/torque",
         422,
         "invalid_field",

@@ -1104,6 +1104,22 @@ async fn bad_crank_angle_inputs_are_refused_naming_the_field_and_the_rule() {
             b["drive_ratio"] = json!(120.0);
             (b, "drive_ratio", "cycle.motor_speed_rpm")
         },
+        {
+            // A historian's export in milliseconds: the beam would nod
+            // thousands of times a minute.
+            let mut b = speed.clone();
+            let t: Vec<f64> = d.time_s.iter().map(|t| t * 1000.0).collect();
+            b["cycle"]["time_s"] = json!(t);
+            b["cycle"].as_object_mut().unwrap().remove("crank_switch_times_s");
+            (b, "cycle.time_s", "(in milliseconds")
+        },
+        {
+            let mut b = body(&unit, &d, POWER, 6);
+            let t: Vec<f64> = d.time_s.iter().map(|t| t / 60.0).collect();
+            b["cycle"]["time_s"] = json!(t);
+            b["cycle"].as_object_mut().unwrap().remove("crank_switch_times_s");
+            (b, "cycle.time_s", "(in minutes")
+        },
     ];
     for (b, field, rule) in cases {
         let r = app.post("/v1/jobs", &b).await;

@@ -510,22 +510,33 @@ fn crossings(x: &[f64], y: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (up, down)
 }
 
+/// The beam angle's period in `m` from its mid-level crossings alone
+/// (the start of [`period_from_beam_angle`]): the mean spacing of the up
+/// and of the down crossings, or with one of each, twice their distance
+/// (the up and down strokes' unequal times aside). One pass and a sort,
+/// cheap enough to check a record's pace as it is submitted; `None`
+/// without a crossing each way.
+pub fn coarse_period(m: &[f64], beam_angle_deg: &[f64]) -> Option<f64> {
+    if m.len() != beam_angle_deg.len() || m.len() < 2 {
+        return None;
+    }
+    let (up, down) = crossings(m, beam_angle_deg);
+    let full = |c: &[f64]| (c.len() >= 2).then(|| (c[c.len() - 1] - c[0], c.len() - 1));
+    match (full(&up), full(&down)) {
+        (Some((a, i)), Some((b, j))) => Some((a + b) / (i + j) as f64),
+        (Some((a, i)), None) | (None, Some((a, i))) => Some(a / i as f64),
+        (None, None) if !up.is_empty() && !down.is_empty() => Some(2.0 * (up[0] - down[0]).abs()),
+        _ => None,
+    }
+}
+
 /// The beam angle's period in `m` (the drive ratio when `m` counts motor
 /// revolutions), with its standard error: a coarse estimate from the
 /// mid-level crossings, a grid of a three-harmonic series over +-15 % of
 /// it, then golden-section search of the [`RATIO_HARMONICS`]-harmonic
 /// series' residual (see the module's documentation).
 pub fn period_from_beam_angle(m: &[f64], beam_angle_deg: &[f64]) -> Result<Ratio, CrankAngleError> {
-    let (up, down) = crossings(m, beam_angle_deg);
-    let full = |c: &[f64]| (c.len() >= 2).then(|| (c[c.len() - 1] - c[0], c.len() - 1));
-    let coarse = match (full(&up), full(&down)) {
-        (Some((a, i)), Some((b, j))) => (a + b) / (i + j) as f64,
-        (Some((a, i)), None) | (None, Some((a, i))) => a / i as f64,
-        // Half a period between the one up and the one down crossing, the
-        // up and down strokes' unequal times aside.
-        (None, None) if !up.is_empty() && !down.is_empty() => 2.0 * (up[0] - down[0]).abs(),
-        _ => return Err(CrankAngleError::NoPeriod),
-    };
+    let coarse = coarse_period(m, beam_angle_deg).ok_or(CrankAngleError::NoPeriod)?;
     let rss = |period: f64, k: usize| {
         let x: Vec<f64> = m.iter().map(|v| v / period).collect();
         fourier_fit_with(&x, beam_angle_deg, k, false).0

@@ -3,12 +3,14 @@
 //! [`IdentifyConfig`]'s setters, and the request's fingerprint for
 //! idempotent retries.
 
+use bpu_ssp_core::crank_angle::coarse_period;
 use bpu_ssp_core::identify::input::MAX_CRANK_GAP_DEG;
 use bpu_ssp_core::identify::{
     readings_tried, FrameSpec, FrontArmMethod, GlobalObjective, IdentifyConfig, LeverSpec, Measurements,
     Preset, Settings,
 };
 use bpu_ssp_core::model::Stroke;
+use bpu_ssp_core::torque::record::{MAX_STROKES_PER_MINUTE, MIN_STROKES_PER_MINUTE};
 use sha2::{Digest, Sha256};
 use url::{Host, Url};
 
@@ -262,6 +264,9 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
                 }
             }
         };
+    if let Some(e) = pace_error(cycle) {
+        return Err(e);
+    }
     let Cycle {
         beam_angle_deg,
         displacement_m,
@@ -294,6 +299,42 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
         tilt: beam_angle_positive.map(Into::into),
     });
     Ok(m)
+}
+
+/// The time stamps checked against the pace of a pumping unit: the beam
+/// angle's period in them ([`coarse_period`], its mid-level crossings)
+/// must be a stroke of [`MIN_STROKES_PER_MINUTE`] to
+/// [`MAX_STROKES_PER_MINUTE`], the range a declared `strokes_per_minute`
+/// has. Time stamps in milliseconds or minutes put a working unit a
+/// thousand or sixty times off, and the crank angle found from them, the
+/// crank's speed and the torque's inertia term with it.
+fn pace_error(cycle: &Cycle) -> Option<ApiError> {
+    let given = cycle_channels(cycle, false).ok()?;
+    let t = given.get(TIME)?;
+    let first = *t.first()?;
+    let since: Vec<f64> = t.iter().map(|v| v - first).collect();
+    let period = coarse_period(&since, &cycle.beam_angle_deg)?;
+    let spm = 60.0 / period;
+    if (MIN_STROKES_PER_MINUTE..=MAX_STROKES_PER_MINUTE).contains(&spm) {
+        return None;
+    }
+    let hint = [(1e-3, "milliseconds"), (60.0, "minutes")]
+        .into_iter()
+        .find(|(scale, _)| (MIN_STROKES_PER_MINUTE..=MAX_STROKES_PER_MINUTE).contains(&(spm / scale)))
+        .map(|(scale, unit)| {
+            format!(
+                " (in {unit}, {:.3} strokes a minute: write them in seconds)",
+                spm / scale
+            )
+        })
+        .unwrap_or_default();
+    Some(ApiError::invalid(
+        "cycle.time_s",
+        format!(
+            "must run at a pumping unit's pace, {MIN_STROKES_PER_MINUTE} to {MAX_STROKES_PER_MINUTE} strokes a \
+             minute: the beam angle repeats every {period:.4} s in them, {spm:.4} strokes a minute{hint}"
+        ),
+    ))
 }
 
 /// The coverage rule of [`Measurements::new`] (no gap over

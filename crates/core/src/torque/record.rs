@@ -35,6 +35,9 @@ pub use super::counterbalance::DEFAULT_MOTOR_EFFICIENCY;
 /// Largest declared crank speed (strokes per minute).
 pub const MAX_STROKES_PER_MINUTE: f64 = 30.0;
 
+/// Smallest declared crank speed (strokes per minute).
+pub const MIN_STROKES_PER_MINUTE: f64 = 0.1;
+
 /// The unit's data the torque analysis takes besides its dimensions.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct UnitData {
@@ -214,7 +217,7 @@ impl RecordTorque {
         check_optional(
             "strokes_per_minute",
             data.strokes_per_minute,
-            0.1,
+            MIN_STROKES_PER_MINUTE,
             MAX_STROKES_PER_MINUTE,
             "strokes per minute",
         )?;
