@@ -190,7 +190,7 @@ pub const CHANNELS: &[ChannelSpec] = &[
     ChannelSpec {
         name: "time_s",
         unit: "s",
-        bound_why: "",
+        bound_why: "Unix time in seconds until the year 2286",
         bound: MAX_TIME_S,
         called: "the times",
         alternative: None,
@@ -212,7 +212,9 @@ pub const CHANNELS: &[ChannelSpec] = &[
               articulating-inertia torque and motor power; and, in a job whose\n\
               cycle has no `crank_angle_deg`, for the crank angle (from\n\
               `motor_speed_rpm`, else `motor_power_w` with `motor`, else at\n\
-              constant speed: see `result.crank_angle`).",
+              constant speed: see `result.crank_angle`). In seconds: a record\n\
+              whose beam angle (or crank angle) repeats outside 0.1 to 30\n\
+              strokes a minute in them is refused.",
     },
     ChannelSpec {
         name: "motor_power_w",
@@ -362,6 +364,19 @@ impl Channels {
         let t = table();
         self.0
             .sort_by_key(|(n, _)| t.iter().position(|s| s.name == *n).unwrap_or(usize::MAX));
+    }
+
+    /// Counts the time stamps from the first: the analysis takes only
+    /// their differences, and a record stamped in Unix time (1.8e9 s)
+    /// then gives to the last bit what the same record stamped from zero
+    /// gives. The crank switch's firings count from the first time stamp
+    /// already.
+    pub fn time_from_first_sample(&mut self) {
+        if let Some((_, t)) = self.0.iter_mut().find(|(n, _)| *n == "time_s") {
+            if let Some(&first) = t.first() {
+                t.iter_mut().for_each(|v| *v -= first);
+            }
+        }
     }
 
     /// The channels given, in the table's order.

@@ -268,7 +268,7 @@ RULES += [
         "times without a gap, where they give the crank angle: a bound on each step relative to the items' span",
     ),
     (
-        "POST /v1/jobs",
+        "POST /v1/(jobs|torque|torque/plot.svg)",
         422,
         "invalid_field",
         r"cycle\.time_s",

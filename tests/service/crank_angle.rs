@@ -1361,3 +1361,47 @@ async fn a_record_with_the_load_and_no_counterbalance_takes_the_counterbalance_a
     );
     app.stop().await;
 }
+
+#[tokio::test]
+async fn a_record_stamped_in_unix_time_gives_the_answer_of_the_same_record_stamped_from_zero() {
+    let app = spawn_app().await;
+    let (unit, d) = drive_record(false, 40_006);
+    // Historians export Unix time: 2026-12-25 in seconds. The switch's
+    // firings count from the first time stamp either way. A double holds
+    // such a stamp to 0.24 microseconds, so the two records differ by
+    // that rounding, far below any sensor's noise: the answers may differ
+    // by a hundredth of their standard errors at most.
+    let epoch = 1_798_156_800.0;
+    let mut bodies = Vec::new();
+    for sensors in [SPEED, LOAD_AND_SWITCH] {
+        let zero = body(&unit, &d, sensors, 6);
+        let mut unix = zero.clone();
+        let t: Vec<f64> = d.time_s.iter().map(|t| t + epoch).collect();
+        unix["cycle"]["time_s"] = json!(t);
+        bodies.push(zero);
+        bodies.push(unix);
+    }
+    let jobs = run_all(&app, &bodies).await;
+    for pair in jobs.chunks(2) {
+        let (zero, unix) = (&pair[0]["result"], &pair[1]["result"]);
+        assert_eq!(zero["crank_angle_source"], unix["crank_angle_source"]);
+        assert_eq!(zero["quality"], unix["quality"], "{unix}");
+        for (name, (pct, _)) in LENGTHS.iter().zip(errors(unix, &unit)) {
+            let (a, b) = (f(&zero["ssp"][name]), f(&unix["ssp"][name]));
+            let se = f(&zero["ssp_std_error"][name]);
+            assert!(
+                (a - b).abs() < 0.01 * se,
+                "{name}: {a} from zero, {b} in Unix time, standard error {se}"
+            );
+            assert!(pct < 1.5, "{name} off by {pct} %");
+        }
+    }
+    // Milliseconds since 1970 are past any plausible clock in seconds.
+    let mut ms = bodies[0].clone();
+    let t: Vec<f64> = d.time_s.iter().map(|t| (t + epoch) * 1000.0).collect();
+    ms["cycle"]["time_s"] = json!(t);
+    let r = app.post("/v1/jobs", &ms).await;
+    let e = assert_error(r, 422, "invalid_field", Some("cycle.time_s[0]")).await;
+    assert!(error_message(&e).contains("Unix time in seconds"), "{e}");
+    app.stop().await;
+}

@@ -181,6 +181,14 @@ async fn bad_torque_input_of_a_job_is_refused_naming_the_field_and_nothing_is_st
     let mut backwards = base.clone();
     backwards["cycle"]["time_s"][9] = json!(0.0);
     cases.push((backwards, "cycle.time_s[9]", "increase strictly"));
+    let mut minutes = base.clone();
+    let t: Vec<f64> = serde_json::from_value::<Vec<f64>>(base["cycle"]["time_s"].clone())
+        .unwrap()
+        .iter()
+        .map(|t| t / 60.0)
+        .collect();
+    minutes["cycle"]["time_s"] = json!(t);
+    cases.push((minutes, "cycle.time_s", "(in minutes"));
     // A stuck load cell, in either unit, and a stuck power meter.
     let mut stuck = base.clone();
     stuck["cycle"]["polished_rod_load_n"] = json!(vec![50_000.0; n]);

@@ -355,6 +355,16 @@ async fn bad_torque_input_is_refused_with_the_field_named() {
         assert_eq!(status, 422, "{e}");
         assert_eq!(e["error"]["field"], field, "{e}");
     }
+    // Time stamps in milliseconds or minutes would scale the rotary
+    // inertia term by a millionth or 3,600: the rule names the unit.
+    for (scale, unit) in [(1000.0, "(in milliseconds"), (1.0 / 60.0, "(in minutes")] {
+        let mut bad = good.clone();
+        let t: Vec<f64> = sim.time_s.as_ref().unwrap().iter().map(|t| t * scale).collect();
+        bad["cycle"]["time_s"] = json!(t);
+        let r = app.post("/v1/torque", &bad).await;
+        let e = assert_error(r, 422, "invalid_field", Some("cycle.time_s")).await;
+        assert!(error_message(&e).contains(unit), "{e}");
+    }
     app.stop().await;
 }
 

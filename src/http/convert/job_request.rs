@@ -10,7 +10,7 @@ use bpu_ssp_core::identify::{
     Preset, Settings,
 };
 use bpu_ssp_core::model::Stroke;
-use bpu_ssp_core::torque::record::{MAX_STROKES_PER_MINUTE, MIN_STROKES_PER_MINUTE};
+use bpu_ssp_core::torque::card::off_pace;
 use sha2::{Digest, Sha256};
 use url::{Host, Url};
 
@@ -227,10 +227,11 @@ fn samples_field(cycle: &Cycle) -> &'static str {
 fn cycle_channels(cycle: &Cycle, checked: bool) -> Result<channels::Channels, ApiError> {
     let n = samples(cycle);
     let of = samples_field(cycle);
-    let given = cycle.channels.resolve(n).map_err(|e| e.counted_by(of))?;
+    let mut given = cycle.channels.resolve(n).map_err(|e| e.counted_by(of))?;
     if checked {
         channels::check(&given, n).map_err(|e| e.counted_by(of))?;
     }
+    given.time_from_first_sample();
     Ok(given)
 }
 
@@ -301,40 +302,16 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
     Ok(m)
 }
 
-/// The time stamps checked against the pace of a pumping unit: the beam
-/// angle's period in them ([`coarse_period`], its mid-level crossings)
-/// must be a stroke of [`MIN_STROKES_PER_MINUTE`] to
-/// [`MAX_STROKES_PER_MINUTE`], the range a declared `strokes_per_minute`
-/// has. Time stamps in milliseconds or minutes put a working unit a
-/// thousand or sixty times off, and the crank angle found from them, the
-/// crank's speed and the torque's inertia term with it.
+/// The time stamps checked against the pace of a pumping unit
+/// ([`off_pace`]) by the beam angle's period in them ([`coarse_period`],
+/// its mid-level crossings). Time stamps in milliseconds or minutes put a
+/// working unit a thousand or sixty times off, and the crank angle found
+/// from them, the crank's speed and the torque's inertia term with it.
 fn pace_error(cycle: &Cycle) -> Option<ApiError> {
     let given = cycle_channels(cycle, false).ok()?;
-    let t = given.get(TIME)?;
-    let first = *t.first()?;
-    let since: Vec<f64> = t.iter().map(|v| v - first).collect();
-    let period = coarse_period(&since, &cycle.beam_angle_deg)?;
-    let spm = 60.0 / period;
-    if (MIN_STROKES_PER_MINUTE..=MAX_STROKES_PER_MINUTE).contains(&spm) {
-        return None;
-    }
-    let hint = [(1e-3, "milliseconds"), (60.0, "minutes")]
-        .into_iter()
-        .find(|(scale, _)| (MIN_STROKES_PER_MINUTE..=MAX_STROKES_PER_MINUTE).contains(&(spm / scale)))
-        .map(|(scale, unit)| {
-            format!(
-                " (in {unit}, {:.3} strokes a minute: write them in seconds)",
-                spm / scale
-            )
-        })
-        .unwrap_or_default();
-    Some(ApiError::invalid(
-        "cycle.time_s",
-        format!(
-            "must run at a pumping unit's pace, {MIN_STROKES_PER_MINUTE} to {MAX_STROKES_PER_MINUTE} strokes a \
-             minute: the beam angle repeats every {period:.4} s in them, {spm:.4} strokes a minute{hint}"
-        ),
-    ))
+    let period = coarse_period(given.get(TIME)?, &cycle.beam_angle_deg)?;
+    let what = format!("the beam angle, repeating every {period:.4} s,");
+    off_pace(60.0 / period, &what).map(|rule| ApiError::invalid("cycle.time_s", rule))
 }
 
 /// The coverage rule of [`Measurements::new`] (no gap over

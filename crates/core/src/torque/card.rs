@@ -33,8 +33,18 @@ pub const MAX_CRANK_STEP_DEG: f64 = 30.0;
 /// Largest step backward between consecutive readings (deg): a sensor's
 /// jitter, not a unit turning back.
 pub const MAX_CRANK_STEP_BACK_DEG: f64 = 5.0;
-/// Largest |time stamp| (s).
-pub const MAX_TIME_S: f64 = 1.0e9;
+/// Largest crank speed, declared or in the time stamps (strokes per
+/// minute).
+pub const MAX_STROKES_PER_MINUTE: f64 = 30.0;
+/// Smallest crank speed, declared or in the time stamps (strokes per
+/// minute).
+pub const MIN_STROKES_PER_MINUTE: f64 = 0.1;
+/// Largest |time stamp| (s): Unix time in seconds, as historians export
+/// it (1.8e9 in 2027), is welcome up to the year 2286; beyond it the
+/// stamps are milliseconds since 1970 or a corrupt sample. The analysis
+/// takes only differences of the stamps, which keep their precision (a
+/// double's step at 1e10 s is 2 microseconds).
+pub const MAX_TIME_S: f64 = 1.0e10;
 
 /// The field names of a card, as the API spells them.
 pub const LOAD_FIELD: &str = "cycle.polished_rod_load_n";
@@ -97,7 +107,8 @@ impl Card {
     /// +-[`MAX_CRANK_READING_DEG`], increasing in the direction of rotation
     /// by at most [`MAX_CRANK_STEP_DEG`] per sample (jitter back of up to
     /// [`MAX_CRANK_STEP_BACK_DEG`] allowed) and covering at least one whole
-    /// turn; time stamps, if given, finite and strictly increasing.
+    /// turn; time stamps, if given, finite, strictly increasing and at a
+    /// pumping unit's pace (0.1 to 30 strokes a minute).
     pub fn new(
         polished_rod_load_n: Vec<f64>,
         crank_angle_deg: Vec<f64>,
@@ -106,6 +117,9 @@ impl Card {
         check_channels(&polished_rod_load_n, &crank_angle_deg, time_s.as_deref())?;
         let unwrapped_deg = unwrap_readings(&crank_angle_deg)?;
         let turns = whole_turns(&unwrapped_deg)?;
+        if let Some(t) = &time_s {
+            check_pace(&unwrapped_deg, t)?;
+        }
         let (path, closed) = turn_path(&unwrapped_deg, turns);
         Ok(Card {
             load_n: polished_rod_load_n,
@@ -271,6 +285,47 @@ fn check_channels(load_n: &[f64], crank_angle_deg: &[f64], time_s: Option<&[f64]
         }
     }
     Ok(())
+}
+
+/// The time stamps against the pace of a pumping unit: the crank's mean
+/// speed over the record, its unwrapped readings' span over the times'
+/// ([`off_pace`]). Time stamps in milliseconds would leave the rotary
+/// inertia term (J times the crank's acceleration) a millionth of its
+/// size, in minutes 3,600 times it.
+fn check_pace(unwrapped_deg: &[f64], time_s: &[f64]) -> Result<(), InputError> {
+    let n = time_s.len();
+    let turns = (unwrapped_deg[n - 1] - unwrapped_deg[0]) / 360.0;
+    let spm = turns / (time_s[n - 1] - time_s[0]) * 60.0;
+    match off_pace(spm, "the crank angle") {
+        Some(rule) => Err(InputError::new(TIME_FIELD, rule)),
+        None => Ok(()),
+    }
+}
+
+/// The rule broken by time stamps in which `what` runs at `spm` strokes a
+/// minute, outside [`MIN_STROKES_PER_MINUTE`] to [`MAX_STROKES_PER_MINUTE`]
+/// (the range a declared `strokes_per_minute` has), naming milliseconds or
+/// minutes when the times read in them give a pumping unit's pace; `None`
+/// within it.
+pub fn off_pace(spm: f64, what: &str) -> Option<String> {
+    let within = |spm: f64| (MIN_STROKES_PER_MINUTE..=MAX_STROKES_PER_MINUTE).contains(&spm);
+    if within(spm) {
+        return None;
+    }
+    let hint = [(1e-3, "milliseconds"), (60.0, "minutes")]
+        .into_iter()
+        .find(|(scale, _)| within(spm / scale))
+        .map(|(scale, unit)| {
+            format!(
+                " (in {unit}, {:.3} strokes a minute: write them in seconds)",
+                spm / scale
+            )
+        })
+        .unwrap_or_default();
+    Some(format!(
+        "must run at a pumping unit's pace, {MIN_STROKES_PER_MINUTE} to {MAX_STROKES_PER_MINUTE} strokes a minute: \
+         {what} gives {spm:.4} strokes a minute in them{hint}"
+    ))
 }
 
 /// The readings as one path in the direction of rotation (deg), each step

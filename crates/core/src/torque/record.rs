@@ -32,11 +32,7 @@ use crate::identify::uncertainty::Z_95;
 
 pub use super::counterbalance::DEFAULT_MOTOR_EFFICIENCY;
 
-/// Largest declared crank speed (strokes per minute).
-pub const MAX_STROKES_PER_MINUTE: f64 = 30.0;
-
-/// Smallest declared crank speed (strokes per minute).
-pub const MIN_STROKES_PER_MINUTE: f64 = 0.1;
+pub use super::card::{MAX_STROKES_PER_MINUTE, MIN_STROKES_PER_MINUTE};
 
 /// The unit's data the torque analysis takes besides its dimensions.
 #[derive(Debug, Clone, Default, PartialEq)]
