@@ -33,8 +33,8 @@
 //! (and its outer product to the lengths' covariance).
 
 use crate::crank_angle::{
-    self, from_motor_speed, from_switch, motor_revolutions, period_from_beam_angle, CrankAngleError,
-    RatioSource,
+    self, coarse_period, from_motor_speed, from_switch, motor_revolutions, period_from_beam_angle,
+    CrankAngleError, RatioSource,
 };
 use crate::drive::InductionMotor;
 use crate::identify::beam_fit::{fit, BeamData, FitStart};
@@ -512,7 +512,8 @@ pub struct SwitchMismatch {
     pub index: usize,
     /// The interval between the two firings (s).
     pub interval_s: f64,
-    /// The beam angle's period ([`period_from_beam_angle`], s).
+    /// The beam angle's period from its mid-level crossings
+    /// ([`coarse_period`], s).
     pub period_s: f64,
 }
 
@@ -536,8 +537,11 @@ pub fn switch_mismatch(c: &CrankChannels) -> Option<SwitchMismatch> {
     if marks.len() < 2 {
         return None;
     }
+    // The crossings' period is within a few percent of the fitted one,
+    // well inside the tolerance, at a fraction of its cost (the fit's
+    // search took as long as the motor's speed method whole).
     let since: Vec<f64> = c.time_s.iter().map(|t| t - first).collect();
-    let period_s = period_from_beam_angle(&since, c.beam_angle_deg).ok()?.ratio;
+    let period_s = coarse_period(&since, c.beam_angle_deg)?;
     marks
         .windows(2)
         .enumerate()
