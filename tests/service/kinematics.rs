@@ -498,3 +498,59 @@ async fn the_torque_factor_at_90_deg_matches_the_published_factors_of_thirteen_u
     }
     assert_eq!(checked, PUBLISHED.len());
 }
+
+#[tokio::test]
+async fn a_displacement_sent_in_feet_or_inches_is_named_and_the_result_is_not_good() {
+    // The four-bar comes from the beam angle, the front arm from the
+    // displacement alone: in feet the fit follows the record as well as in
+    // metres, and only the front arm against the rear arm tells.
+    let app = spawn_app().await;
+    let body = app
+        .simulate(json!({
+            "ssp": table1(), "samples": 511, "seed": 5,
+            "noise": {"beam_angle_deg": 0.05, "crank_angle_deg": 0.2, "displacement_m": 0.005}
+        }))
+        .await;
+    let displacement: Vec<f64> = serde_json::from_value(body["cycle"]["displacement_m"].clone()).unwrap();
+    let mut ids = Vec::new();
+    for metres_per_unit in [1.0, 0.3048] {
+        let mut b = with_options(body.clone(), json!({"seed": 2}));
+        let sent: Vec<f64> = displacement.iter().map(|s| s / metres_per_unit).collect();
+        b["cycle"]["displacement_m"] = json!(sent);
+        ids.push(app.submit_ok(&b).await);
+    }
+    let mut results = Vec::new();
+    for id in &ids {
+        let job = app.wait_finished(id).await;
+        assert_eq!(job["status"], "succeeded", "{job}");
+        results.push(job["result"].clone());
+    }
+    assert_eq!(results[0]["quality"], "good", "{}", results[0]);
+    let warned = |r: &Value, words: &str| {
+        r["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains(words))
+    };
+    assert!(!warned(&results[0], "times the rear arm"), "{}", results[0]);
+    for (r, unit) in results[1..].iter().zip(["feet"]) {
+        assert_eq!(r["quality"], "questionable", "{r}");
+        assert!(warned(r, &format!("read in {unit} it would be 3.6")), "{r}");
+        // The four-bar is the record's as in metres.
+        let (a, b) = (&results[0]["ssp"]["height_m"], &r["ssp"]["height_m"]);
+        assert!(
+            (a.as_f64().unwrap() - b.as_f64().unwrap()).abs() < 1e-3,
+            "{a} {b}"
+        );
+    }
+    // In inches this unit's stroke (2.6 m, 102 in) is beyond any
+    // displacement in metres.
+    let mut b = body.clone();
+    let inches: Vec<f64> = displacement.iter().map(|s| s / 0.0254).collect();
+    b["cycle"]["displacement_m"] = json!(inches);
+    let r = app.post("/v1/jobs", &b).await;
+    let e = assert_error(r, 422, "invalid_field", Some("cycle.displacement_m[106]")).await;
+    assert!(error_message(&e).contains("not inches"), "{e}");
+    app.stop().await;
+}

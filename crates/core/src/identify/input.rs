@@ -196,7 +196,16 @@ impl Measurements {
         check_samples("cycle.crank_angle_deg", &crank_angle_deg, n, (-c, c), "deg")?;
         if let Some(s) = &displacement_m {
             let d = MAX_DISPLACEMENT_M;
-            check_samples("cycle.displacement_m", s, n, (-d, d), "m")?;
+            // A polished rod's stroke is under 10 m (366 in, API Spec
+            // 11E's longest), so beyond the bound the figures are inches
+            // or millimetres.
+            check_samples(
+                "cycle.displacement_m",
+                s,
+                n,
+                (-d, d),
+                "m (send metres, not inches or millimetres)",
+            )?;
         }
         if let Some(flags) = &stroke {
             if flags.len() != n {

@@ -70,6 +70,14 @@ pub const RELATIVE_STD_ERROR: (f64, f64) = (0.01, 0.05);
 pub const OUTLIER_SHARE: (f64, f64) = (0.02, 0.10);
 /// Largest over smallest length beyond which a unit is absurd.
 pub const MAX_LENGTH_RATIO: f64 = 20.0;
+/// The front arm over the rear arm (API Spec 11E's A / C) outside which a
+/// unit is questionable: twice as wide each way as the 1.0 to 1.4 of the
+/// built-in unit library's units (Guo 2007 Table 12.1, a C-320D-256-120
+/// and a Mark II M-912D-365-168). The four-bar's lengths come from the
+/// beam angle alone and the front arm from the displacement, so a
+/// displacement in feet or inches moves the front arm alone, by 3.28 or
+/// 39.4 times, and the fit follows it as well as it follows metres.
+pub const FRONT_TO_REAR_ARM: (f64, f64) = (0.5, 3.0);
 /// Log-likelihood margin below which the rotation is ambiguous.
 pub const ROTATION_MARGIN: f64 = 10.0;
 /// Mahalanobis distance from the best fit beyond which a result is
@@ -140,6 +148,31 @@ pub struct Evidence<'a> {
     pub distance_from_best_fit: Option<f64>,
 }
 
+/// Why a front arm `a` (m) is doubtful beside the rear arm `rear` (m):
+/// outside [`FRONT_TO_REAR_ARM`] of it, naming the displacement's units
+/// that would bring it within.
+fn front_arm_doubt(a: f64, rear: f64) -> Option<String> {
+    let (lo, hi) = FRONT_TO_REAR_ARM;
+    let ratio = a / rear;
+    if !ratio.is_finite() || (lo..=hi).contains(&ratio) {
+        return None;
+    }
+    let read_as: Vec<String> = [("feet", 0.3048), ("inches", 0.0254), ("millimetres", 0.001)]
+        .into_iter()
+        .filter(|(_, m)| (lo..=hi).contains(&(ratio * m)))
+        .map(|(unit, m)| format!("read in {unit} it would be {:.3} m", a * m))
+        .collect();
+    let hint = match read_as.is_empty() {
+        true => "check cycle.displacement_m's unit and scale".to_string(),
+        false => format!("is cycle.displacement_m in metres? {}", read_as.join(", ")),
+    };
+    Some(format!(
+        "The front arm L_A ({a:.3} m, from cycle.displacement_m) is {ratio:.2} times the rear arm L_B \
+         ({rear:.3} m), where a pumping unit's front arm is {lo} to {hi} times its rear arm (1.0 to 1.4 in \
+         the unit library's API 11E units): {hint}."
+    ))
+}
+
 /// `value > limit`, counting NaN (no value at all) as over.
 fn exceeds(value: f64, limit: f64) -> bool {
     value.is_nan() || value > limit
@@ -190,6 +223,11 @@ fn judge_result(q: &mut Quality, e: &Evidence) {
                 hi / lo
             ),
         );
+    }
+    if let Some(a) = e.front_arm {
+        if let Some(reason) = front_arm_doubt(a, e.linkage.rear_arm) {
+            q.flag(Verdict::Questionable, reason);
+        }
     }
     for name in &e.at_edge {
         q.flag(
