@@ -475,3 +475,49 @@ async fn a_job_whose_crank_speed_varies_fits_the_rotary_inertia_and_the_efficien
     assert!((sum - f(&row["net_torque_n_m"])).abs() < 1e-6, "{row}");
     app.stop().await;
 }
+
+#[tokio::test]
+async fn a_load_or_a_power_in_the_wrong_unit_fails_the_energy_check_and_the_result_is_not_good() {
+    // Over whole turns the rods take less power than the motor gives and
+    // never more: a load in kN, a power in kW, or newtons in the pounds'
+    // field put the two hundreds or thousands of times apart.
+    let app = spawn_app().await;
+    let base = body(7);
+    let scaled = |field: &str, by: f64| {
+        let mut b = base.clone();
+        let v: Vec<f64> = serde_json::from_value(base["cycle"][field].clone()).unwrap();
+        b["cycle"][field] = json!(v.iter().map(|x| x * by).collect::<Vec<f64>>());
+        b
+    };
+    let mut newtons_as_pounds = base.clone();
+    let load = newtons_as_pounds["cycle"]
+        .as_object_mut()
+        .unwrap()
+        .remove("polished_rod_load_n")
+        .unwrap();
+    newtons_as_pounds["cycle"]["polished_rod_load_lbf"] = load;
+    let bodies = [
+        base.clone(),
+        scaled("polished_rod_load_n", 1e-3),
+        scaled("motor_power_w", 1e-3),
+        newtons_as_pounds,
+    ];
+    let mut ids = Vec::new();
+    for b in &bodies {
+        ids.push(app.submit_ok(b).await);
+    }
+    for (k, id) in ids.iter().enumerate() {
+        let job = app.wait_finished(id).await;
+        assert_eq!(job["status"], "succeeded", "{job}");
+        let r = &job["result"];
+        let warned = r["warnings"].to_string().contains("not of one unit");
+        if k == 0 {
+            assert!(!warned, "{r}");
+            assert_eq!(r["quality"], "good", "{r}");
+        } else {
+            assert!(warned, "body {k}: {r}");
+            assert_ne!(r["quality"], "good", "body {k}: {r}");
+        }
+    }
+    app.stop().await;
+}

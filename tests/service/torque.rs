@@ -253,6 +253,13 @@ async fn the_counterbalance_comes_back_from_motor_power_as_estimated_with_an_int
         interval[0] <= 42_000.0 + 1.0 && 42_000.0 - 1.0 <= interval[1],
         "{cb}"
     );
+    let mismatch = |t: &Value| t["warnings"].to_string().contains("not of one unit");
+    assert!(!mismatch(&t), "{t}");
+    // The same power in kilowatts: the energy's check names the units.
+    let kilowatts: Vec<f64> = power.iter().map(|p| p / 1000.0).collect();
+    b["cycle"]["motor_power_w"] = json!(kilowatts);
+    let t = torque(&app, &b).await;
+    assert!(mismatch(&t), "{t}");
     app.stop().await;
 }
 

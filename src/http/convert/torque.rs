@@ -4,8 +4,8 @@
 use bpu_ssp_core::model::CrankAngleReference;
 use bpu_ssp_core::torque::units::{inch_pounds, pounds, METRES_PER_INCH};
 use bpu_ssp_core::torque::{
-    Card, CounterbalanceFallback, Designation, Extreme, ImpliedDrive, RecordAnalysis, RecordTorque,
-    TorqueAnalysis, TorqueSample, TorqueUnit,
+    power_mismatch, Card, CounterbalanceFallback, Designation, Extreme, ImpliedDrive, RecordAnalysis,
+    RecordTorque, TorqueAnalysis, TorqueSample, TorqueUnit,
 };
 
 use super::record_torque::{record_torque, unit_data};
@@ -97,7 +97,9 @@ impl TorqueJob {
     /// The analysis as `POST /v1/torque` answers it.
     pub fn report(&self) -> Result<TorqueReport, ApiError> {
         let r = self.analyse()?;
-        Ok(torque_report(&r.unit, &r.analysis))
+        let mut report = torque_report(&r.unit, &r.analysis);
+        report.warnings.extend(power_mismatch(&r));
+        Ok(report)
     }
 
     /// The torque plot.

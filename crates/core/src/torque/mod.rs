@@ -125,8 +125,8 @@ pub use peak::{
     extremes, gearbox_loading, CrankAngleNoise, Extreme, GearboxLoading, LengthCovariance, TorqueUncertainty,
 };
 pub use record::{
-    analyse_record, analyse_record_with, grade, record_samples, CounterbalanceFallback, ImpliedDrive,
-    LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData,
+    analyse_record, analyse_record_with, grade, power_mismatch, record_samples, CounterbalanceFallback,
+    ImpliedDrive, LoadChannelsRecord, RecordAnalysis, RecordTorque, UnitData,
 };
 pub use rod_string::{simulate, static_card, RodSection, RodString, SimulatedCard, Simulation, Well};
 pub use work::{articulating_inertia_torque, crank_motion, work, CrankMotion, Work};

@@ -282,6 +282,9 @@ pub struct RecordAnalysis {
     pub card: Card,
     /// The analysis.
     pub analysis: TorqueAnalysis,
+    /// The motor's mean input power over the record (W), trapezoid rule
+    /// over its time stamps, when it has both.
+    pub motor_mean_power_w: Option<f64>,
 }
 
 impl RecordTorque {
@@ -345,7 +348,16 @@ impl RecordTorque {
         };
         let analysis = analyse(&input)?;
         let unit = unit.with_structural_unbalance(analysis.counterbalance.structural_unbalance_n)?;
-        Ok(RecordAnalysis { unit, card, analysis })
+        let motor_mean_power_w = match (&channels.motor_power_w, card.time_s()) {
+            (Some(p), Some(t)) => mean_over_time(p, t),
+            _ => None,
+        };
+        Ok(RecordAnalysis {
+            unit,
+            card,
+            analysis,
+            motor_mean_power_w,
+        })
     }
 }
 
@@ -578,6 +590,49 @@ fn widen_by_geometry(
     Ok(())
 }
 
+/// The polished rod's power over the motor's mean input power outside
+/// which the load and the power cannot be of one unit. The surface
+/// system (motor, belts, gear reducer and linkage) passes on less than
+/// the motor takes in and never more: 0.775 on `/v1/simulate`'s Table 1
+/// record with a drive and a load (seed 11, motor efficiency 0.855), less
+/// on a motor lightly loaded. The record's mean over part of a turn, and
+/// its kinetic energy's change, move the ratio a little; a load in kN or
+/// a power in kW or hp moves it by hundreds or thousands of times, and
+/// newtons sent as `polished_rod_load_lbf` by 4.45. Pounds sent as
+/// newtons (4.45 times low) are not told apart from a meter reading the
+/// apparent power of a lightly loaded motor, and pass.
+pub const ROD_TO_MOTOR_POWER: (f64, f64) = (0.15, 1.2);
+
+/// The energy's check of a record with the motor's power and time stamps
+/// (the identity docs/torque.md states over whole turns): the reason when
+/// the polished rod's power ([`Work::polished_rod_power_w`]) lies outside
+/// [`ROD_TO_MOTOR_POWER`] of the motor's mean input.
+///
+/// [`Work::polished_rod_power_w`]: super::work::Work::polished_rod_power_w
+pub fn power_mismatch(r: &RecordAnalysis) -> Option<String> {
+    let (motor, rod) = (r.motor_mean_power_w?, r.analysis.work.polished_rod_power_w?);
+    let (lo, hi) = ROD_TO_MOTOR_POWER;
+    let ratio = rod / motor;
+    if (lo..=hi).contains(&ratio) {
+        return None;
+    }
+    Some(format!(
+        "The polished rod's power from the load card is {rod:.0} W where the motor's mean input from \
+         cycle.motor_power_w is {motor:.0} W: {ratio:.3} of it, where a beam unit's motor and drive pass {lo} to \
+         {hi}. The load and the power are not of one unit: check that the load is in newtons \
+         (polished_rod_load_lbf takes pounds) and the power in watts."
+    ))
+}
+
+/// The time mean of `v` sampled at the times `t` (trapezoid rule).
+fn mean_over_time(v: &[f64], t: &[f64]) -> Option<f64> {
+    let span = t.last()? - t.first()?;
+    let area: f64 = (1..t.len().min(v.len()))
+        .map(|i| 0.5 * (v[i] + v[i - 1]) * (t[i] - t[i - 1]))
+        .sum();
+    (span > 0.0).then(|| area / span)
+}
+
 /// What the torque analysis finds that the verdict must say: a card above
 /// the structure's rating, a gear reducer likely overloaded, or no torque
 /// where one was asked for. None of them is an error of the record, and
@@ -586,6 +641,9 @@ pub fn grade(quality: &mut Quality, outcome: &Result<RecordAnalysis, NotAnalysab
     match outcome {
         Ok(r) => {
             let a = &r.analysis;
+            if let Some(reason) = power_mismatch(r) {
+                quality.flag(Verdict::Questionable, reason);
+            }
             if let (Some(p), Some(s)) = (a.structure_loading_percent, a.structure_rating_n) {
                 if p > 100.0 {
                     quality.flag(
