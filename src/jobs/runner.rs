@@ -880,6 +880,22 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
         );
     }
     declared_counterbalance_findings(id, input, found);
+    let power_without_nameplate = input
+        .crank
+        .as_ref()
+        .is_some_and(|c| c.motor_power_w.is_some() && c.motor.is_none() && c.motor_speed_rpm.is_none());
+    if power_without_nameplate {
+        id.warnings.push(format!(
+            "cycle.motor_power_w came without motor, the nameplate (synchronous_rpm, rated_rpm, \
+             rated_power_w), so the crank angle was found from {} instead of from the power: with the \
+             nameplate the power gives the crank's speed through the motor's slip line (docs/api.md, \
+             \"Wells without a crank sensor\").",
+            match found.method {
+                Method::Load => "the polished-rod load",
+                _ => "the time stamps",
+            }
+        ));
+    }
     if let Some(m) = &found.switch_ignored {
         let reason = format!(
             "cycle.crank_switch_times_s[{}] fired {:.3} s after the firing before it, where the beam angle repeats \

@@ -1405,3 +1405,33 @@ async fn a_record_stamped_in_unix_time_gives_the_answer_of_the_same_record_stamp
     assert!(error_message(&e).contains("Unix time in seconds"), "{e}");
     app.stop().await;
 }
+
+#[tokio::test]
+async fn motor_power_sent_without_the_nameplate_is_named_as_the_channel_the_nameplate_would_use() {
+    // The motor's power gives the crank's speed only through the
+    // nameplate's slip line: without `motor` the load finds the crank
+    // angle, and the answer says what the nameplate would add.
+    let app = spawn_app().await;
+    let (unit, d) = drive_record(false, 40_006);
+    let everything = Sensors {
+        speed: false,
+        power: true,
+        switch: true,
+        load: true,
+    };
+    let mut b = body(&unit, &d, everything, 6);
+    b.as_object_mut().unwrap().remove("motor");
+    let jobs = run_all(&app, &[b, body(&unit, &d, everything, 6)]).await;
+    let (without, with) = (&jobs[0]["result"], &jobs[1]["result"]);
+    assert_eq!(without["crank_angle_source"], "load", "{without}");
+    assert!(
+        warned(
+            without,
+            &["cycle.motor_power_w came without motor", "the polished-rod load"]
+        ),
+        "{without}"
+    );
+    assert_eq!(with["crank_angle_source"], "motor_power", "{with}");
+    assert!(!warned(with, &["came without motor"]), "{with}");
+    app.stop().await;
+}
