@@ -1414,10 +1414,8 @@ async fn motor_power_sent_without_the_nameplate_is_named_as_the_channel_the_name
     let app = spawn_app().await;
     let (unit, d) = drive_record(false, 40_006);
     let everything = Sensors {
-        speed: false,
-        power: true,
-        switch: true,
         load: true,
+        ..POWER_AND_SWITCH
     };
     let mut b = body(&unit, &d, everything, 6);
     b.as_object_mut().unwrap().remove("motor");

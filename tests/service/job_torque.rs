@@ -54,6 +54,13 @@ fn body(seed: u64) -> Value {
     })
 }
 
+/// `b` without the cycle's channel `field`.
+fn without(b: &Value, field: &str) -> Value {
+    let mut b = b.clone();
+    b["cycle"].as_object_mut().unwrap().remove(field);
+    b
+}
+
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
@@ -157,17 +164,9 @@ async fn bad_torque_input_of_a_job_is_refused_naming_the_field_and_nothing_is_st
     let mut designation = base.clone();
     designation["api_designation"] = json!("C-320X-256");
     cases.push((designation, "api_designation", ""));
-    let mut no_displacement = base.clone();
-    no_displacement["cycle"]
-        .as_object_mut()
-        .unwrap()
-        .remove("displacement_m");
+    let no_displacement = without(&base, "displacement_m");
     cases.push((no_displacement, "cycle.displacement_m", "front arm"));
-    let mut loadless = base.clone();
-    loadless["cycle"]
-        .as_object_mut()
-        .unwrap()
-        .remove("polished_rod_load_n");
+    let loadless = without(&base, "polished_rod_load_n");
     cases.push((loadless, "gearbox_rating_n_m", "needs the load channel"));
     let mut both = base.clone();
     both["cycle"]["polished_rod_load_lbf"] = json!(vec![10_000.0; n]);
@@ -193,11 +192,7 @@ async fn bad_torque_input_of_a_job_is_refused_naming_the_field_and_nothing_is_st
     let mut stuck = base.clone();
     stuck["cycle"]["polished_rod_load_n"] = json!(vec![50_000.0; n]);
     cases.push((stuck, "cycle.polished_rod_load_n", "must vary over the record"));
-    let mut stuck = base.clone();
-    stuck["cycle"]
-        .as_object_mut()
-        .unwrap()
-        .remove("polished_rod_load_n");
+    let mut stuck = without(&base, "polished_rod_load_n");
     stuck["cycle"]["polished_rod_load_lbf"] = json!(vec![11_000.0; n]);
     cases.push((stuck, "cycle.polished_rod_load_lbf", "load cell"));
     let mut stuck = base.clone();

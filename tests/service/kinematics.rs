@@ -348,15 +348,19 @@ async fn bad_speeds_and_references_are_422s_naming_the_field() {
     assert_eq!(r.status(), 200, "30 strokes per minute is the limit, allowed");
 }
 
+/// A Table 1 record of 511 samples with realistic noise on every channel.
+async fn noisy_table1_record(app: &TestApp) -> Value {
+    app.simulate(json!({
+        "ssp": table1(), "samples": 511, "seed": 5,
+        "noise": {"beam_angle_deg": 0.05, "crank_angle_deg": 0.2, "displacement_m": 0.005}
+    }))
+    .await
+}
+
 #[tokio::test]
 async fn a_job_result_carries_its_dimensions_as_api_11e_letters_with_their_standard_errors() {
     let app = spawn_app().await;
-    let body = app
-        .simulate(json!({
-            "ssp": table1(), "samples": 511, "seed": 5,
-            "noise": {"beam_angle_deg": 0.05, "crank_angle_deg": 0.2, "displacement_m": 0.005}
-        }))
-        .await;
+    let body = noisy_table1_record(&app).await;
     let id = app
         .submit_ok(&with_options(body.clone(), json!({"seed": 2})))
         .await;
@@ -505,12 +509,7 @@ async fn a_displacement_sent_in_feet_or_inches_is_named_and_the_result_is_not_go
     // displacement alone: in feet the fit follows the record as well as in
     // metres, and only the front arm against the rear arm tells.
     let app = spawn_app().await;
-    let body = app
-        .simulate(json!({
-            "ssp": table1(), "samples": 511, "seed": 5,
-            "noise": {"beam_angle_deg": 0.05, "crank_angle_deg": 0.2, "displacement_m": 0.005}
-        }))
-        .await;
+    let body = noisy_table1_record(&app).await;
     let displacement: Vec<f64> = serde_json::from_value(body["cycle"]["displacement_m"].clone()).unwrap();
     let mut ids = Vec::new();
     for metres_per_unit in [1.0, 0.3048] {
