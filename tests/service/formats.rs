@@ -525,3 +525,46 @@ async fn a_time_stamp_column_is_ignored_whatever_the_case_of_its_name() {
     let e = assert_error(r, 400, "malformed_csv", Some("TIME_S")).await;
     assert!(error_message(&e).contains("TIME_S"), "{e}");
 }
+
+#[tokio::test]
+async fn a_csv_stamped_by_a_historian_s_clock_gives_the_job_of_the_same_file_in_seconds() {
+    // The manual's record without a crank sensor, its time_s column
+    // rewritten as the historian's clock: RFC 3339 in UTC from
+    // 2026-12-25T06:00:00Z, with the milliseconds the file holds.
+    let app = spawn_app().await;
+    let csv = include_str!("../../examples/no-crank-sensor.csv");
+    let stamped: String = csv
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            let Some((t, rest)) = line.split_once(',').filter(|_| i > 0) else {
+                return format!("{line}\n");
+            };
+            let ms = (t.parse::<f64>().unwrap() * 1000.0).round() as i64;
+            format!(
+                "2026-12-25T06:{:02}:{:02}.{:03}Z,{rest}\n",
+                ms / 60_000,
+                ms / 1000 % 60,
+                ms % 1000
+            )
+        })
+        .collect();
+    assert!(
+        stamped.contains("\n2026-12-25T06:00:00.018Z,"),
+        "{}",
+        &stamped[..200]
+    );
+    let query = "crank_radius_m=1.12&seed=1";
+    let (_, seconds) = csv_job(&app, query, csv.as_bytes()).await;
+    let (_, clock) = csv_job(&app, query, stamped.as_bytes()).await;
+    assert_eq!(clock["crank_angle_source"], "motor_speed", "{clock}");
+    assert_eq!(clock["quality"], seconds["quality"], "{clock}");
+    for (name, v) in seconds["ssp"].as_object().unwrap() {
+        let (a, b) = (v.as_f64().unwrap(), clock["ssp"][name].as_f64().unwrap());
+        let se = seconds["ssp_std_error"][name].as_f64().unwrap_or(0.0);
+        assert!(
+            (a - b).abs() <= 0.01 * se + 1e-12,
+            "{name}: {a} in seconds, {b} by the clock"
+        );
+    }
+}

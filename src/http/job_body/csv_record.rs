@@ -301,6 +301,25 @@ fn number(text: &str, separator: Separator) -> Option<Number> {
     parsed.ok().and_then(Number::from_f64)
 }
 
+/// A time stamp as historians export it, in seconds since the Unix epoch:
+/// RFC 3339 (`2026-12-25T06:00:00.125Z`, `...+01:00`), or a date and time
+/// of day without an offset (`2026-12-25 06:00:00.125`, `T` or a space
+/// between them), read as UTC since only the stamps' differences count.
+/// A double holds such a stamp to a quarter of a microsecond.
+fn time_stamp(text: &str) -> Option<Number> {
+    let at = chrono::DateTime::parse_from_rfc3339(text)
+        .map(|t| t.to_utc())
+        .or_else(|_| {
+            ["%Y-%m-%dT%H:%M:%S%.f", "%Y-%m-%d %H:%M:%S%.f"]
+                .iter()
+                .find_map(|f| chrono::NaiveDateTime::parse_from_str(text, f).ok())
+                .map(|t| t.and_utc())
+                .ok_or(())
+        })
+        .ok()?;
+    Number::from_f64(at.timestamp() as f64 + f64::from(at.timestamp_subsec_nanos()) * 1e-9)
+}
+
 /// Why a cell that is not a number may have been meant as one.
 fn why_not_a_number(text: &str, separator: Separator) -> Option<&'static str> {
     let with_point = text.replacen(',', ".", 1);
@@ -610,10 +629,16 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
                     _ => return Err(error(line, at, Problem::NotAStroke(text.to_string()))),
                 }
             } else {
-                match number(text, separator) {
+                let read = match *name {
+                    "time_s" => number(text, separator).or_else(|| time_stamp(text)),
+                    _ => number(text, separator),
+                };
+                match read {
                     Some(n) => Value::Number(n),
                     None => {
-                        let why = why_not_a_number(text, separator);
+                        let why = why_not_a_number(text, separator).or((*name == "time_s").then_some(
+                            "; time_s takes seconds or a time stamp such as 2026-12-25T06:00:00.125Z",
+                        ));
                         let text = text.to_string();
                         return Err(error(line, at, Problem::NotANumber { text, why }));
                     }
@@ -691,6 +716,23 @@ mod tests {
         assert_eq!(record.lines, vec![3, 5]);
         assert!(!record.cycle.contains_key("time"));
         assert_eq!(record.separator, Separator::Comma);
+    }
+
+    #[test]
+    fn a_time_s_column_of_historian_time_stamps_is_read_as_seconds_since_the_epoch() {
+        let text = "time_s,beam_angle_deg\n2026-12-25T06:00:00Z,1\n2026-12-25T07:00:00.25+01:00,2\n\
+                    2026-12-25 06:00:00.5,3\n2026-12-25T06:00:01.125,4\n1798178401.5,5\n";
+        let record = read(text.as_bytes()).unwrap();
+        let t: Vec<f64> = serde_json::from_value(record.cycle["time_s"].clone()).unwrap();
+        // 2026-12-25T06:00:00Z is 1,798,178,400 s after the epoch.
+        let since: Vec<f64> = t.iter().map(|v| v - 1_798_178_400.0).collect();
+        for (got, want) in since.iter().zip([0.0, 0.25, 0.5, 1.125, 1.5]) {
+            assert!((got - want).abs() < 1e-6, "{since:?}");
+        }
+        // Another column takes numbers only.
+        let (field, message) =
+            csv_error("time_s,beam_angle_deg\n2026-12-25T06:00:00Z,2026-12-25T06:00:00Z\n");
+        assert_eq!(field.as_deref(), Some("beam_angle_deg"), "{message}");
     }
 
     #[test]
