@@ -309,7 +309,12 @@ pub fn measurements(request: &JobRequest) -> Result<Measurements, ApiError> {
 /// from them, the crank's speed and the torque's inertia term with it.
 fn pace_error(cycle: &Cycle) -> Option<ApiError> {
     let given = cycle_channels(cycle, false).ok()?;
-    let period = coarse_period(given.get(TIME)?, &cycle.beam_angle_deg)?;
+    let t = given.get(TIME)?;
+    // Stamps out of order are the increasing rule's to name.
+    if t.windows(2).any(|w| w[1] <= w[0]) {
+        return None;
+    }
+    let period = coarse_period(t, &cycle.beam_angle_deg)?;
     let what = format!("the beam angle, repeating every {period:.4} s,");
     off_pace(60.0 / period, &what).map(|rule| ApiError::invalid("cycle.time_s", rule))
 }
