@@ -285,7 +285,9 @@ pub const CHANNELS: &[ChannelSpec] = &[
         requires: &[Requires::Channel("time_s"), Requires::CrankAngleSource],
         used_by: CRANK_ANGLE,
         doc: "The times a once-per-turn crank switch fired (s from the first\n\
-              time stamp, within the record, strictly increasing); in CSV a 0/1\n\
+              time stamp, or on the time stamps' own clock, such as Unix time,\n\
+              when that clock starts later than the record lasts; within the\n\
+              record, strictly increasing); in CSV a 0/1\n\
               `crank_switch` column marking the samples, each run of marked\n\
               samples one firing at its first (a logged switch state). In a job whose cycle\n\
               has no `crank_angle_deg`, its first firing is the crank angle's\n\
@@ -368,13 +370,23 @@ impl Channels {
 
     /// Counts the time stamps from the first: the analysis takes only
     /// their differences, and a record stamped in Unix time (1.8e9 s)
-    /// then gives to the last bit what the same record stamped from zero
-    /// gives. The crank switch's firings count from the first time stamp
-    /// already.
+    /// then gives what the same record stamped from zero gives. The crank
+    /// switch's firings count from the first time stamp; firings that all
+    /// lie within the record on its own clock, when that clock starts
+    /// after the record's span (so that the two readings cannot overlap),
+    /// are on the clock of the time stamps and are counted from the first
+    /// the same way.
     pub fn time_from_first_sample(&mut self) {
-        if let Some((_, t)) = self.0.iter_mut().find(|(n, _)| *n == "time_s") {
-            if let Some(&first) = t.first() {
-                t.iter_mut().for_each(|v| *v -= first);
+        let Some((first, last)) = self.get("time_s").and_then(|t| Some((*t.first()?, *t.last()?))) else {
+            return;
+        };
+        let on_clock = first > last - first
+            && self
+                .get("crank_switch_times_s")
+                .is_some_and(|f| f.iter().all(|v| (first..=last).contains(v)));
+        for (name, values) in self.0.iter_mut() {
+            if *name == "time_s" || (on_clock && *name == "crank_switch_times_s") {
+                values.iter_mut().for_each(|v| *v -= first);
             }
         }
     }

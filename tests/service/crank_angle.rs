@@ -1367,7 +1367,7 @@ async fn a_record_stamped_in_unix_time_gives_the_answer_of_the_same_record_stamp
     let app = spawn_app().await;
     let (unit, d) = drive_record(false, 40_006);
     // Historians export Unix time: 2026-12-25 in seconds. The switch's
-    // firings count from the first time stamp either way. A double holds
+    // firings count from the first time stamp. A double holds
     // such a stamp to 0.24 microseconds, so the two records differ by
     // that rounding, far below any sensor's noise: the answers may differ
     // by a hundredth of their standard errors at most.
@@ -1381,6 +1381,13 @@ async fn a_record_stamped_in_unix_time_gives_the_answer_of_the_same_record_stamp
         bodies.push(zero);
         bodies.push(unix);
     }
+    // The switch's firings on the same clock, as a historian exports
+    // them beside the stamps.
+    let mut both = bodies[3].clone();
+    let firings: Vec<f64> = serde_json::from_value(both["cycle"]["crank_switch_times_s"].clone()).unwrap();
+    both["cycle"]["crank_switch_times_s"] = json!(firings.iter().map(|t| t + epoch).collect::<Vec<f64>>());
+    bodies.push(bodies[2].clone());
+    bodies.push(both);
     let jobs = run_all(&app, &bodies).await;
     for pair in jobs.chunks(2) {
         let (zero, unix) = (&pair[0]["result"], &pair[1]["result"]);
