@@ -539,9 +539,9 @@ pub fn switch_mismatch(c: &CrankChannels) -> Option<SwitchMismatch> {
     }
     // The crossings' period is within a few percent of the fitted one,
     // well inside the tolerance, at a fraction of its cost (the fit's
-    // search took as long as the motor's speed method whole).
-    let since: Vec<f64> = c.time_s.iter().map(|t| t - first).collect();
-    let period_s = coarse_period(&since, c.beam_angle_deg)?;
+    // search took as long as the motor's speed method whole). It is a
+    // difference of times, so the clock's origin does not enter.
+    let period_s = coarse_period(c.time_s, c.beam_angle_deg)?;
     marks
         .windows(2)
         .enumerate()

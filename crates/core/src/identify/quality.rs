@@ -162,9 +162,10 @@ fn front_arm_doubt(a: f64, rear: f64) -> Option<String> {
         .filter(|(_, m)| (lo..=hi).contains(&(ratio * m)))
         .map(|(unit, m)| format!("read in {unit} it would be {:.3} m", a * m))
         .collect();
-    let hint = match read_as.is_empty() {
-        true => "check cycle.displacement_m's unit and scale".to_string(),
-        false => format!("is cycle.displacement_m in metres? {}", read_as.join(", ")),
+    let hint = if read_as.is_empty() {
+        "check cycle.displacement_m's unit and scale".to_string()
+    } else {
+        format!("is cycle.displacement_m in metres? {}", read_as.join(", "))
     };
     Some(format!(
         "The front arm L_A ({a:.3} m, from cycle.displacement_m) is {ratio:.2} times the rear arm L_B \
