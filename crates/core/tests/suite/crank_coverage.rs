@@ -238,3 +238,60 @@ fn the_torque_of_a_unit_identified_without_a_crank_sensor_passes_the_energy_iden
         assert!(worst < 0.01, "{worst}");
     }
 }
+
+#[test]
+fn every_method_without_a_crank_sensor_gives_bit_identical_results_on_one_and_on_four_threads() {
+    // The service's promise for a seeded request, whatever its pool: the
+    // `load` method makes its first two starts ready side by side
+    // (`rayon::join`) and the identification's swarm runs in parallel, so
+    // each reading and the lengths identified from it must not depend on
+    // how many threads took part. Two records of each unit, by every
+    // method the service serves without a crank sensor.
+    use bpu_ssp_core::crank_reading::{self, CrankChannels};
+    use bpu_ssp_core::identify::{identify_quietly, IdentifyConfig, Measurements};
+    use common::no_sensor::{channels, load_channels};
+    let on_threads = |threads: usize, c: &CrankChannels, seed: u64| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool")
+            .install(|| {
+                let config = IdentifyConfig::default().with_seed(seed);
+                let (found, reading) = crank_reading::find_with(c, &config).expect("a crank reading");
+                let m = Measurements::new(
+                    c.beam_angle_deg.to_vec(),
+                    reading.clone(),
+                    c.displacement_m.map(<[f64]>::to_vec),
+                    None,
+                    c.crank_radius_m,
+                )
+                .expect("measurements");
+                let id = identify_quietly(&m, &config).expect("identified");
+                (found, reading, id)
+            })
+    };
+    let mut compared = Vec::new();
+    for r in records(4) {
+        let crank_radius = drive_units()[r.which].1.linkage.crank_radius;
+        let with_radius = |method: Method| CrankChannels {
+            crank_radius_m: crank_radius,
+            displacement_m: Some(&r.cycle.cycle.displacement_m[..]),
+            ..channels(&r.cycle, method)
+        };
+        let by_method = [
+            with_radius(Method::MotorSpeed),
+            with_radius(Method::MotorPower),
+            with_radius(Method::Time),
+            load_channels(&r.cycle, crank_radius, r.which, false),
+        ];
+        for c in &by_method {
+            let one = on_threads(1, c, r.seed);
+            let four = on_threads(4, c, r.seed);
+            assert_eq!(one, four, "record {} by {}", r.seed, one.0.method.as_str());
+            compared.push(one.0.method);
+        }
+    }
+    for method in [Method::MotorSpeed, Method::MotorPower, Method::Time, Method::Load] {
+        assert_eq!(compared.iter().filter(|m| **m == method).count(), 4, "{}", method.as_str());
+    }
+}
