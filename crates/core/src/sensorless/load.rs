@@ -342,7 +342,7 @@ pub fn implied_rotary_inertia(
 /// `load` method's beyond which the declared one is questioned. The
 /// implied moment's errors have longer tails than a normal's: on the
 /// drive-simulated sweep's 450 fits (Class I with the offset declared and
-/// estimated, Class III) they reach 5.1 standard errors
+/// estimated, Class III) they reach 4.7 standard errors
 /// (docs/crank-angle.md), so 6 leaves a correct declaration unquestioned
 /// and still catches one 10 % off on a Class I unit, whose moment the fit
 /// gives to about 1 % (1.3 % on the service's record 40,006).
