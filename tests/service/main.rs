@@ -14,6 +14,7 @@ mod callbacks;
 mod changes;
 mod crank_angle;
 mod crash;
+mod doc_links;
 mod durable;
 mod edge;
 mod examples;
