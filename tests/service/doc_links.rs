@@ -147,7 +147,12 @@ fn every_relative_link_of_the_readme_and_the_manual_reaches_a_file_and_a_heading
 fn the_link_check_reads_anchors_as_github_makes_them() {
     let page = "# bpu-ssp\n\n## The `load` method (`sensorless::load::from_load`)\n\n```text\n# not a heading\n```\n\n### Set-up\n### Set-up\n";
     let a = anchors(page);
-    let expected = ["bpu-ssp", "the-load-method-sensorlessloadfrom_load", "set-up", "set-up-1"];
+    let expected = [
+        "bpu-ssp",
+        "the-load-method-sensorlessloadfrom_load",
+        "set-up",
+        "set-up-1",
+    ];
     assert_eq!(a, expected.iter().map(|s| s.to_string()).collect());
     assert_eq!(
         targets("see [a](docs/api.md#what-to-send) and <img src=\"x.svg\" alt=\"\"> and [b](https://e.com)"),

@@ -292,6 +292,11 @@ fn every_method_without_a_crank_sensor_gives_bit_identical_results_on_one_and_on
         }
     }
     for method in [Method::MotorSpeed, Method::MotorPower, Method::Time, Method::Load] {
-        assert_eq!(compared.iter().filter(|m| **m == method).count(), 4, "{}", method.as_str());
+        assert_eq!(
+            compared.iter().filter(|m| **m == method).count(),
+            4,
+            "{}",
+            method.as_str()
+        );
     }
 }
