@@ -1440,3 +1440,50 @@ async fn motor_power_sent_without_the_nameplate_is_named_as_the_channel_the_name
     assert!(!warned(with, &["came without motor"]), "{with}");
     app.stop().await;
 }
+
+#[tokio::test]
+async fn a_record_too_short_to_find_its_crank_angle_fails_saying_so_in_the_words_of_a_record_without_one() {
+    // Accepted (nothing at submission tells a short record from a long
+    // one until its crank angle is found), then failed with the reason in
+    // the user's terms: no field `cycle.crank_angle_deg` was sent, so the
+    // rule is named as the found crank angle's, or the beam angle's when
+    // it gives no period at all.
+    let app = spawn_app().await;
+    let (unit, d) = drive_record(false, 40_006);
+    // The drive records' samples a turn.
+    let turn = 511;
+    let cut = |b: &mut Value, n: usize| {
+        for channel in ["beam_angle_deg", "displacement_m", "time_s", "motor_speed_rpm"] {
+            let values = b["cycle"][channel].as_array_mut().unwrap();
+            values.truncate(n);
+        }
+    };
+    let mut most_of_a_turn = body(&unit, &d, SPEED, 1);
+    cut(&mut most_of_a_turn, turn * 4 / 5);
+    let mut a_third = body(&unit, &d, SPEED, 1);
+    cut(&mut a_third, turn / 3);
+    for (b, words) in [
+        (
+            most_of_a_turn,
+            &[
+                "the crank angle found from them must cover a whole crank turn",
+                "0.9 turns",
+            ][..],
+        ),
+        (
+            a_third,
+            &["no period to measure", "less than about half a turn"][..],
+        ),
+    ] {
+        let id = app.submit_ok(&b).await;
+        let job = app.wait_finished(&id).await;
+        assert_eq!(job["status"], "failed", "{job}");
+        assert_eq!(job["error"]["code"], "crank_angle_not_found", "{job}");
+        let message = job["error"]["message"].as_str().unwrap();
+        for w in words {
+            assert!(message.contains(w), "{message}");
+        }
+        assert!(!message.contains("cycle.crank_angle_deg"), "{message}");
+    }
+    app.stop().await;
+}

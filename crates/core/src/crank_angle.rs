@@ -106,7 +106,10 @@ pub enum CrankAngleError {
     },
     /// The beam angle shows no period: it does not cross its mid-level
     /// both ways (less than about half a turn, or a flat channel).
-    #[error("the beam angle does not swing through its mid-level both ways: no period to measure")]
+    #[error(
+        "the beam angle does not swing through its mid-level both ways: no period to measure (a record \
+         of less than about half a turn, or a beam channel that does not move)"
+    )]
     NoPeriod,
     /// Fewer than two switch firings inside the record.
     #[error("the switch fired {0} times within the record; two are needed")]
@@ -119,11 +122,22 @@ pub enum CrankAngleError {
     #[error("motor_power_w[{0}] is beyond what the nameplate's slip line can draw")]
     PowerBeyondSlipLine(usize),
     /// The measurements built from the reading were rejected.
-    #[error(transparent)]
+    #[error("{}", found_reading(.0))]
     Input(#[from] InputError),
     /// The identification on the reading failed.
     #[error(transparent)]
     Identify(#[from] IdentifyError),
+}
+
+/// An [`InputError`] of the measurements built from a found reading, in
+/// the words of a record that sent no `cycle.crank_angle_deg`: its rule is
+/// the found crank angle's.
+fn found_reading(e: &InputError) -> String {
+    if e.field == "cycle.crank_angle_deg" {
+        format!("the crank angle found from them {}", e.rule)
+    } else {
+        e.to_string()
+    }
 }
 
 /// Where the drive ratio came from.
