@@ -930,7 +930,7 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
              angle was taken at constant crank speed instead."
         ));
     }
-    pin_findings(id, found);
+    pin_findings(id, found, input.measurements.len());
     match found.method {
         Method::Time => {
             let reason = format!(
@@ -1050,8 +1050,11 @@ fn declared_counterbalance_findings(id: &mut Identification, input: &JobInput, f
 /// with the channel that would pin them: by the Cramer-Rao bound at the
 /// `load` method's estimate, the sets whose bound pins every length; the
 /// motor's speed and power (which pinned every length of the simulated
-/// records) for the others. The time method is `poor` already.
-fn pin_findings(id: &mut Identification, found: &Found) {
+/// records) for the others; for a `load` record that a longer one could
+/// make good, how many samples it would take
+/// ([`crank_reading::load_samples_to_pin`]). The time method is `poor`
+/// already.
+fn pin_findings(id: &mut Identification, found: &Found, samples: usize) {
     if found.method == Method::Time {
         return;
     }
@@ -1059,13 +1062,14 @@ fn pin_findings(id: &mut Identification, found: &Found) {
         return;
     }
     let half = found.length_half_width;
+    let longer = longer_record(found, id, samples);
     if found.method == Method::Load && half.is_some_and(|h| crank_reading::pinned(&h)) {
         let reason = format!(
             "Without a crank sensor the verdict is at most questionable: the lengths' 95 % intervals from the \
              polished-rod load are within {pin:.1} % of them, but a good verdict from the load needs its 99 % \
              intervals within {pin:.1} % and a lever other than Class III: near the limit a 95 % interval leaves \
              one length in twenty beyond it (a simulated record good by the 95 % intervals alone was 1.96 % \
-             off), and Class III intervals from the load hold the truth less often than they say.",
+             off), and Class III intervals from the load hold the truth less often than they say.{longer}",
             pin = 100.0 * crank_reading::PIN_FRACTION,
         );
         let before = id.quality.reasons.len();
@@ -1107,7 +1111,7 @@ fn pin_findings(id: &mut Identification, found: &Found) {
     let reason = format!(
         "Without a crank sensor the verdict is at most questionable unless every length's 95 % interval is \
          within {:.1} % of it; with the crank angle found from {} the half-widths, which carry the crank \
-         angle's uncertainty, are {widths}.{named}",
+         angle's uncertainty, are {widths}.{named}{longer}",
         100.0 * crank_reading::PIN_FRACTION,
         match found.method {
             Method::MotorSpeed => "the motor's speed",
@@ -1119,6 +1123,29 @@ fn pin_findings(id: &mut Identification, found: &Found) {
     let before = id.quality.reasons.len();
     id.quality.flag(Verdict::Questionable, reason.clone());
     id.warnings.insert(before.min(id.warnings.len()), reason);
+}
+
+/// The sentence of [`pin_findings`] saying how long a `load` record would
+/// have to be for its lengths to be good, or that no job takes one that
+/// long; empty when a longer record would not help.
+fn longer_record(found: &Found, id: &Identification, samples: usize) -> String {
+    use bpu_ssp_core::identify::input::MAX_SAMPLES;
+    let Some(needed) = crank_reading::load_samples_to_pin(found, id, samples) else {
+        return String::new();
+    };
+    if needed > MAX_SAMPLES {
+        return format!(
+            " At this record's noise even a job's largest record, {MAX_SAMPLES} samples, would leave the \
+             lengths' 99 % intervals wider than {:.1} % (about {needed} would be needed).",
+            100.0 * crank_reading::PIN_FRACTION
+        );
+    }
+    format!(
+        " A longer record would narrow them enough for a good verdict: about {needed} samples at this one's \
+         noise ({:.1} times its {samples}), since the half-widths shrink as one over the square root of the \
+         samples (docs/crank-angle.md, \"Longer records\").",
+        needed as f64 / samples as f64
+    )
 }
 
 /// The warning naming what the request sent only to find a crank angle

@@ -1487,3 +1487,48 @@ async fn a_record_too_short_to_find_its_crank_angle_fails_saying_so_in_the_words
     }
     app.stop().await;
 }
+
+#[tokio::test]
+async fn a_load_record_too_short_to_be_good_says_how_many_samples_would_make_it_good_and_that_many_do() {
+    // The half-widths shrink as one over the square root of the samples,
+    // so the warning's count, drawn again at the same noise over the same
+    // turns, is good; a Mark II record, which the load never makes good,
+    // gets no such count.
+    let app = spawn_app().await;
+    let (unit, record, _) = drive_settings(false, 40_010);
+    let d = record.generate().unwrap();
+    let short = &run_all(&app, &[body(&unit, &d, LOAD_AND_SWITCH, 10)]).await[0]["result"];
+    assert_eq!(short["crank_angle_source"], "load", "{short}");
+    assert_eq!(short["quality"], "questionable", "{short}");
+    let warning = short["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .find(|w| w.contains("A longer record would narrow them enough for a good verdict"))
+        .unwrap_or_else(|| panic!("no longer-record hint: {short}"));
+    let needed: usize = warning
+        .split("about ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no sample count in {warning}"));
+    assert!(needed > d.time_s.len() && needed <= 16_384, "{needed}: {warning}");
+    let mut longer = record.clone();
+    longer.synthetic.samples = needed;
+    let d_longer = longer.generate().unwrap();
+    let long = &run_all(&app, &[body(&unit, &d_longer, LOAD_AND_SWITCH, 10)]).await[0]["result"];
+    assert_eq!(long["crank_angle_source"], "load", "{long}");
+    assert_eq!(long["quality"], "good", "{long}");
+    eprintln!(
+        "Table 1 record 40,010: {} samples questionable, half-widths {:?} %; {needed} samples good, {:?} %",
+        d.time_s.len(),
+        half_widths(&short["crank_angle"]),
+        half_widths(&long["crank_angle"])
+    );
+    let (mk2, d3) = drive_record(true, 40_011);
+    let class_iii = &run_all(&app, &[body(&mk2, &d3, LOAD_AND_SWITCH, 11)]).await[0]["result"];
+    assert_ne!(class_iii["quality"], "good", "{class_iii}");
+    assert!(!warned(class_iii, &["A longer record"]), "{class_iii}");
+    app.stop().await;
+}

@@ -324,6 +324,40 @@ pub fn may_be_good(found: &Found, id: &Identification) -> bool {
     }
 }
 
+/// The factor on the samples [`load_samples_to_pin`] asks for beyond the
+/// square-root rule: the Mark II's half-widths fall a little slower than
+/// the rule (5.17 % at 1,533 samples, 2.76 % at 6,132 where the rule
+/// gives 2.59 %, and 1.75 % at 16,352 against 1.58 %), the Table 1 unit's
+/// as the rule says.
+pub const PIN_SAMPLES_MARGIN: f64 = 1.25;
+
+/// The samples a `load` record like the one `id` identified from
+/// `samples` would need, at its noise, to pass [`may_be_good`]'s
+/// half-width rule: the Fisher information of independent beam readings
+/// adds, so each half-width shrinks as one over the square root of the
+/// samples, and the widest at 99 % ([`GOOD_Z`]) must come within
+/// [`PIN_FRACTION`]: `samples (h / PIN_FRACTION)^2` times
+/// [`PIN_SAMPLES_MARGIN`], in hundreds. It is the samples that count, not
+/// the turns, while the readings' noise is independent from sample to
+/// sample: on `/v1/simulate`'s Table 1 records with a drive and a switch
+/// (seeds 5 and 6), the widest 95 % half-width was 1.25 % and 1.26 % at
+/// 1,533 samples over 3 turns, 1.20 % and 1.21 % at 1,533 over 12, and
+/// 0.62 % at 6,132 over 3. `None` unless the method is `load`, the lever
+/// not Class III (whose load fits are never good, [`may_be_good`]) and
+/// the rule not met already.
+pub fn load_samples_to_pin(found: &Found, id: &Identification, samples: usize) -> Option<usize> {
+    let h = found.length_half_width?;
+    if found.method != Method::Load || id.lever.class == Some(crate::model::LeverClass::III) {
+        return None;
+    }
+    let widest = h.iter().fold(0.0f64, |a, b| a.max(*b)) * GOOD_Z / Z_95;
+    if !(widest > PIN_FRACTION) || !widest.is_finite() {
+        return None;
+    }
+    let needed = samples as f64 * (widest / PIN_FRACTION).powi(2) * PIN_SAMPLES_MARGIN;
+    Some(((needed / 100.0).ceil() * 100.0) as usize)
+}
+
 /// The 95 % half-width `1.96 sd` of each of `[L, P, H, L_B]` relative to
 /// it, from the identification's length covariance (the lengths' standard
 /// errors when it has none); `None` without standard errors, or finite
