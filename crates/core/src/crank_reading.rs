@@ -351,7 +351,7 @@ pub fn load_samples_to_pin(found: &Found, id: &Identification, samples: usize) -
         return None;
     }
     let widest = h.iter().fold(0.0f64, |a, b| a.max(*b)) * GOOD_Z / Z_95;
-    if !(widest > PIN_FRACTION) || !widest.is_finite() {
+    if widest <= PIN_FRACTION || !widest.is_finite() {
         return None;
     }
     let needed = samples as f64 * (widest / PIN_FRACTION).powi(2) * PIN_SAMPLES_MARGIN;
