@@ -117,11 +117,11 @@ fn intervals_of_a_constant_speed_reading_either_miss_its_lengths_or_span_a_third
     // Cramer-Rao bound they still hold short of the 93 % aimed at; with
     // the shift to the K = 2 fit added they come near it only by spanning
     // a large part of each length, far beyond the 1.5 % that would make
-    // a length of use. On the first third of the records: the widening is
+    // a length of use. On the first sixth of the records: the widening is
     // a fit of its own per record, the largest share of this binary's
     // time over all 300, and the three figures sit far from their limits
     // (3.2 %, 85.9 % and 33.6 % over the 300, `examples/crank_coverage.rs`).
-    const WIDENED: usize = RECORDS / 3;
+    const WIDENED: usize = RECORDS / 6;
     let (mut pairs, mut own, mut bound, mut shifted) = (0, 0, 0, 0);
     let mut widths = Vec::new();
     // Widened on the rayon pool, counted in order.

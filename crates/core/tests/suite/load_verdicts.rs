@@ -62,3 +62,73 @@ fn no_load_record_with_the_counterbalance_offset_declared_is_good_and_wrong_and_
     // test was written.
     assert!(good[0] >= 4, "good per unit: {good:?}");
 }
+
+#[test]
+fn table_1_load_records_drawn_again_with_the_samples_their_verdict_names_are_good_and_right() {
+    // A record not good for its width alone is told how many samples at
+    // its noise would make it good (`crank_reading::load_samples_to_pin`,
+    // the half-widths shrinking as one over the square root of the
+    // samples). The Table 1 records among the sweep's first 12, the offset
+    // declared; those told, each drawn again over the same turns with that
+    // many samples: every one good, none wrong. (Of the first 24's eleven
+    // Table 1 records, four were told 1,700 to 6,600 samples, and each was
+    // good at that length, at most 1.46 % off; the rest were good
+    // already.)
+    use bpu_ssp_core::identify::input::MAX_SAMPLES;
+    use rayon::prelude::*;
+    let records: Vec<_> = sweep_records(12).filter(|r| r.which == 0).collect();
+    let results: Vec<_> = records
+        .par_iter()
+        .map(|r| {
+            let o = run_load(r, true).expect("a load job");
+            let samples = r.cycle.time_s.len();
+            let needed = crank_reading::load_samples_to_pin(&o.found, &o.identification, samples);
+            let again = needed.filter(|n| *n <= MAX_SAMPLES).map(|n| {
+                let mut rec = drive_record(0, r.seed);
+                rec.synthetic.tilt = tilt_of(r.seed);
+                rec.synthetic.samples = n;
+                let cycle = rec.generate().expect("a longer record");
+                run_load(
+                    &SweepRecord {
+                        seed: r.seed,
+                        which: 0,
+                        cycle,
+                    },
+                    true,
+                )
+                .expect("a load job")
+            });
+            (r.seed, samples, o, needed, again)
+        })
+        .collect();
+    let mut told = 0;
+    for (seed, samples, o, needed, again) in &results {
+        let widest = o.half_width.map(|h| h.iter().fold(0.0f64, |a, b| a.max(*b)));
+        match (needed, again) {
+            (None, _) => assert!(
+                o.good,
+                "record {seed}: not good and told nothing, half-widths {widest:?}"
+            ),
+            (Some(n), None) => panic!("record {seed}: {n} samples, more than a job takes"),
+            (Some(n), Some(a)) => {
+                told += 1;
+                let widest_again = a.half_width.map(|h| h.iter().fold(0.0f64, |x, y| x.max(*y)));
+                println!(
+                    "record {seed}: {samples} samples, widest half-width {:.2} % -> {n} samples, {:.2} %, good {}, \
+                     worst error {:.2} %",
+                    100.0 * widest.unwrap_or(f64::NAN),
+                    100.0 * widest_again.unwrap_or(f64::NAN),
+                    a.good,
+                    100.0 * a.error.iter().fold(0.0f64, |x, y| x.max(*y))
+                );
+                assert!(
+                    a.good && !a.wrong(),
+                    "record {seed} at {n} samples: errors {:?}",
+                    a.error
+                );
+            }
+        }
+    }
+    // Records 40,004 and 40,010 were told when this test was written.
+    assert!(told >= 2, "{told} of {} told", results.len());
+}
