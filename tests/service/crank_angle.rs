@@ -1526,9 +1526,23 @@ async fn a_load_record_too_short_to_be_good_says_how_many_samples_would_make_it_
         half_widths(&short["crank_angle"]),
         half_widths(&long["crank_angle"])
     );
+    // Four times the beam noise: no job is long enough, and it says so.
+    let mut noisy = record.clone();
+    noisy.synthetic.noise.beam_angle_deg *= 4.0;
+    let d_noisy = noisy.generate().unwrap();
+    let too_noisy = &run_all(&app, &[body(&unit, &d_noisy, LOAD_AND_SWITCH, 10)]).await[0]["result"];
+    assert!(
+        warned(
+            too_noisy,
+            &["even a job's largest record, 16384 samples, would leave"]
+        ),
+        "{too_noisy}"
+    );
+    assert!(!warned(too_noisy, &["A longer record"]), "{too_noisy}");
     let (mk2, d3) = drive_record(true, 40_011);
     let class_iii = &run_all(&app, &[body(&mk2, &d3, LOAD_AND_SWITCH, 11)]).await[0]["result"];
     assert_ne!(class_iii["quality"], "good", "{class_iii}");
     assert!(!warned(class_iii, &["A longer record"]), "{class_iii}");
+    assert!(!warned(class_iii, &["largest record"]), "{class_iii}");
     app.stop().await;
 }
