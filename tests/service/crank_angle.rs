@@ -687,30 +687,41 @@ async fn a_class_iii_fit_whose_offset_is_far_from_the_declared_one_says_so() {
 }
 
 #[tokio::test]
-async fn a_load_record_sent_twice_with_the_same_seed_gives_the_same_result() {
+async fn a_load_record_sent_twice_with_the_same_seed_gives_the_same_result_on_two_workers_and_on_one() {
     let app = spawn_app().await;
     let (unit, d, (moment, offset)) = drive_record_and_counterbalance(false, 40_014);
     // The job's seed reaches the load method's joint fit (its start's
-    // identification) as well as the identification after it.
+    // identification) as well as the identification after it; the fit
+    // makes its first two starts ready side by side on the workers' pool,
+    // so one worker must give what two do.
     let mut b = body(&unit, &d, LOAD_AND_SWITCH, 11);
     b["counterbalance"] = json!({"max_moment_n_m": moment, "offset_deg": offset});
-    let jobs = run_all(&app, &[b.clone(), b]).await;
+    let mut jobs = run_all(&app, &[b.clone(), b.clone()]).await;
+    app.stop().await;
+    let one_worker = spawn_app_with(ServiceConfig {
+        workers: 1,
+        ..ServiceConfig::default()
+    })
+    .await;
+    jobs.extend(run_all(&one_worker, &[b]).await);
+    one_worker.stop().await;
     // Everything but the wall time.
-    let [first, second] = [0, 1].map(|i| {
+    let [first, second, alone] = [0, 1, 2].map(|i| {
         let mut r = jobs[i]["result"].clone();
         r.as_object_mut().unwrap().remove("elapsed_ms");
         r
     });
     assert_eq!(first["crank_angle_source"], "load", "{first}");
-    let differing: Vec<&String> = first
-        .as_object()
-        .unwrap()
-        .iter()
-        .filter(|(k, v)| second.get(k.as_str()) != Some(v))
-        .map(|(k, _)| k)
-        .collect();
-    assert!(differing.is_empty(), "differing: {differing:?}");
-    app.stop().await;
+    for (name, other) in [("the same job again", &second), ("one worker's", &alone)] {
+        let differing: Vec<&String> = first
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(k, v)| other.get(k.as_str()) != Some(v))
+            .map(|(k, _)| k)
+            .collect();
+        assert!(differing.is_empty(), "{name} differs in {differing:?}");
+    }
 }
 
 #[tokio::test]
