@@ -317,11 +317,21 @@ pub fn may_be_good(found: &Found, id: &Identification) -> bool {
     };
     match found.method {
         Method::Time => false,
-        Method::Load => {
-            pinned(&h.map(|x| x * GOOD_Z / Z_95)) && id.lever.class != Some(crate::model::LeverClass::III)
-        }
+        Method::Load => pinned(&at_good_z(&h)) && load_lever_may_be_good(id),
         Method::Measured | Method::MotorSpeed | Method::MotorPower => pinned(&h),
     }
+}
+
+/// The 95 % half-widths `h` as the 99 % ones ([`GOOD_Z`]) that
+/// [`may_be_good`] judges a `load` record by.
+fn at_good_z(h: &[f64; 4]) -> [f64; 4] {
+    h.map(|x| x * GOOD_Z / Z_95)
+}
+
+/// Whether the lever of a `load` record's identification `id` allows a
+/// `good` verdict at all: not Class III ([`may_be_good`]).
+fn load_lever_may_be_good(id: &Identification) -> bool {
+    id.lever.class != Some(crate::model::LeverClass::III)
 }
 
 /// The factor on the samples [`load_samples_to_pin`] asks for beyond the
@@ -347,10 +357,10 @@ pub const PIN_SAMPLES_MARGIN: f64 = 1.25;
 /// the rule not met already.
 pub fn load_samples_to_pin(found: &Found, id: &Identification, samples: usize) -> Option<usize> {
     let h = found.length_half_width?;
-    if found.method != Method::Load || id.lever.class == Some(crate::model::LeverClass::III) {
+    if found.method != Method::Load || !load_lever_may_be_good(id) {
         return None;
     }
-    let widest = h.iter().fold(0.0f64, |a, b| a.max(*b)) * GOOD_Z / Z_95;
+    let widest = at_good_z(&h).into_iter().fold(0.0f64, f64::max);
     if widest <= PIN_FRACTION || !widest.is_finite() {
         return None;
     }
