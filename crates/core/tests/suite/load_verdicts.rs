@@ -8,7 +8,7 @@ use crate::common;
 
 use bpu_ssp_core::crank_reading;
 use common::drive::drive_record;
-use common::no_sensor::{run_load, sweep_records, tilt_of, SweepRecord};
+use common::no_sensor::{run_load, sweep_records, tilt_of, LoadOutcome, SweepRecord};
 
 /// The sweep's record `seed` (of the Table 1 unit when even).
 fn record(seed: u64) -> SweepRecord {
@@ -101,9 +101,11 @@ fn table_1_load_records_drawn_again_with_the_samples_their_verdict_names_are_goo
             (r.seed, samples, o, needed, again)
         })
         .collect();
+    // The widest 95 % half-width of an outcome.
+    let widest_of = |o: &LoadOutcome| o.half_width.map(|h| h.into_iter().fold(0.0f64, f64::max));
     let mut told = 0;
     for (seed, samples, o, needed, again) in &results {
-        let widest = o.half_width.map(|h| h.iter().fold(0.0f64, |a, b| a.max(*b)));
+        let widest = widest_of(o);
         match (needed, again) {
             (None, _) => assert!(
                 o.good,
@@ -112,7 +114,7 @@ fn table_1_load_records_drawn_again_with_the_samples_their_verdict_names_are_goo
             (Some(n), None) => panic!("record {seed}: {n} samples, more than a job takes"),
             (Some(n), Some(a)) => {
                 told += 1;
-                let widest_again = a.half_width.map(|h| h.iter().fold(0.0f64, |x, y| x.max(*y)));
+                let widest_again = widest_of(a);
                 println!(
                     "record {seed}: {samples} samples, widest half-width {:.2} % -> {n} samples, {:.2} %, good {}, \
                      worst error {:.2} %",
