@@ -442,7 +442,7 @@ pub enum ChannelError {
         got: usize,
     },
     /// A value beyond the bound, or not finite.
-    #[error("must be a finite number between -{bound} and {bound} {unit}, got {value}")]
+    #[error("must be a finite number between -{bound} and {bound} {unit}, got {}", bpu_ssp_core::shown::shown(.value))]
     OutOfBounds {
         /// The field (a wire name).
         field: &'static str,
@@ -456,7 +456,7 @@ pub enum ChannelError {
         value: f64,
     },
     /// A value not above the one before.
-    #[error("must increase strictly, got {value} after {previous}")]
+    #[error("must increase strictly, got {} after {}", bpu_ssp_core::shown::shown(.value), bpu_ssp_core::shown::shown(.previous))]
     NotIncreasing {
         /// The field.
         field: &'static str,

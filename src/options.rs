@@ -62,7 +62,7 @@ pub enum BoundError {
         value: u64,
     },
     /// A number outside its bounds.
-    #[error("must be {min} and at most {max}, got {value}")]
+    #[error("must be {min} and at most {}, got {}", bpu_ssp_core::shown::shown(.max), bpu_ssp_core::shown::shown(.value))]
     Number {
         /// The lower bound.
         min: Lower,

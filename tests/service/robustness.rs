@@ -113,6 +113,43 @@ async fn random_mutations_of_valid_bodies_get_4xx_errors_of_one_shape_and_never_
                 e["error"]["code"].is_string() && e["error"]["message"].is_string(),
                 "{text}"
             );
+            let message = e["error"]["message"].as_str().unwrap_or_default();
+            assert!(longest_digit_run(message) <= 20, "{path}, {body}: {message}");
         }
     }
+}
+
+/// The most digits in a row in `text`: 20 for u64's largest value, about
+/// 300 for a 1e300 or a 1e-300 echoed with all the digits of its plain form.
+fn longest_digit_run(text: &str) -> usize {
+    text.split(|c: char| !c.is_ascii_digit() && c != '.')
+        .map(|run| run.chars().filter(char::is_ascii_digit).count())
+        .max()
+        .unwrap_or(0)
+}
+
+#[tokio::test]
+async fn a_value_far_beyond_its_bound_is_echoed_in_exponent_form_as_it_was_sent() {
+    let app = spawn_app().await;
+    let mut job = app.simulate(table1_simulation(64)).await;
+    for (field, value, shown) in [
+        ("crank_radius_m", json!(1e300), "got 1e300"),
+        ("crank_radius_std_m", json!(-2.5e-300), "got -2.5e-300"),
+    ] {
+        let sent = job[field].clone();
+        job[field] = value;
+        let r = app.post("/v1/jobs", &job).await;
+        assert_eq!(r.status().as_u16(), 422, "{field}");
+        let e: Value = r.json().await.unwrap();
+        let message = e["error"]["message"].as_str().unwrap();
+        assert!(message.starts_with(&format!("{field}: ")), "{message}");
+        assert!(message.ends_with(shown), "{message}");
+        job[field] = sent;
+    }
+    let i = 5;
+    job["cycle"]["beam_angle_deg"][i] = json!(1e200);
+    let e: Value = app.post("/v1/jobs", &job).await.json().await.unwrap();
+    let message = e["error"]["message"].as_str().unwrap();
+    assert_eq!(e["error"]["field"], format!("cycle.beam_angle_deg[{i}]"), "{message}");
+    assert!(message.ends_with("got 1e200"), "{message}");
 }

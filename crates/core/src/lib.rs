@@ -25,7 +25,8 @@
 //! - [`changes`]: what changed on a well between two of its
 //!   identifications (lengths, sensor frame, class, counterbalance, loading);
 //! - [`unit_library`]: a library of catalogued units and the check of an
-//!   identified unit against it.
+//!   identified unit against it;
+//! - [`shown`]: numbers as error messages show them back.
 
 pub mod changes;
 pub mod crank_angle;
@@ -35,6 +36,7 @@ pub mod identify;
 pub mod model;
 pub mod optimize;
 pub mod sensorless;
+pub mod shown;
 pub mod synthetic;
 pub mod torque;
 pub mod unit_library;

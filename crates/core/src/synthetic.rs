@@ -10,6 +10,7 @@ use crate::model::angles::{wrap_360, wrap_tau};
 use crate::model::{
     CrankFrame, Kinematics, LeverClass, Linkage, PumpingUnit, Stroke, TiltConvention, UnitMotion,
 };
+use crate::shown::Shown;
 use rand::seq::index::sample;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -163,7 +164,10 @@ impl Synthetic {
         if !(0.0..=360.0).contains(&self.start_phase_deg) {
             return Err(InputError::new(
                 "start_phase_deg",
-                format!("must be between 0 and 360 deg, got {}", self.start_phase_deg),
+                format!(
+                    "must be between 0 and 360 deg, got {}",
+                    Shown(self.start_phase_deg)
+                ),
             ));
         }
         if !(0.0..=MAX_SPEED_VARIATION).contains(&self.speed_variation) {
@@ -171,7 +175,7 @@ impl Synthetic {
                 "speed_variation",
                 format!(
                     "must be between 0 and {MAX_SPEED_VARIATION}, got {}",
-                    self.speed_variation
+                    Shown(self.speed_variation)
                 ),
             ));
         }
@@ -181,7 +185,7 @@ impl Synthetic {
                 "second_harmonic",
                 format!(
                     "must be at least 0, with speed_variation at most {MAX_SPEED_VARIATION} together, got {}",
-                    im.second_harmonic
+                    Shown(im.second_harmonic)
                 ),
             ));
         }
@@ -192,7 +196,7 @@ impl Synthetic {
             if !(0.0..=MAX_QUANTUM_DEG).contains(&q) {
                 return Err(InputError::new(
                     field,
-                    format!("must be between 0 and {MAX_QUANTUM_DEG} deg, got {q}"),
+                    format!("must be between 0 and {MAX_QUANTUM_DEG} deg, got {}", Shown(q)),
                 ));
             }
         }
@@ -219,7 +223,7 @@ impl Synthetic {
             if !(0.0..=max).contains(&value) {
                 return Err(InputError::new(
                     field,
-                    format!("must be between 0 and {max}, got {value}"),
+                    format!("must be between 0 and {max}, got {}", Shown(value)),
                 ));
             }
         }

@@ -26,6 +26,7 @@ use crate::jobs::model::{CrankInput, Fingerprint, Job, JobInput, NewJob, STAND_I
 use crate::options::{self, Draw, OPTIONS};
 use bpu_ssp_core::crank_reading::{DEFAULT_MOTOR_EFFICIENCY, MAX_DRIVE_RATIO, MIN_DRIVE_RATIO};
 use bpu_ssp_core::drive::{DriveError, InductionMotor};
+use bpu_ssp_core::shown::Shown;
 
 /// Longest accepted `well_id` (characters).
 pub const MAX_WELL_ID_CHARS: usize = 128;
@@ -440,7 +441,7 @@ pub fn crank_input(request: &JobRequest) -> Result<Option<CrankInput>, ApiError>
             return Err(ApiError::invalid(
                 "drive_ratio",
                 format!(
-                    "must be between {MIN_DRIVE_RATIO} and {MAX_DRIVE_RATIO} motor turns per crank turn, got {r}"
+                    "must be between {MIN_DRIVE_RATIO} and {MAX_DRIVE_RATIO} motor turns per crank turn, got {}", Shown(r)
                 ),
             ));
         }
@@ -460,7 +461,7 @@ pub fn crank_input(request: &JobRequest) -> Result<Option<CrankInput>, ApiError>
     {
         return Err(ApiError::invalid(
             format!("cycle.motor_speed_rpm[{i}]"),
-            format!("must be above 0 rpm (a turning motor), got {v}"),
+            format!("must be above 0 rpm (a turning motor), got {}", Shown(*v)),
         ));
     }
     let crank_switch_times_s = owned("crank_switch_times_s");
@@ -473,7 +474,10 @@ pub fn crank_input(request: &JobRequest) -> Result<Option<CrankInput>, ApiError>
     {
         return Err(ApiError::invalid(
             format!("cycle.crank_switch_times_s[{i}]"),
-            format!("must be within the record, 0 to {span} s from the first time stamp, got {v}"),
+            format!(
+                "must be within the record, 0 to {span} s from the first time stamp, got {}",
+                Shown(*v)
+            ),
         ));
     }
     let motor_power_w = owned("motor_power_w");
@@ -484,7 +488,7 @@ pub fn crank_input(request: &JobRequest) -> Result<Option<CrankInput>, ApiError>
                 format!(
                     "is beyond what the nameplate's slip line can draw (got {} W): check motor.rated_rpm \
                      and motor.rated_power_w",
-                    power[i]
+                    Shown(power[i])
                 ),
             ));
         }

@@ -1,5 +1,6 @@
 //! The tool routes' bodies to the numeric core, and back.
 
+use bpu_ssp_core::shown::Shown;
 use std::f64::consts::TAU;
 
 use bpu_ssp_core::identify::input::{MAX_BEAM_ANGLE_DEG, MAX_DISPLACEMENT_M, MAX_SAMPLES};
@@ -212,7 +213,7 @@ impl TryFrom<&SimulateRequest> for Synthetic {
         if !(bdc.is_finite() && (0.0..=360.0).contains(&bdc)) {
             return Err(ApiError::invalid(
                 "crank_angle_at_bdc_deg",
-                format!("must be between 0 and 360 deg, got {bdc}"),
+                format!("must be between 0 and 360 deg, got {}", Shown(bdc)),
             ));
         }
         let class = r.unit_class.map_or(LeverClass::I, |u| UnitType::from(u).class());
@@ -314,7 +315,7 @@ fn within(field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ApiE
     } else {
         Err(ApiError::invalid(
             field,
-            format!("must be between {lo} and {hi}{unit}, got {v}"),
+            format!("must be between {lo} and {hi}{unit}, got {}", Shown(v)),
         ))
     }
 }
@@ -328,11 +329,12 @@ fn diameter_in(field: &str, v: f64, (lo, hi): (f64, f64)) -> Result<f64, ApiErro
         Err(ApiError::invalid(
             field,
             format!(
-                "must be between {:.3} and {:.3} in ({} to {} mm), got {v}",
+                "must be between {:.3} and {:.3} in ({} to {} mm), got {}",
                 inches(lo),
                 inches(hi),
                 lo * 1e3,
-                hi * 1e3
+                hi * 1e3,
+                Shown(v)
             ),
         ))
     }
@@ -413,7 +415,7 @@ pub fn load_spec(load: &SimulatedLoad, synthetic: &Synthetic) -> Result<LoadSpec
                         "load.well.fluid_level_m",
                         format!(
                             "must be between 0 and the pump's depth, {depth} m (the rod string's length), got {}",
-                            w.fluid_level_m
+                            Shown(w.fluid_level_m)
                         ),
                     ));
                 },
@@ -460,7 +462,8 @@ pub fn load_spec(load: &SimulatedLoad, synthetic: &Synthetic) -> Result<LoadSpec
         return Err(ApiError::invalid(
             "load.strokes_per_minute",
             format!(
-                "must be between {MIN_SIMULATED_STROKES_PER_MINUTE} and {MAX_STROKES_PER_MINUTE}, got {spm}"
+                "must be between {MIN_SIMULATED_STROKES_PER_MINUTE} and {MAX_STROKES_PER_MINUTE}, got {}",
+                Shown(spm)
             ),
         ));
     }
@@ -748,7 +751,7 @@ fn check_angles(field: &str, values: &[f64], lo: f64, hi: f64) -> Result<(), Api
         if !(*v >= lo && *v <= hi) {
             return Err(ApiError::invalid(
                 format!("{field}[{i}]"),
-                format!("must be between {lo} and {hi} deg, got {v}"),
+                format!("must be between {lo} and {hi} deg, got {}", Shown(*v)),
             ));
         }
     }
@@ -779,7 +782,10 @@ pub fn crank_speed(strokes_per_minute: f64) -> Result<f64, ApiError> {
     if !(strokes_per_minute > 0.0 && strokes_per_minute <= MAX_STROKES_PER_MINUTE) {
         return Err(ApiError::invalid(
             "strokes_per_minute",
-            format!("must be greater than 0 and at most {MAX_STROKES_PER_MINUTE}, got {strokes_per_minute}"),
+            format!(
+                "must be greater than 0 and at most {MAX_STROKES_PER_MINUTE}, got {}",
+                Shown(strokes_per_minute)
+            ),
         ));
     }
     Ok(strokes_per_minute * TAU / 60.0)
@@ -1111,7 +1117,13 @@ pub fn sensors_spec(r: &SimulateRequest) -> Result<(SensorsSpec, Option<Simulate
                 let low = if f.lo_exclusive { "above" } else { "at least" };
                 return Err(ApiError::invalid(
                     format!("drive.{}", f.name),
-                    format!("must be {low} {} and at most {}{}, got {v}", f.lo, f.hi, f.unit),
+                    format!(
+                        "must be {low} {} and at most {}{}, got {}",
+                        f.lo,
+                        f.hi,
+                        f.unit,
+                        Shown(v)
+                    ),
                 ));
             }
         }

@@ -48,6 +48,7 @@
 
 pub mod record;
 
+use crate::shown::Shown;
 use std::f64::consts::TAU;
 
 use crate::identify::InputError;
@@ -130,7 +131,7 @@ impl InductionMotor {
                 "motor.synchronous_rpm",
                 format!(
                     "must be between {MIN_SYNCHRONOUS_RPM} and {MAX_SYNCHRONOUS_RPM} rpm, got {}",
-                    self.synchronous_rpm
+                    Shown(self.synchronous_rpm)
                 ),
             ));
         }
@@ -139,20 +140,24 @@ impl InductionMotor {
                 "motor.rated_rpm",
                 format!(
                     "must be at least half the synchronous speed and below it ({} rpm), got {}",
-                    self.synchronous_rpm, self.rated_rpm
+                    self.synchronous_rpm,
+                    Shown(self.rated_rpm)
                 ),
             ));
         }
         if !(self.rated_power_w > 0.0 && self.rated_power_w <= MAX_RATED_POWER_W) {
             return Err(invalid(
                 "motor.rated_power_w",
-                format!("must be above 0 and at most 2 MW, got {}", self.rated_power_w),
+                format!(
+                    "must be above 0 and at most 2 MW, got {}",
+                    Shown(self.rated_power_w)
+                ),
             ));
         }
         if !(MIN_EFFICIENCY..=1.0).contains(&self.efficiency) {
             return Err(invalid(
                 "motor.efficiency",
-                format!("must be between 0.05 and 1, got {}", self.efficiency),
+                format!("must be between 0.05 and 1, got {}", Shown(self.efficiency)),
             ));
         }
         Ok(())
@@ -237,7 +242,7 @@ impl Drive {
         if !(self.ratio.is_finite() && (5.0..=2000.0).contains(&self.ratio)) {
             return Err(invalid(
                 "drive.ratio",
-                format!("must be between 5 and 2000, got {}", self.ratio),
+                format!("must be between 5 and 2000, got {}", Shown(self.ratio)),
             ));
         }
         if !(self.inertia_kg_m2.is_finite() && self.inertia_kg_m2 > 0.0 && self.inertia_kg_m2 <= 1e8) {
@@ -245,14 +250,14 @@ impl Drive {
                 "drive.inertia_kg_m2",
                 format!(
                     "must be above 0 and at most 1e8 kg m^2, got {}",
-                    self.inertia_kg_m2
+                    Shown(self.inertia_kg_m2)
                 ),
             ));
         }
         if !(MIN_EFFICIENCY..=1.0).contains(&self.efficiency) {
             return Err(invalid(
                 "drive.efficiency",
-                format!("must be between 0.05 and 1, got {}", self.efficiency),
+                format!("must be between 0.05 and 1, got {}", Shown(self.efficiency)),
             ));
         }
         Ok(())
@@ -358,14 +363,15 @@ pub fn run(drive: &Drive, net_torque: &dyn Fn(f64) -> f64, run: &Run) -> Result<
             "run",
             format!(
                 "needs at least 2 samples and a positive interval, got {} and {} s",
-                run.samples, run.sample_interval_s
+                run.samples,
+                Shown(run.sample_interval_s)
             ),
         ));
     }
     if !(run.settle_s >= 0.0 && run.settle_s.is_finite()) {
         return Err(invalid(
             "run.settle_s",
-            format!("must be at least 0, got {}", run.settle_s),
+            format!("must be at least 0, got {}", Shown(run.settle_s)),
         ));
     }
     let stalled = |t: f64, theta: f64| DriveError::Stalled {

@@ -10,6 +10,7 @@
 //! variation within the turn, only the crank does. The net torque is API
 //! Spec 11E's `TF (W - SU) - M sin(theta + tau)` ([`torque_at`]).
 
+use crate::shown::Shown;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -128,20 +129,20 @@ impl DriveRecord {
                 field: "motor_speed_noise_fraction",
                 rule: format!(
                     "must be between 0 and {MAX_SPEED_NOISE_FRACTION}, got {}",
-                    self.motor_speed_noise_fraction
+                    Shown(self.motor_speed_noise_fraction)
                 ),
             });
         }
         if !(self.switch_jitter_s.is_finite() && self.switch_jitter_s >= 0.0) {
             return Err(DriveError::Invalid {
                 field: "switch_jitter_s",
-                rule: format!("must be at least 0 s, got {}", self.switch_jitter_s),
+                rule: format!("must be at least 0 s, got {}", Shown(self.switch_jitter_s)),
             });
         }
         if !(self.settle_turns.is_finite() && (0.0..=50.0).contains(&self.settle_turns)) {
             return Err(DriveError::Invalid {
                 field: "settle_turns",
-                rule: format!("must be between 0 and 50, got {}", self.settle_turns),
+                rule: format!("must be between 0 and 50, got {}", Shown(self.settle_turns)),
             });
         }
         let rotation = s.class.named_rotation(s.frame.rotation);

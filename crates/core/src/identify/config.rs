@@ -3,6 +3,7 @@
 //! once; the service and its OpenAPI document read them from here.
 
 use crate::optimize::{Cepso, ConfigError, Pso, Stagnation, SwarmConfig};
+use crate::shown::Shown;
 
 use super::front_arm::FrontArmMethod;
 
@@ -270,7 +271,7 @@ impl IdentifyConfig {
                 "velocity_limit",
                 format!(
                     "the field preset searches coordinates scaled to [0, 1]: must be at most 1, got {}",
-                    algorithm.velocity_limit()
+                    Shown(algorithm.velocity_limit())
                 ),
             ));
         }

@@ -12,6 +12,7 @@ use crate::model::angles::wrap_360;
 use crate::model::linkage::check_length;
 use crate::model::units::{beam_radians_hint, crank_radians_hint, PLAUSIBLE_CRANK_RADIUS_M};
 use crate::model::{Rotation, Stroke};
+use crate::shown::Shown;
 
 use super::lever::LeverSpec;
 
@@ -150,7 +151,12 @@ fn check_samples(
             return Err(InputError::at(
                 field,
                 i,
-                format!("must be between {} and {} {unit}, got {v}", range.0, range.1),
+                format!(
+                    "must be between {} and {} {unit}, got {}",
+                    range.0,
+                    range.1,
+                    Shown(*v)
+                ),
             ));
         }
     }
@@ -279,7 +285,8 @@ impl Measurements {
                 "crank_radius_std_m",
                 format!(
                     "must be at least 0 and at most {MAX_CRANK_RADIUS_STD_FRACTION} x crank_radius_m \
-                     ({max} m), got {std_m}"
+                     ({max} m), got {}",
+                    Shown(std_m)
                 ),
             ));
         }
@@ -294,7 +301,11 @@ impl Measurements {
             if !(r.is_finite() && (-c..=c).contains(&r)) {
                 return Err(InputError::new(
                     "cycle.crank_angle_at_bdc_deg",
-                    format!("must be a finite number between {} and {c} deg, got {r}", -c),
+                    format!(
+                        "must be a finite number between {} and {c} deg, got {}",
+                        -c,
+                        Shown(r)
+                    ),
                 ));
             }
         }

@@ -192,8 +192,9 @@ pub enum UnitError {
     },
     /// The height H negative or longer than the longest allowed.
     #[error(
-        "must be between 0 and {max} m, got {height_m}{hint}",
+        "must be between 0 and {max} m, got {shown}{hint}",
         max = MAX_LENGTH_M,
+        shown = crate::shown::shown(.height_m),
         hint = .hint.as_deref().unwrap_or_default()
     )]
     HeightOutOfRange {
@@ -266,8 +267,9 @@ impl PumpingUnit {
 /// plausibly given in.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
-    "must be at least {min} m and at most {max} m, got {value}{hint}",
+    "must be at least {min} m and at most {max} m, got {shown}{hint}",
     min = MIN_LENGTH_M,
+    shown = crate::shown::shown(.value),
     hint = .hint.as_deref().unwrap_or_default()
 )]
 pub struct LengthOutOfRange {
@@ -304,7 +306,7 @@ pub enum GeometryError {
         parameter: &'static str,
     },
     /// A length that must be positive is zero or negative.
-    #[error("{parameter} must be greater than 0 m, got {value} m")]
+    #[error("{parameter} must be greater than 0 m, got {} m", crate::shown::shown(.value))]
     NotPositive {
         /// The offending parameter.
         parameter: &'static str,

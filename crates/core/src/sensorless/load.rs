@@ -60,6 +60,7 @@ use super::{estimate, start_with_humps, JointEstimate, Record, SensorlessError};
 use crate::identify::{Identification, IdentifyConfig, IdentifyError, LeverFinding};
 use crate::model::Rotation;
 use crate::optimize::lm::{LeastSquares, LevenbergMarquardt, NormalEquations};
+use crate::shown::Shown;
 use rayon::prelude::*;
 
 /// The rod-torque humps of the starts tried ([`super::start_with_humps`]):
@@ -424,7 +425,7 @@ pub fn torque_joint(
     if !(settings.generating_slope > 0.0 && settings.generating_slope <= 1.0) {
         return Err(SensorlessError::Channel {
             channel: "generating_slope",
-            rule: format!("must be in (0, 1], got {}", settings.generating_slope),
+            rule: format!("must be in (0, 1], got {}", Shown(settings.generating_slope)),
         });
     }
     let mut joint = base.clone();

@@ -28,6 +28,7 @@ pub mod fit;
 pub mod load;
 pub mod time;
 
+use crate::shown::Shown;
 use std::f64::consts::TAU;
 
 use crate::crank_angle::{from_switch, period_from_beam_angle, CrankAngleError};
@@ -236,7 +237,7 @@ pub fn baseline(record: &Record, switch_jitter_s: f64) -> Result<Baseline, Senso
     if !(switch_jitter_s.is_finite() && switch_jitter_s > 0.0) {
         return Err(SensorlessError::Channel {
             channel: "switch_jitter_s",
-            rule: format!("must be above 0 s, got {switch_jitter_s}"),
+            rule: format!("must be above 0 s, got {}", Shown(switch_jitter_s)),
         });
     }
     let t0 = record.time_s[0];

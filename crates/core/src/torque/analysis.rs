@@ -6,6 +6,7 @@
 //! rating, an omitted inertia term, an estimated noise) is a warning.
 
 use crate::identify::input::InputError;
+use crate::shown::Shown;
 
 use super::card::Card;
 use super::counterbalance::{
@@ -241,7 +242,7 @@ pub(crate) fn check_optional(
     match v {
         Some(x) if !(x.is_finite() && x >= lo && x <= hi) => Err(InputError::new(
             field,
-            format!("must be between {lo} and {hi} {unit}, got {x}"),
+            format!("must be between {lo} and {hi} {unit}, got {}", Shown(x)),
         )),
         _ => Ok(()),
     }

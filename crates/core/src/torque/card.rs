@@ -14,6 +14,7 @@
 
 use crate::identify::input::InputError;
 use crate::model::angles::{wrap_360, wrap_pi};
+use crate::shown::Shown;
 
 /// Fewest samples of a card.
 pub const MIN_CARD_SAMPLES: usize = 32;
@@ -86,14 +87,14 @@ fn check_finite(field: &'static str, values: &[f64], max: f64, unit: &str) -> Re
             return Err(InputError::at(
                 field,
                 i,
-                format!("must be a finite number, got {v}"),
+                format!("must be a finite number, got {}", Shown(*v)),
             ));
         }
         if v.abs() > max {
             return Err(InputError::at(
                 field,
                 i,
-                format!("must be between -{max} and {max} {unit}, got {v}"),
+                format!("must be between -{max} and {max} {unit}, got {}", Shown(*v)),
             ));
         }
     }
@@ -280,7 +281,11 @@ fn check_channels(load_n: &[f64], crank_angle_deg: &[f64], time_s: Option<&[f64]
             return Err(InputError::at(
                 TIME_FIELD,
                 i,
-                format!("must increase strictly, got {} after {}", t[i], t[i - 1]),
+                format!(
+                    "must increase strictly, got {} after {}",
+                    Shown(t[i]),
+                    Shown(t[i - 1])
+                ),
             ));
         }
     }

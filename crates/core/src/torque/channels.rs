@@ -15,6 +15,7 @@
 //!   efficiency while it drives the unit, times the efficiency while it
 //!   generates; the articulating and rotary inertia are not in it.
 
+use crate::shown::Shown;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -216,7 +217,7 @@ fn checked_unit(cycle: &SyntheticCycle, model: &LoadModel) -> Result<TorqueUnit,
             "load.noise_n",
             format!(
                 "must be a finite number of at least 0 N, got {}",
-                model.load_noise_n
+                Shown(model.load_noise_n)
             ),
         ));
     }
@@ -227,7 +228,7 @@ fn checked_unit(cycle: &SyntheticCycle, model: &LoadModel) -> Result<TorqueUnit,
             "load.power_noise_fraction",
             format!(
                 "must be between 0 and {MAX_POWER_NOISE_FRACTION}, got {}",
-                model.power_noise_fraction
+                Shown(model.power_noise_fraction)
             ),
         ));
     }

@@ -50,6 +50,7 @@
 
 use crate::identify::input::InputError;
 use crate::identify::uncertainty::Z_95;
+use crate::shown::Shown;
 
 use super::card::{Card, PathPoint};
 use super::net::{Counterbalance, TorqueSample, TorqueUnit, MAX_MOMENT_N_M};
@@ -123,7 +124,10 @@ pub fn check_efficiency(field: &'static str, efficiency: f64) -> Result<(), Inpu
     } else {
         Err(InputError::new(
             field,
-            format!("must be at least {MIN_MOTOR_EFFICIENCY} and at most 1, got {efficiency}"),
+            format!(
+                "must be at least {MIN_MOTOR_EFFICIENCY} and at most 1, got {}",
+                Shown(efficiency)
+            ),
         ))
     }
 }
@@ -145,7 +149,10 @@ impl MotorPower {
                 return Err(InputError::at(
                     POWER_FIELD,
                     i,
-                    format!("must be a finite number between -{MAX_POWER_W} and {MAX_POWER_W} W, got {p}"),
+                    format!(
+                        "must be a finite number between -{MAX_POWER_W} and {MAX_POWER_W} W, got {}",
+                        Shown(*p)
+                    ),
                 ));
             }
         }
@@ -1124,7 +1131,8 @@ impl CounterweightLayout {
                     i,
                     format!(
                         "must have a count above 0 and a weight above 0 N, got {} of {} N",
-                        w.count, w.weight_n
+                        w.count,
+                        Shown(w.weight_n)
                     ),
                 ));
             }
@@ -1135,7 +1143,7 @@ impl CounterweightLayout {
                     i,
                     format!(
                         "must sit between 0 and {max} m along the crank, got {} m",
-                        w.position_m
+                        Shown(w.position_m)
                     ),
                 ));
             }
@@ -1152,7 +1160,7 @@ impl CounterweightLayout {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(InputError::new(
                     field,
-                    format!("must be a finite number of at least 0, got {v}"),
+                    format!("must be a finite number of at least 0, got {}", Shown(v)),
                 ));
             }
         }

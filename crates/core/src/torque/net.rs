@@ -16,6 +16,7 @@ use crate::identify::input::InputError;
 use crate::model::{
     CrankAngleReference, CrankFrame, Kinematics, LeverClass, Linkage, PumpingUnit, Rotation, UnitMotion,
 };
+use crate::shown::Shown;
 
 use super::card::{Card, MAX_LOAD_N};
 
@@ -66,7 +67,10 @@ impl TorqueUnit {
         if !(structural_unbalance_n.is_finite() && structural_unbalance_n.abs() <= MAX_LOAD_N) {
             return Err(InputError::new(
                 "structural_unbalance_n",
-                format!("must be a finite number between -{MAX_LOAD_N} and {MAX_LOAD_N} N, got {structural_unbalance_n}"),
+                format!(
+                    "must be a finite number between -{MAX_LOAD_N} and {MAX_LOAD_N} N, got {}",
+                    Shown(structural_unbalance_n)
+                ),
             ));
         }
         let kinematics = Kinematics::new(unit.linkage).map_err(|e| InputError::new("ssp", e.to_string()))?;
@@ -197,13 +201,16 @@ impl Counterbalance {
         if !(max_moment_n_m.is_finite() && (0.0..=MAX_MOMENT_N_M).contains(&max_moment_n_m)) {
             return Err(InputError::new(
                 "counterbalance.max_moment_n_m",
-                format!("must be between 0 and {MAX_MOMENT_N_M} N m, got {max_moment_n_m}"),
+                format!(
+                    "must be between 0 and {MAX_MOMENT_N_M} N m, got {}",
+                    Shown(max_moment_n_m)
+                ),
             ));
         }
         if !(offset_deg.is_finite() && (-180.0..=180.0).contains(&offset_deg)) {
             return Err(InputError::new(
                 "counterbalance.offset_deg",
-                format!("must be between -180 and 180 deg, got {offset_deg}"),
+                format!("must be between -180 and 180 deg, got {}", Shown(offset_deg)),
             ));
         }
         Ok(Counterbalance {

@@ -91,6 +91,7 @@
 //! not overlap); the minimum's below minus the rating likewise, and the two
 //! combined as independent.
 
+use crate::shown::Shown;
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 use crate::identify::input::InputError;
@@ -156,7 +157,7 @@ impl LengthCovariance {
                     return Err(InputError::at(
                         COVARIANCE_FIELD,
                         5 * i + j,
-                        format!("entry ({i}, {j}) must be a finite number, got {v}"),
+                        format!("entry ({i}, {j}) must be a finite number, got {}", Shown(*v)),
                     ));
                 }
             }

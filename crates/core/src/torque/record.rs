@@ -11,6 +11,7 @@
 
 use crate::identify::quality::{Quality, Verdict};
 use crate::identify::{Identification, InputError};
+use crate::shown::Shown;
 
 use super::analysis::{
     analyse, check_optional, CounterbalanceSource, TorqueAnalysis, TorqueInput,
@@ -130,7 +131,7 @@ fn check_channel(
             i,
             format!(
                 "must be a finite number between -{max} and {max} {unit}, got {}",
-                values[i]
+                Shown(values[i])
             ),
         )),
         None => Ok(()),
@@ -170,7 +171,11 @@ impl RecordTorque {
                 return Err(InputError::at(
                     TIME_FIELD,
                     i,
-                    format!("must increase strictly, got {} after {}", t[i], t[i - 1]),
+                    format!(
+                        "must increase strictly, got {} after {}",
+                        Shown(t[i]),
+                        Shown(t[i - 1])
+                    ),
                 ));
             }
         }

@@ -43,6 +43,7 @@
 //! strokes from rest before the stroke it records.
 
 use crate::identify::input::InputError;
+use crate::shown::Shown;
 
 use super::card::Card;
 use super::net::TorqueUnit;
@@ -155,7 +156,7 @@ impl RodString {
                     return Err(InputError::at(
                         field,
                         i,
-                        format!("must be between {lo} and {hi} {unit}, got {v}"),
+                        format!("must be between {lo} and {hi} {unit}, got {}", Shown(v)),
                     ));
                 }
             }
@@ -164,7 +165,10 @@ impl RodString {
         if total > MAX_STRING_LENGTH_M {
             return Err(InputError::new(
                 "rod_string",
-                format!("must be at most {MAX_STRING_LENGTH_M} m long in all, got {total} m"),
+                format!(
+                    "must be at most {MAX_STRING_LENGTH_M} m long in all, got {} m",
+                    Shown(total)
+                ),
             ));
         }
         Ok(RodString { sections })
@@ -276,7 +280,7 @@ impl Well {
             if !(v.is_finite() && v >= lo && v <= hi) {
                 return Err(InputError::new(
                     field,
-                    format!("must be between {lo} and {hi}, got {v}"),
+                    format!("must be between {lo} and {hi}, got {}", Shown(v)),
                 ));
             }
         }
@@ -342,7 +346,7 @@ impl Simulation {
         if !(self.strokes_per_minute.is_finite() && (0.0..=30.0).contains(&self.strokes_per_minute)) {
             return Err(InputError::new(
                 "simulation.strokes_per_minute",
-                format!("must be between 0 and 30, got {}", self.strokes_per_minute),
+                format!("must be between 0 and 30, got {}", Shown(self.strokes_per_minute)),
             ));
         }
         if !(32..=4_096).contains(&self.samples_per_stroke) {
