@@ -150,6 +150,10 @@ async fn a_value_far_beyond_its_bound_is_echoed_in_exponent_form_as_it_was_sent(
     job["cycle"]["beam_angle_deg"][i] = json!(1e200);
     let e: Value = app.post("/v1/jobs", &job).await.json().await.unwrap();
     let message = e["error"]["message"].as_str().unwrap();
-    assert_eq!(e["error"]["field"], format!("cycle.beam_angle_deg[{i}]"), "{message}");
+    assert_eq!(
+        e["error"]["field"],
+        format!("cycle.beam_angle_deg[{i}]"),
+        "{message}"
+    );
     assert!(message.ends_with("got 1e200"), "{message}");
 }

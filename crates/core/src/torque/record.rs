@@ -27,7 +27,10 @@ use super::identified::{api_crank_angles, identified_unit, length_covariance, No
 use super::net::add_rotary_torque;
 use super::net::{net_torque, Counterbalance, TorqueSample, TorqueUnit};
 use super::peak::LengthCovariance;
-use super::rotary::{fit_with_rotary_inertia, rotary_torque, RotaryOptions, MAX_ROTARY_INERTIA_KG_M2};
+use super::rotary::{
+    fit_with_motions, fit_with_rotary_inertia, rotary_torque, Motions, RotaryOptions,
+    MAX_ROTARY_INERTIA_KG_M2,
+};
 use super::work::{articulating_inertia_torque, crank_motion};
 use crate::identify::uncertainty::Z_95;
 
@@ -385,6 +388,7 @@ impl RecordTorque {
         &self,
         unit: TorqueUnit,
         crank_api_deg: Vec<f64>,
+        motions: Option<&Motions>,
     ) -> Result<CounterbalanceFit, InputError> {
         let (data, channels) = (&self.data, &self.channels);
         let (unit, card) = self.card(unit, crank_api_deg)?;
@@ -394,18 +398,17 @@ impl RecordTorque {
             .ok_or_else(|| InputError::new(POWER_FIELD, "is needed to fit the counterbalance"))?;
         let power = MotorPower::new(power, data.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY))?;
         if card.time_s().is_some() {
-            return Ok(fit_with_rotary_inertia(
-                &unit,
-                &card,
-                &power,
-                &RotaryOptions {
-                    inertia_kg_m2: data.rotary_inertia_kg_m2,
-                    efficiency_declared: data.motor_efficiency.is_some(),
-                    fit_unbalance: false,
-                    articulating_inertia_kg_m2: data.articulating_inertia_kg_m2,
-                },
-            )?
-            .fit);
+            let options = RotaryOptions {
+                inertia_kg_m2: data.rotary_inertia_kg_m2,
+                efficiency_declared: data.motor_efficiency.is_some(),
+                fit_unbalance: false,
+                articulating_inertia_kg_m2: data.articulating_inertia_kg_m2,
+            };
+            let fit = match motions {
+                Some(m) => fit_with_motions(&unit, &card, &power, &options, m),
+                None => fit_with_rotary_inertia(&unit, &card, &power, &options),
+            };
+            return Ok(fit?.fit);
         }
         let motion = crank_motion(&card);
         let speed = match (&motion, data.strokes_per_minute) {
@@ -543,6 +546,14 @@ fn widen_by_geometry(
     record: &RecordTorque,
     cov: &[[f64; 5]; 5],
 ) -> Result<(), NotAnalysable> {
+    // The crank's motion once, on the identified unit's card: moving a
+    // length leaves it as it is ([`Motions`]).
+    let motions = {
+        let unit = identified_unit(id, 0.0)?;
+        let crank = api_crank_angles(id, &unit, readings_deg);
+        let (_, card) = record.card(unit, crank).map_err(NotAnalysable::Input)?;
+        Motions::of(&card)
+    };
     let fitted_at = |k: usize, h: f64| -> Result<(f64, f64), NotAnalysable> {
         let mut moved = id.clone();
         let l = &mut moved.linkage;
@@ -560,7 +571,7 @@ fn widen_by_geometry(
         let unit = identified_unit(&moved, 0.0)?;
         let crank = api_crank_angles(&moved, &unit, readings_deg);
         let f = record
-            .fit_counterbalance(unit, crank)
+            .fit_counterbalance(unit, crank, motions.as_ref())
             .map_err(NotAnalysable::Input)?;
         Ok((f.counterbalance.max_moment_n_m(), f.counterbalance.offset_deg()))
     };

@@ -162,14 +162,31 @@ fn one_fit(
     Ok((fit, articulating))
 }
 
-/// The motions of the card: all the harmonics the smoother keeps, and
-/// J's regressor's.
-fn motions_of(card: &Card, t: &[f64]) -> (CrankMotion, CrankMotion) {
-    let deg = card.unwrapped_deg();
-    (
-        motion_of(deg, t, MAX_SPEED_HARMONICS),
-        motion_of(deg, t, REGRESSOR_HARMONICS),
-    )
+/// The crank's motion on a card with time stamps, as the fit uses it: all
+/// the harmonics the smoother keeps, and J's regressor's.
+///
+/// It depends on the crank angle's steps and the time stamps, not on the
+/// unit's lengths: lengths moved shift the API crank angles by a constant
+/// (the 12 o'clock's place), and the smoother's columns (a quadratic
+/// drift in the angle and its harmonics) span the same functions of a
+/// shifted angle. So one `Motions` serves the fits of every geometry of
+/// one record, which is where the torque stage's time went: two QR
+/// smoothers per fit.
+#[derive(Debug, Clone)]
+pub struct Motions {
+    motion: CrankMotion,
+    regressor: CrankMotion,
+}
+
+impl Motions {
+    /// The motions of `card`; `None` without its time stamps.
+    pub fn of(card: &Card) -> Option<Self> {
+        let (deg, t) = (card.unwrapped_deg(), card.time_s()?);
+        Some(Self {
+            motion: motion_of(deg, t, MAX_SPEED_HARMONICS),
+            regressor: motion_of(deg, t, REGRESSOR_HARMONICS),
+        })
+    }
 }
 
 /// Fits the counterbalance from motor power with the rotary inertia's term
@@ -180,10 +197,21 @@ pub fn fit_with_rotary_inertia(
     power: &MotorPower,
     opts: &RotaryOptions,
 ) -> Result<RotaryAnalysis, InputError> {
-    let t = card
-        .time_s()
+    let motions = Motions::of(card)
         .ok_or_else(|| InputError::new(super::card::TIME_FIELD, "is needed for the crank's acceleration"))?;
-    let (motion, regressor) = motions_of(card, t);
+    fit_with_motions(unit, card, power, opts, &motions)
+}
+
+/// [`fit_with_rotary_inertia`] on the card's [`Motions`], computed once
+/// for several geometries of one record.
+pub fn fit_with_motions(
+    unit: &TorqueUnit,
+    card: &Card,
+    power: &MotorPower,
+    opts: &RotaryOptions,
+    motions: &Motions,
+) -> Result<RotaryAnalysis, InputError> {
+    let Motions { motion, regressor } = motions;
     let eff = terms_of(opts);
     let (fit, articulating) = match opts.inertia_kg_m2 {
         // A crank at nearly constant speed gives J's column nothing but the
@@ -197,18 +225,18 @@ pub fn fit_with_rotary_inertia(
                     inertia_kg_m2: Some(j),
                     ..*opts
                 };
-                one_fit(unit, card, power, &declared, &motion, &regressor, eff)
+                one_fit(unit, card, power, &declared, motion, regressor, eff)
             };
             let (fit, articulating) = at(mid)?;
             let (up, _) = at(mid + sd)?;
             let (down, _) = at(mid - sd)?;
             (with_prior_inertia(fit, &up, &down, mid, sd), articulating)
         }
-        _ => one_fit(unit, card, power, opts, &motion, &regressor, eff)?,
+        _ => one_fit(unit, card, power, opts, motion, regressor, eff)?,
     };
     Ok(RotaryAnalysis {
         fit,
-        motion,
+        motion: motion.clone(),
         articulating,
     })
 }
