@@ -24,7 +24,7 @@ use super::peak::{
     CORNER_HALF_WINDOW_DEG, PEAK_HALF_WINDOW_DEG,
 };
 use super::rotary::{
-    crank_speed_variation, fit_with_rotary_inertia, rotary_torque, RotaryOptions, EFFICIENCY_PRIOR_STD,
+    crank_speed_variation, fit_with_motions, rotary_torque, Motions, RotaryOptions, EFFICIENCY_PRIOR_STD,
     MAX_ROTARY_INERTIA_KG_M2, MIN_SPEED_VARIATION, ROTARY_INERTIA_PRIOR_KG_M2, UNTOLD_INERTIA_RELATIVE_ERROR,
 };
 use super::units::METRES_PER_INCH;
@@ -426,6 +426,8 @@ struct Drive {
     inertia: Option<Vec<f64>>,
     /// The crank's motion, with time stamps.
     motion: Option<CrankMotion>,
+    /// The motions the fit from motor power takes, with time stamps.
+    motions: Option<Motions>,
     /// J used and its standard error (kg m^2), declared or fitted.
     rotary: Option<(f64, Option<f64>)>,
     /// J's covariance with `(M cos tau, M sin tau, SU)`, when fitted.
@@ -437,7 +439,14 @@ struct Drive {
 impl Drive {
     fn of(input: &TorqueInput, warnings: &mut Vec<String>) -> Self {
         let card = &input.card;
-        let motion = crank_motion(card);
+        let fitted = matches!(input.counterbalance, CounterbalanceSource::MotorPower { .. });
+        // The fit from motor power needs J's regressor too; its smoother's
+        // motion is the one the speed comes from, computed once.
+        let motions = if fitted { Motions::of(card) } else { None };
+        let motion = match &motions {
+            Some(m) => Some(m.motion().clone()),
+            None => crank_motion(card),
+        };
         let speed: Option<Vec<f64>> = match (&motion, input.strokes_per_minute) {
             (Some(m), _) => Some(m.speed_rad_s.clone()),
             (None, Some(spm)) => Some(vec![spm * std::f64::consts::TAU / 60.0; card.len()]),
@@ -461,7 +470,6 @@ impl Drive {
                 None
             }
         };
-        let fitted = matches!(input.counterbalance, CounterbalanceSource::MotorPower { .. });
         let rotary = match (input.rotary_inertia_kg_m2, &motion) {
             (Some(j), Some(_)) => Some((j, None)),
             (Some(_), None) => {
@@ -496,6 +504,7 @@ impl Drive {
             speed,
             inertia,
             motion,
+            motions,
             rotary_implied: rotary.is_some() && input.rotary_inertia_kg_m2.is_none(),
             rotary,
             rotary_covariance: [0.0; 3],
@@ -552,8 +561,8 @@ impl Balance {
                         "is needed to turn motor power into torque, or declare strokes_per_minute",
                     )
                 })?;
-                let fit = if drive.motion.is_some() {
-                    let r = fit_with_rotary_inertia(
+                let fit = if let Some(motions) = &drive.motions {
+                    let r = fit_with_motions(
                         &unit,
                         &input.card,
                         power,
@@ -563,6 +572,7 @@ impl Balance {
                             fit_unbalance: *fit_unbalance,
                             articulating_inertia_kg_m2: input.articulating_inertia_kg_m2,
                         },
+                        motions,
                     )?;
                     rotary_warnings(&r.fit, &r.motion, warnings);
                     let variation = crank_speed_variation(&r.motion);

@@ -187,6 +187,12 @@ impl Motions {
             regressor: motion_of(deg, t, REGRESSOR_HARMONICS),
         })
     }
+
+    /// The motion with all the harmonics the smoother keeps: the card's
+    /// [`super::crank_motion`].
+    pub fn motion(&self) -> &CrankMotion {
+        &self.motion
+    }
 }
 
 /// Fits the counterbalance from motor power with the rotary inertia's term
