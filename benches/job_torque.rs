@@ -4,11 +4,11 @@
 //! once alone and once with the polished-rod load, time stamps and motor
 //! power of the rod-string model, whose torque analysis (the counterbalance
 //! estimated from the power, with the identified lengths' share of its
-//! error) follows the identification. The claim it backs: a job with load
-//! and motor power takes at most 1.5 times one without.
+//! error) follows the identification. It backs the times docs/api.md
+//! quotes ("Gearbox torque from the same record").
 //!
 //! Run with `cargo bench --features bench --bench job_torque`; it ends by
-//! printing the ratio of the two medians of its own timing loop.
+//! printing the two medians of its own timing loop and their ratio.
 
 use std::ops::ControlFlow;
 use std::time::Instant;
