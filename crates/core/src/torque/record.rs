@@ -493,7 +493,10 @@ pub fn analyse_record_with(
         )
         .map_err(NotAnalysable::Input)?;
     if let (Some(fit), Some(cov)) = (analysed.analysis.counterbalance.fit.as_mut(), covariance) {
-        widen_by_geometry(fit, id, readings_deg, record, cov.matrix())?;
+        // The crank's motion once, on the identified unit's card: moving a
+        // length leaves it as it is ([`Motions`]).
+        let motions = Motions::of(&analysed.card);
+        widen_by_geometry(fit, id, readings_deg, record, cov.matrix(), motions.as_ref())?;
     }
     check_finite(&analysed.analysis)?;
     Ok(analysed)
@@ -538,22 +541,15 @@ fn check_finite(a: &TorqueAnalysis) -> Result<(), NotAnalysable> {
 /// derivative by a central difference): the torque factors the fit
 /// divides the motor's torque among are the identified unit's, so an error
 /// of the lengths moves M and tau as much as the power's noise does on a
-/// long record.
+/// long record. Every refit takes the record's crank motion `motions`.
 fn widen_by_geometry(
     fit: &mut CounterbalanceFit,
     id: &Identification,
     readings_deg: &[f64],
     record: &RecordTorque,
     cov: &[[f64; 5]; 5],
+    motions: Option<&Motions>,
 ) -> Result<(), NotAnalysable> {
-    // The crank's motion once, on the identified unit's card: moving a
-    // length leaves it as it is ([`Motions`]).
-    let motions = {
-        let unit = identified_unit(id, 0.0)?;
-        let crank = api_crank_angles(id, &unit, readings_deg);
-        let (_, card) = record.card(unit, crank).map_err(NotAnalysable::Input)?;
-        Motions::of(&card)
-    };
     let fitted_at = |k: usize, h: f64| -> Result<(f64, f64), NotAnalysable> {
         let mut moved = id.clone();
         let l = &mut moved.linkage;
@@ -571,7 +567,7 @@ fn widen_by_geometry(
         let unit = identified_unit(&moved, 0.0)?;
         let crank = api_crank_angles(&moved, &unit, readings_deg);
         let f = record
-            .fit_counterbalance(unit, crank, motions.as_ref())
+            .fit_counterbalance(unit, crank, motions)
             .map_err(NotAnalysable::Input)?;
         Ok((f.counterbalance.max_moment_n_m(), f.counterbalance.offset_deg()))
     };
