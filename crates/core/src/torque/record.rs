@@ -27,10 +27,7 @@ use super::identified::{api_crank_angles, identified_unit, length_covariance, No
 use super::net::add_rotary_torque;
 use super::net::{net_torque, Counterbalance, TorqueSample, TorqueUnit};
 use super::peak::LengthCovariance;
-use super::rotary::{
-    fit_with_motions, fit_with_rotary_inertia, rotary_torque, Motions, RotaryOptions,
-    MAX_ROTARY_INERTIA_KG_M2,
-};
+use super::rotary::{fit_with_motions, rotary_torque, Motions, RotaryOptions, MAX_ROTARY_INERTIA_KG_M2};
 use super::work::{articulating_inertia_torque, crank_motion};
 use crate::identify::uncertainty::Z_95;
 
@@ -383,7 +380,8 @@ impl RecordTorque {
 
     /// The counterbalance fitted from motor power alone, on `unit` with the
     /// API crank angles `crank_api_deg`: the part of [`RecordTorque::analyse`]
-    /// that the geometry's share of its errors is taken from.
+    /// that the geometry's share of its errors is taken from, on the
+    /// record's crank motion `motions` (`None` without time stamps).
     fn fit_counterbalance(
         &self,
         unit: TorqueUnit,
@@ -397,18 +395,16 @@ impl RecordTorque {
             .clone()
             .ok_or_else(|| InputError::new(POWER_FIELD, "is needed to fit the counterbalance"))?;
         let power = MotorPower::new(power, data.motor_efficiency.unwrap_or(DEFAULT_MOTOR_EFFICIENCY))?;
-        if card.time_s().is_some() {
+        // The record's motion exactly when it has time stamps
+        // ([`Motions::of`]).
+        if let Some(m) = motions {
             let options = RotaryOptions {
                 inertia_kg_m2: data.rotary_inertia_kg_m2,
                 efficiency_declared: data.motor_efficiency.is_some(),
                 fit_unbalance: false,
                 articulating_inertia_kg_m2: data.articulating_inertia_kg_m2,
             };
-            let fit = match motions {
-                Some(m) => fit_with_motions(&unit, &card, &power, &options, m),
-                None => fit_with_rotary_inertia(&unit, &card, &power, &options),
-            };
-            return Ok(fit?.fit);
+            return Ok(fit_with_motions(&unit, &card, &power, &options, m)?.fit);
         }
         let motion = crank_motion(&card);
         let speed = match (&motion, data.strokes_per_minute) {
