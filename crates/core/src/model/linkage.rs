@@ -222,6 +222,18 @@ impl UnitError {
             UnitError::NotAWorkingUnit(_) => None,
         }
     }
+
+    /// The same rule without the unit a length was plausibly given in: for
+    /// lengths the service found rather than was sent, where "looks like
+    /// inches" would blame the user for the fit's result.
+    pub fn without_hint(mut self) -> Self {
+        match &mut self {
+            UnitError::LengthOutOfRange { length, .. } => length.hint = None,
+            UnitError::HeightOutOfRange { hint, .. } => *hint = None,
+            UnitError::NotAWorkingUnit(_) => {}
+        }
+        self
+    }
 }
 
 impl PumpingUnit {

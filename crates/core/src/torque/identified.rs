@@ -50,10 +50,10 @@ pub fn identified_unit(
 ) -> Result<TorqueUnit, NotAnalysable> {
     let front_arm = id.front_arm.as_ref().ok_or(NotAnalysable::NoFrontArm)?.front_arm;
     let class = id.lever.class.ok_or(NotAnalysable::ClassUndetermined)?;
-    let unit = PumpingUnit {
-        linkage: id.linkage,
-        front_arm,
-    };
+    let unit = PumpingUnit::new(id.linkage, front_arm).map_err(|e| {
+        let field = e.field().map(|f| format!("{f} ")).unwrap_or_default();
+        NotAnalysable::Unit(format!("{field}{}", e.without_hint()))
+    })?;
     TorqueUnit::new(unit, class, id.unit_frame().rotation, structural_unbalance_n)
         .map_err(|e: InputError| NotAnalysable::Unit(e.rule))
 }
@@ -153,5 +153,30 @@ mod tests {
         );
         id.front_arm = None;
         assert_eq!(identified_unit(&id, 0.0).unwrap_err(), NotAnalysable::NoFrontArm);
+    }
+
+    #[test]
+    fn an_identified_length_beyond_any_unit_is_named_without_asking_whether_the_user_sent_inches() {
+        // A fit driven to its search box's edge by a wrong drive ratio
+        // found a 62.4 m link: the user sent no lengths to correct.
+        let frame = CrankFrame::new(0.0, Rotation::Counterclockwise);
+        let (mut id, _) = identified(LeverClass::I, frame, PumpingUnit::TABLE1);
+        id.linkage.link_length = 62.439;
+        let NotAnalysable::Unit(why) = identified_unit(&id, 0.0).unwrap_err() else {
+            panic!("not a unit's rule");
+        };
+        assert!(
+            why.starts_with("link_length_m must be at least 0.01 m and at most 50 m"),
+            "{why}"
+        );
+        assert!(!why.contains("inches"), "{why}");
+        // H's own rule drops its hint too.
+        id.linkage.link_length = PumpingUnit::TABLE1.linkage.link_length;
+        id.linkage.height = 136.6;
+        let NotAnalysable::Unit(why) = identified_unit(&id, 0.0).unwrap_err() else {
+            panic!("not a unit's rule");
+        };
+        assert!(why.starts_with("height_m must be between 0 and 50 m"), "{why}");
+        assert!(!why.contains("looks like"), "{why}");
     }
 }
