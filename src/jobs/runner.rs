@@ -896,6 +896,20 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
             }
         ));
     }
+    let switch_silent = input
+        .crank
+        .as_ref()
+        .is_some_and(|c| c.crank_switch_times_s.as_ref().is_some_and(Vec::is_empty));
+    if switch_silent {
+        // No firing in a record of a turn or more is a switch that is
+        // disconnected, or misread, and the user is counting on it.
+        id.warnings.push(
+            "cycle.crank_switch_times_s holds no firing (in CSV, the crank_switch column never rose to a \
+             higher level): a once-per-turn switch fires once in every turn of a record, so check its \
+             wiring and how it is logged; the crank angle was found without it."
+                .to_string(),
+        );
+    }
     if let Some(m) = &found.switch_ignored {
         let reason = format!(
             "cycle.crank_switch_times_s[{}] fired {:.3} s after the firing before it, where the beam angle repeats \

@@ -950,7 +950,7 @@ async fn a_measured_crank_angle_is_used_as_it_is_and_the_warnings_name_what_only
 }
 
 #[tokio::test]
-async fn a_switch_that_fires_twice_a_turn_or_misses_a_turn_is_left_out_and_the_result_is_not_good() {
+async fn a_switch_that_fires_twice_a_turn_misses_a_turn_or_never_fires_is_left_out_and_named() {
     // A three-turn record with the motor's speed, its switch's firings as
     // a bouncing contact or a missed firing leave them: the switch would
     // set the zero and the drive ratio.
@@ -979,7 +979,11 @@ async fn a_switch_that_fires_twice_a_turn_or_misses_a_turn_is_left_out_and_the_r
         b["cycle"]["crank_switch_times_s"] = json!(bad);
         bodies.push(b);
     }
+    // A switch that never fired, as a disconnected one leaves the column.
+    let mut silent = sent.clone();
+    silent["cycle"]["crank_switch_times_s"] = json!([]);
     bodies.push(sent);
+    bodies.push(silent);
     let jobs = run_all(&app, &bodies).await;
     let missed = format!("{:.3} s", marks[2] - marks[0]);
     for (job, interval) in jobs[..2].iter().zip(["0.010 s", &missed]) {
@@ -998,6 +1002,15 @@ async fn a_switch_that_fires_twice_a_turn_or_misses_a_turn_is_left_out_and_the_r
     let r = &jobs[2]["result"];
     assert_eq!(r["crank_angle"]["zero_at_switch"], true, "{r}");
     assert!(!warned(r, &["left out"]), "{r}");
+    assert!(!warned(r, &["holds no firing"]), "{r}");
+    // One that never fired is named, and the crank angle found without it.
+    let r = &jobs[3]["result"];
+    assert_eq!(r["crank_angle"]["zero_at_switch"], false, "{r}");
+    assert!(
+        warned(r, &["cycle.crank_switch_times_s holds no firing", "wiring"]),
+        "{r}"
+    );
+    assert!(percent_errors(r, &unit).iter().all(|e| e.abs() < 1.5), "{r}");
     app.stop().await;
 }
 

@@ -658,11 +658,11 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
         }
     }
     // A channel of events written as marks is the times at which a run of
-    // marked samples (any number but 0) begins: a controller that logs the
-    // switch's state marks every sample while the crank arm passes it,
-    // and that is one firing, where the state rose. A run already under
-    // way at the first sample rose before the record, at a time it does
-    // not hold, unless it is that one sample.
+    // marked samples begins: a controller that logs the switch's state
+    // marks every sample while the crank arm passes it, and that is one
+    // firing, where the state rose. A run already under way at the first
+    // sample rose before the record, at a time it does not hold, unless it
+    // is that one sample.
     for spec in channels::table() {
         let Csv::Marks(column) = spec.csv else { continue };
         let Some(Value::Array(marks)) = cycle.remove(column) else {
@@ -673,7 +673,7 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
         };
         // The channel's times count from the first time stamp.
         let first = times.first().and_then(Value::as_f64).unwrap_or(0.0);
-        let marked: Vec<bool> = marks.iter().map(|m| m.as_f64() != Some(0.0)).collect();
+        let marked = marked_samples(&marks);
         let rises = |i: usize| match i {
             0 => marked[0] && !marked.get(1).copied().unwrap_or(false),
             _ => marked[i] && !marked[i - 1],
@@ -694,6 +694,24 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
         lines: sample_lines,
         separator,
     })
+}
+
+/// The samples a marks column marks: those above the midpoint of its
+/// lowest and highest values. A 0/1 column, a 0/5 or 0/24 V log of the
+/// switch's contact and an analog input's noisy voltage are then read
+/// alike, where "any number but 0" would read a noisy low level as
+/// marked throughout and so as no firing at all. A column of one value
+/// marks nothing.
+fn marked_samples(marks: &[Value]) -> Vec<bool> {
+    let values: Vec<f64> = marks.iter().map(|m| m.as_f64().unwrap_or(f64::NAN)).collect();
+    let (lo, hi) = values
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let midpoint = lo + 0.5 * (hi - lo);
+    values.iter().map(|&v| lo < hi && v > midpoint).collect()
 }
 
 #[cfg(test)]
@@ -751,9 +769,30 @@ mod tests {
             .collect();
         assert_eq!(fired.len(), 1, "{fired:?}");
         assert!((fired[0] - 0.6).abs() < 1e-9, "{fired:?}");
-        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,1\n10.1,2,0\n10.2,3,2\n10.3,4,2\n";
+        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,5\n10.1,2,0\n10.2,3,5\n10.3,4,5\n";
         let record = read(text.as_bytes()).unwrap();
         assert_eq!(record.cycle["crank_switch_times_s"].as_array().unwrap().len(), 2);
+    }
+
+    #[test]
+    fn a_switch_logged_as_a_noisy_voltage_fires_where_it_rises_above_its_midpoint() {
+        // An analog input reads 0.1 to 0.3 V while the contact is open and
+        // 4.8 to 5.1 V while the crank arm passes: one firing, at 10.3 s,
+        // where any number but 0 would have marked every sample.
+        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,0.21\n10.1,2,0.13\n10.2,3,0.28\n\
+                    10.3,4,4.93\n10.4,5,5.06\n10.5,6,0.19\n10.6,7,0.24\n";
+        let record = read(text.as_bytes()).unwrap();
+        let fired = record.cycle["crank_switch_times_s"].as_array().unwrap();
+        assert_eq!(fired.len(), 1, "{fired:?}");
+        assert!((fired[0].as_f64().unwrap() - 0.3).abs() < 1e-9, "{fired:?}");
+        // A column of one level, on or off, marks no firing.
+        for level in ["0", "1", "4.9"] {
+            let text = format!(
+                "time_s,beam_angle_deg,crank_switch\n10.0,1,{level}\n10.1,2,{level}\n10.2,3,{level}\n"
+            );
+            let record = read(text.as_bytes()).unwrap();
+            assert_eq!(record.cycle["crank_switch_times_s"], json!([]), "{level}");
+        }
     }
 
     #[test]
