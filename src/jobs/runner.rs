@@ -838,6 +838,13 @@ pub fn crank_angle_stage<'a>(
     Ok((Cow::Owned(measurements), Some(found)))
 }
 
+/// The motor speed's variation within the turn (relative amplitude) below
+/// which a record whose lengths do not fit is warned that its speed may be
+/// a drive's reference rather than the shaft's: a third of the least an
+/// induction motor's slip gives under a pumping load (3 %, and 4 % on the
+/// simulated units of docs/api.md).
+const STEADY_MOTOR_SPEED: f64 = 0.005;
+
 /// What the crank angle found adds to the identification: the crank
 /// reading's uncertainty carried into the lengths' (the drive ratio's
 /// standard error, [`crank_reading::ratio_sensitivity`]; the `load`
@@ -942,6 +949,20 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
         id.warnings.push(format!(
             "The load method's joint fit of the lengths and the crank's speed failed ({why}): the crank \
              angle was taken at constant crank speed instead."
+        ));
+    }
+    // A drive's speed reference or output frequency logged as the motor's
+    // speed holds still while the crank slows under the load, and the
+    // misfit it leaves then has a cause the user can check. A speed held
+    // by a drive's closed loop is steady too, but its record fits.
+    let steady = found.speed_variation.is_some_and(|v| v < STEADY_MOTOR_SPEED);
+    if found.method == Method::MotorSpeed && steady && id.quality.verdict == Verdict::Poor {
+        id.warnings.push(format!(
+            "cycle.motor_speed_rpm varies only {:.2} % within the turn and the lengths do not fit the record: \
+             if it is a drive's speed reference or output frequency rather than the shaft's measured speed, \
+             it leaves out the crank's slowing under the load (3 % to 15 % on an induction motor's slip); \
+             send the shaft's speed, or cycle.motor_power_w with motor.",
+            100.0 * found.speed_variation.unwrap_or(0.0)
         ));
     }
     pin_findings(id, found, input.measurements.len());

@@ -1015,6 +1015,33 @@ async fn a_switch_that_fires_twice_a_turn_misses_a_turn_or_never_fires_is_left_o
 }
 
 #[tokio::test]
+async fn a_motor_speed_that_holds_still_while_the_crank_slows_is_poor_and_named_as_a_drive_s_reference() {
+    // The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`,
+    // its speed sent as its mean throughout, as a drive logging its speed
+    // reference leaves it, and as measured.
+    let app = spawn_app().await;
+    let (unit, d) = drive_record(false, 40_001);
+    let measured = body(&unit, &d, SPEED, 1);
+    let speed = &d.motor_speed_rpm;
+    let mean = speed.iter().sum::<f64>() / speed.len() as f64;
+    let mut reference = measured.clone();
+    reference["cycle"]["motor_speed_rpm"] = json!(vec![mean; speed.len()]);
+    let jobs = run_all(&app, &[reference, measured]).await;
+    let (steady, measured) = (&jobs[0]["result"], &jobs[1]["result"]);
+    assert_eq!(steady["quality"], "poor", "{steady}");
+    assert!(
+        warned(
+            steady,
+            &["cycle.motor_speed_rpm varies only 0.00 %", "speed reference"]
+        ),
+        "{steady}"
+    );
+    assert_eq!(measured["quality"], "good", "{measured}");
+    assert!(!warned(measured, &["speed reference"]), "{measured}");
+    app.stop().await;
+}
+
+#[tokio::test]
 async fn a_declared_drive_ratio_the_record_contradicts_is_named_with_the_record_s_own() {
     // The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`
     // with its drive ratio declared: the true one, then 3 % off (a wrong
