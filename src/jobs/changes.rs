@@ -25,7 +25,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use bpu_ssp_core::changes::{compare, grade, ChangeKind, Snapshot};
-use bpu_ssp_core::crank_reading::Found;
+use bpu_ssp_core::crank_reading::{Found, RatioOrigin};
 use chrono::{DateTime, Utc};
 
 use super::model::{Computed, Job, JobId, JobResult, JobTorque, WellChange};
@@ -75,12 +75,22 @@ fn implied_moment(found: &Option<Found>) -> Option<(f64, f64)> {
     Some((m.value, m.std_error))
 }
 
+/// The drive ratio and its standard error the record measured, if its
+/// crank angle was found from the motor's speed or power without a
+/// declared ratio.
+fn measured_drive_ratio(found: &Option<Found>) -> Option<(f64, f64)> {
+    let n = found.as_ref()?.drive_ratio?;
+    let se = n.std_error.filter(|se| se.is_finite())?;
+    (n.origin != RatioOrigin::Given).then_some((n.ratio, se))
+}
+
 fn snapshot(r: &JobResult) -> Snapshot<'_> {
     Snapshot {
         identification: &r.identification,
         torque: torque(&r.torque),
         crank_measured: r.crank_angle.is_none(),
         implied_moment_n_m: implied_moment(&r.crank_angle),
+        drive_ratio: measured_drive_ratio(&r.crank_angle),
     }
 }
 
@@ -98,6 +108,7 @@ pub fn with_changes(mut computed: Computed, store: &dyn JobStore, subject: &Subj
         torque: torque(&computed.torque),
         crank_measured: computed.crank_angle.is_none(),
         implied_moment_n_m: implied_moment(&computed.crank_angle),
+        drive_ratio: measured_drive_ratio(&computed.crank_angle),
     };
     if !current.usable() {
         return computed;
@@ -358,6 +369,7 @@ mod tests {
             torque: None,
             crank_measured: true,
             implied_moment_n_m: None,
+            drive_ratio: None,
         }
     }
 

@@ -5,7 +5,8 @@
 //! carries the same `changes`. A job of another well, or the first of a
 //! well, has none. A gear reducer's loading is compared with the well's
 //! first job: a third job as heavily loaded as the second still shows the
-//! growth since the first.
+//! growth since the first. A well whose crank angle is found from the
+//! motor's speed shows a sheave of another size as a drive ratio change.
 
 use std::time::Duration;
 
@@ -185,4 +186,66 @@ async fn a_gearbox_loading_grown_since_the_wells_first_job_is_flagged_against_th
     // comparison with the last would have found nothing.
     let z = (loadings[2] - loadings[1]) / moved["std_error"].as_f64().unwrap();
     assert!(z < 3.0, "{z} standard errors since the second job");
+}
+
+/// A noisy simulated record of the Table 1 unit of well `well`, its crank
+/// turned by a motor through a drive of ratio `drive_ratio`, with the
+/// motor's speed and no crank angle.
+async fn driven(app: &TestApp, drive_ratio: f64, well: &str, seed: u64) -> Value {
+    let mut body = app
+        .simulate(json!({
+            "ssp": table1(), "samples": 1022, "turns": 2, "seed": seed,
+            "noise": {"beam_angle_deg": 0.05, "displacement_m": 0.005},
+            "drive": {"inertia_kg_m2": 20000, "motor_speed_noise_fraction": 0.002, "drive_ratio": drive_ratio},
+            "sensors": "motor_speed"
+        }))
+        .await;
+    body["well_id"] = json!(well);
+    body["options"] = json!({"seed": seed});
+    body
+}
+
+#[tokio::test]
+async fn a_motor_sheave_of_another_size_is_a_drive_ratio_change_and_a_repeat_record_is_none() {
+    // The ratio of docs/api.md's simulated drive, then 5 % fewer motor
+    // turns a crank turn (a motor sheave of 10.5 in for one of 10 in).
+    let app = spawn_app_with(ServiceConfig {
+        workers: 1,
+        ..ServiceConfig::default()
+    })
+    .await;
+    let n = 166.3;
+    let mut jobs = Vec::new();
+    for (ratio, well, seed) in [
+        (n, "W-sheave", 11),
+        (n / 1.05, "W-sheave", 12),
+        (n, "W-same", 13),
+        (n, "W-same", 14),
+    ] {
+        let id = app.submit_ok(&driven(&app, ratio, well, seed).await).await;
+        jobs.push(app.wait_finished(&id).await);
+    }
+    let changed = &jobs[1]["result"];
+    assert_eq!(changed["crank_angle"]["method"], "motor_speed", "{changed}");
+    let kinds: Vec<&Value> = changed["changes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| &c["kind"])
+        .collect();
+    assert_eq!(kinds, vec!["drive_ratio"], "{changed}");
+    let change = &changed["changes"][0];
+    let moved = &change["moved"][0];
+    assert_eq!(moved["name"], "drive_ratio", "{change}");
+    assert!((moved["before"].as_f64().unwrap() - n).abs() < 0.1, "{change}");
+    assert!(
+        (moved["after"].as_f64().unwrap() - n / 1.05).abs() < 0.1,
+        "{change}"
+    );
+    assert_eq!(change["compared_with"], jobs[0]["id"], "{change}");
+    assert!(change["check"].as_str().unwrap().contains("-4.8 %"), "{change}");
+    // The lengths are the unit's: the verdict is not questioned.
+    assert_eq!(changed["quality"], "good", "{changed}");
+    assert_eq!(jobs[3]["result"]["changes"], json!([]), "{}", jobs[3]);
+    assert_eq!(jobs[3]["result"]["quality"], "good", "{}", jobs[3]);
 }

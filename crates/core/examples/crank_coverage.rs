@@ -19,7 +19,8 @@
 //! the torque analysis of the unit identified (J and the efficiency
 //! fitted from motor power) and counts the records whose energy identity
 //! holds within 0.5 %, and whose counterbalance interval holds the true
-//! moment.
+//! moment. For the motor's methods it counts the drive ratios whose 95 %
+//! interval holds the true one, and their worst error.
 //!
 //! `cargo run --release -p bpu-ssp-sweeps --example crank_coverage -- 300`
 //! (`--torque` for the energy identity; `--quiet` without a line a record;
@@ -59,6 +60,9 @@ struct Tally {
     widened_held: [usize; 2],
     widened_width: [Vec<f64>; 2],
     widened_missing: usize,
+    /// Of the motor's methods: the drive ratios found, those whose 95 %
+    /// interval holds the true one, and the worst relative error.
+    ratio: (usize, usize, f64),
 }
 
 fn main() {
@@ -107,6 +111,15 @@ fn main() {
             if o.job_good() {
                 t.served_good.0 += 1;
                 t.served_good.1 += (o.worst_percent() > 1.5) as usize;
+            }
+            if let Some(n) = o.found.drive_ratio {
+                let truth = r.cycle.drive.ratio;
+                t.ratio.0 += 1;
+                t.ratio.1 += n
+                    .std_error
+                    .is_some_and(|se| (n.ratio - truth).abs() <= 1.959_964 * se)
+                    as usize;
+                t.ratio.2 = t.ratio.2.max((n.ratio / truth - 1.0).abs());
             }
             if *method == Method::Time {
                 match time_widened(&r, &o) {
@@ -199,6 +212,14 @@ fn main() {
             t.served_good.0,
             t.served_good.1
         );
+        if t.ratio.0 > 0 {
+            println!(
+                "  drive ratio: {} found, its 95 % interval holds the true one on {}, worst error {:.3} %",
+                t.ratio.0,
+                t.ratio.1,
+                100.0 * t.ratio.2
+            );
+        }
         for (k, name) in [
             "the K = 2 bound",
             "the K = 2 bound and the shift to the K = 2 fit",

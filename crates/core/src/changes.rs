@@ -2,7 +2,8 @@
 //! lengths (a crank pin moved to another hole, or the unit is not the one
 //! it was), the crank-angle sensor's frame (re-mounted or replaced), the
 //! tilt sensor's sign and the lever class, the counterbalance (weights
-//! moved) and, since the well's first job, the gear reducer's loading.
+//! moved), the drive ratio (sheaves changed) and, since the well's first
+//! job, the gear reducer's loading.
 //!
 //! Every numeric test compares the difference of two independent
 //! estimates with the sum of their covariances, and calls it a change when
@@ -35,6 +36,11 @@
 //!   se_2^2)` beyond [`crate::sensorless::load::DECLARED_MOMENT_Z`] rather
 //!   than at [`SIGNIFICANCE`], since its errors have longer tails than a
 //!   normal's (docs/crank-angle.md).
+//! - The drive ratio that the motor's speed or power measured (motor
+//!   turns per crank turn over the beam angle's period or the switch's
+//!   firings): `z = d / sqrt(se_1^2 + se_2^2)`, two-sided, and more than
+//!   [`DRIVE_RATIO_FRACTION`] apart, since the belts' slip moves it a
+//!   little with the load while a sheave of another size moves it more.
 //! - The gearbox loading (% of the rating) against the well's first job:
 //!   one-sided (only growth is reported), `z = d / sqrt(se_1^2 + se_2^2)`
 //!   with the loading's standard error that of the larger extreme.
@@ -80,6 +86,10 @@ pub struct Snapshot<'a> {
     /// that the `load` method's fit implies, when the crank angle was
     /// found by it.
     pub implied_moment_n_m: Option<(f64, f64)>,
+    /// The drive ratio (motor turns per crank turn) and its standard error
+    /// that the record measured, when its crank angle was found from the
+    /// motor's speed or power with the ratio not declared.
+    pub drive_ratio: Option<(f64, f64)>,
 }
 
 impl Snapshot<'_> {
@@ -123,6 +133,8 @@ pub enum ChangeKind {
     LeverClass,
     /// The counterbalance's moment or offset moved.
     Counterbalance,
+    /// The drive ratio the motor's channel measured moved.
+    DriveRatio,
     /// The gearbox loading grew since the well's first job.
     Loading,
 }
@@ -136,6 +148,7 @@ impl ChangeKind {
             ChangeKind::TiltSign => "tilt_sign",
             ChangeKind::LeverClass => "lever_class",
             ChangeKind::Counterbalance => "counterbalance",
+            ChangeKind::DriveRatio => "drive_ratio",
             ChangeKind::Loading => "loading",
         }
     }
@@ -148,6 +161,7 @@ impl ChangeKind {
             ChangeKind::TiltSign,
             ChangeKind::LeverClass,
             ChangeKind::Counterbalance,
+            ChangeKind::DriveRatio,
             ChangeKind::Loading,
         ]
         .into_iter()
@@ -184,7 +198,7 @@ pub struct Moved {
 
 impl Moved {
     /// Every name a moved quantity has, for reading one back.
-    pub const NAMES: [&'static str; 11] = [
+    pub const NAMES: [&'static str; 12] = [
         "link_length_m",
         "base_length_m",
         "height_m",
@@ -195,6 +209,7 @@ impl Moved {
         "lever_class",
         "max_moment_n_m",
         "offset_deg",
+        "drive_ratio",
         "loading_percent",
     ];
 
@@ -297,6 +312,9 @@ pub fn compare(earlier: &Snapshot, current: &Snapshot, first: Option<&Snapshot>)
     }
     if let (Some(ma), Some(mb)) = (earlier.implied_moment_n_m, current.implied_moment_n_m) {
         changes.extend(implied_counterbalance(ma, mb));
+    }
+    if let (Some(na), Some(nb)) = (earlier.drive_ratio, current.drive_ratio) {
+        changes.extend(drive_ratio(na, nb));
     }
     if let (Some(f), Some(tb)) = (first.and_then(|f| f.torque), current.torque) {
         changes.extend(loading(f, tb));
@@ -632,6 +650,35 @@ fn implied_counterbalance((ma, sa): (f64, f64), (mb, sb): (f64, f64)) -> Option<
     })
 }
 
+/// The least relative change of the drive ratio that is reported: the
+/// belts' slip, which the ratio measured over the crank's turns includes,
+/// moves it with the load by a fraction of this, while the next size of a
+/// motor's sheave (half an inch on a sheave of 6 to 16 inches) moves it by
+/// 3 % to 8 %.
+pub const DRIVE_RATIO_FRACTION: f64 = 0.02;
+
+fn drive_ratio((na, sa): (f64, f64), (nb, sb): (f64, f64)) -> Option<Change> {
+    let se = sa.hypot(sb);
+    let d = nb - na;
+    let z = d / se;
+    let p = two_sided(z);
+    let material = d.abs() > DRIVE_RATIO_FRACTION * na;
+    (se > 0.0 && p < SIGNIFICANCE && material).then(|| Change {
+        kind: ChangeKind::DriveRatio,
+        moved: vec![numeric("drive_ratio", na, nb, d, se)],
+        statistic: Some(z),
+        degrees_of_freedom: Some(1),
+        p_value: Some(p),
+        crank_radius: None,
+        check: format!(
+            "The drive ratio was {na:.2} motor turns per crank turn and is now {nb:.2} ({:+.1} %): the sheaves, \
+             the belts or the gear reducer were changed, which changes the strokes per minute at the same \
+             motor speed. Check the sheaves' sizes and update the well's drive_ratio if it is declared.",
+            100.0 * d / na
+        ),
+    })
+}
+
 /// The loading (%) and its standard error: that of the larger extreme.
 /// With `quadratic`, each extreme as the quadratic over +-10 deg measured
 /// it, where a corner's fit replaced it (`torque::peak::Corner`).
@@ -718,6 +765,23 @@ mod tests {
         // little noise, not moved counterweights.
         assert!(implied_counterbalance((50_000.0, 3.5), (50_450.0, 3.5)).is_none());
         assert!(implied_counterbalance((50_000.0, 3.5), (50_550.0, 3.5)).is_some());
+    }
+
+    #[test]
+    fn a_drive_ratio_is_a_change_beyond_three_standard_errors_and_two_percent() {
+        // A motor sheave of 10 in replaced by one of 10.5 in: 5 % fewer
+        // motor turns a crank turn.
+        let c = drive_ratio((166.3, 0.01), (158.4, 0.012)).expect("a change");
+        assert_eq!(c.kind, ChangeKind::DriveRatio);
+        let m = &c.moved[0];
+        assert_eq!((m.name, m.before, m.after), ("drive_ratio", 166.3, 158.4));
+        assert!(c.check.contains("-4.8 %"), "{}", c.check);
+        assert!(c.p_value.unwrap() < SIGNIFICANCE);
+        // 1.5 % at hundreds of standard errors: the belts' slip.
+        assert!(drive_ratio((166.3, 0.01), (168.8, 0.01)).is_none());
+        // 5 % within the noise of two poorly pinned ratios.
+        assert!(drive_ratio((166.3, 4.0), (158.0, 4.0)).is_none());
+        assert!(drive_ratio((166.3, 0.0), (158.0, 0.0)).is_none());
     }
 
     #[test]

@@ -265,6 +265,7 @@ fn change_view(w: &WellChange) -> ChangeView {
             ChangeKind::TiltSign => ChangeKindName::TiltSign,
             ChangeKind::LeverClass => ChangeKindName::LeverClass,
             ChangeKind::Counterbalance => ChangeKindName::Counterbalance,
+            ChangeKind::DriveRatio => ChangeKindName::DriveRatio,
             ChangeKind::Loading => ChangeKindName::Loading,
         },
         compared_with: w.compared_with.0,

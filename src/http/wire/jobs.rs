@@ -751,6 +751,9 @@ pub enum ChangeKindName {
     /// The counterbalance fitted from motor power, or implied by the
     /// `load` method, moved: weights moved.
     Counterbalance,
+    /// The drive ratio that the motor's speed or power measured moved by
+    /// more than 2 %: the sheaves, belts or gear reducer were changed.
+    DriveRatio,
     /// The gearbox loading grew since the well's first comparable job.
     Loading,
 }
@@ -791,7 +794,7 @@ pub struct MovedView {
     /// `height_m`, `rear_arm_m`, `bdc_reading_deg`, `rotation` (1
     /// clockwise, -1 counterclockwise), `beam_sign` (1 or -1),
     /// `lever_class` (1 or 3), `max_moment_n_m`, `offset_deg`,
-    /// `loading_percent`.
+    /// `drive_ratio`, `loading_percent`.
     #[schema(example = "link_length_m")]
     pub name: String,
     /// The earlier job's value.

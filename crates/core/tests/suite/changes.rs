@@ -55,6 +55,7 @@ fn snapshot<'a>(id: &'a Identification, torque: Option<&'a TorqueAnalysis>) -> S
         torque,
         crank_measured: true,
         implied_moment_n_m: None,
+        drive_ratio: None,
     }
 }
 
