@@ -205,6 +205,8 @@ pub fn well_history() -> Value {
     ] {
         entry[field] = r[field].clone();
     }
+    entry["drive_ratio"] = Value::Null;
+    entry["drive_ratio_interval_95"] = Value::Null;
     entry["torque"] = Value::Null;
     json!({
         "well_id": job["well_id"],

@@ -248,4 +248,18 @@ async fn a_motor_sheave_of_another_size_is_a_drive_ratio_change_and_a_repeat_rec
     assert_eq!(changed["quality"], "good", "{changed}");
     assert_eq!(jobs[3]["result"]["changes"], json!([]), "{}", jobs[3]);
     assert_eq!(jobs[3]["result"]["quality"], "good", "{}", jobs[3]);
+    // The well's history follows the ratio, each within its interval of
+    // the drive simulated.
+    let history: Value = app.get("/v1/wells/W-sheave/history").await.json().await.unwrap();
+    let entries = history["entries"].as_array().unwrap();
+    assert_eq!(entries.len(), 2, "{history}");
+    for (entry, (job, truth)) in entries.iter().zip([(&jobs[0], n), (&jobs[1], n / 1.05)]) {
+        assert_eq!(
+            entry["drive_ratio"], job["result"]["crank_angle"]["drive_ratio"],
+            "{entry}"
+        );
+        let iv = &entry["drive_ratio_interval_95"];
+        let (lo, hi) = (iv[0].as_f64().unwrap(), iv[1].as_f64().unwrap());
+        assert!(lo <= truth && truth <= hi, "{truth} outside {iv}");
+    }
 }

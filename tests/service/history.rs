@@ -176,6 +176,9 @@ async fn history_on(storage: Storage) {
             entry.get("changes").is_none() || !entry["changes"].is_null(),
             "{entry}"
         );
+        // A measured crank angle has no drive ratio to follow.
+        assert!(entry["drive_ratio"].is_null(), "{entry}");
+        assert!(entry["drive_ratio_interval_95"].is_null(), "{entry}");
     }
     let finished: Vec<&str> = entries
         .iter()

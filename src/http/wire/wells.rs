@@ -57,6 +57,15 @@ pub struct HistoryEntry {
     pub crank_frame: CrankFrameView,
     /// How the crank angle was found, as `result.crank_angle_source`.
     pub crank_angle_source: CrankAngleSourceName,
+    /// The drive ratio (motor turns per crank turn) the crank angle was
+    /// found with, as `result.crank_angle.drive_ratio`: to follow the
+    /// sheaves of a well without a crank sensor. Null for a measured crank
+    /// angle and for `load` and `time`.
+    pub drive_ratio: Option<f64>,
+    /// Its 95 % interval, `[low, high]`; null when the ratio was given
+    /// (`drive_ratio_source` `given`) or not measured.
+    #[schema(min_items = 2, max_items = 2)]
+    pub drive_ratio_interval_95: Option<[f64; 2]>,
     /// The torque figures of a job whose record had a load channel (from
     /// `result.torque`); null otherwise, or when its torque could not be
     /// computed.
