@@ -289,9 +289,11 @@ pub const CHANNELS: &[ChannelSpec] = &[
               when that clock starts later than the record lasts; within the\n\
               record, strictly increasing); in CSV a `crank_switch` column of\n\
               the switch's logged state (0/1, or its voltage), a sample marked\n\
-              when above the midpoint of the column's lowest and highest\n\
-              values, each run of marked samples one firing at its first (a\n\
-              column of one level marks none). In a job whose cycle\n\
+              when on the side of the midpoint of the column's lowest and\n\
+              highest values that holds fewer samples (a normally closed\n\
+              switch reads high but while tripped), each run of marked\n\
+              samples one firing at its first (a column of one level marks\n\
+              none). In a job whose cycle\n\
               has no `crank_angle_deg`, its first firing is the crank angle's\n\
               zero, and with neither `motor_speed_rpm` nor `motor_power_w` the\n\
               crank turns at constant speed between its firings.",

@@ -696,12 +696,15 @@ pub fn read(bytes: &[u8]) -> Result<CsvRecord, CsvError> {
     })
 }
 
-/// The samples a marks column marks: those above the midpoint of its
-/// lowest and highest values. A 0/1 column, a 0/5 or 0/24 V log of the
-/// switch's contact and an analog input's noisy voltage are then read
-/// alike, where "any number but 0" would read a noisy low level as
-/// marked throughout and so as no firing at all. A column of one value
-/// marks nothing.
+/// The samples a marks column marks: those on the side of the midpoint of
+/// its lowest and highest values that holds fewer samples, above it when
+/// both hold as many. A 0/1 column, a 0/5 or 0/24 V log of the switch's
+/// contact and an analog input's noisy voltage are then read alike, where
+/// "any number but 0" would read a noisy low level as marked throughout
+/// and so as no firing at all; and a normally closed switch, which reads
+/// high but while the crank arm passes, fires where it opens, since a
+/// once-per-turn switch is tripped for a few degrees of the turn. A column
+/// of one value marks nothing.
 fn marked_samples(marks: &[Value]) -> Vec<bool> {
     let values: Vec<f64> = marks.iter().map(|m| m.as_f64().unwrap_or(f64::NAN)).collect();
     let (lo, hi) = values
@@ -711,7 +714,14 @@ fn marked_samples(marks: &[Value]) -> Vec<bool> {
             (lo.min(v), hi.max(v))
         });
     let midpoint = lo + 0.5 * (hi - lo);
-    values.iter().map(|&v| lo < hi && v > midpoint).collect()
+    let above: Vec<bool> = values.iter().map(|&v| lo < hi && v > midpoint).collect();
+    let high = above.iter().filter(|a| **a).count();
+    let low = values.iter().filter(|v| v.is_finite() && **v <= midpoint).count();
+    if high > low {
+        values.iter().map(|&v| v.is_finite() && v <= midpoint).collect()
+    } else {
+        above
+    }
 }
 
 #[cfg(test)]
@@ -755,11 +765,12 @@ mod tests {
 
     #[test]
     fn a_switch_column_logged_as_its_state_fires_once_where_each_run_of_marks_begins() {
-        // The state held for three samples while the crank arm passes is
-        // one firing, at 0.2 s; a single mark is one too; the run under
-        // way at the first sample rose before the record.
+        // The run of four marks under way at the first sample rose before
+        // the record; the single mark at 0.6 s is one firing. Then, in
+        // volts, a mark at the first sample alone and a run of two from
+        // 0.2 s are one firing each.
         let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,1\n10.1,2,1\n10.2,3,1\n10.3,4,1\n10.4,5,0\n\
-                    10.5,6,0\n10.6,7,1\n10.7,8,0\n";
+                    10.5,6,0\n10.6,7,1\n10.7,8,0\n10.8,9,0\n10.9,10,0\n11.0,11,0\n11.1,12,0\n";
         let record = read(text.as_bytes()).unwrap();
         let fired: Vec<f64> = record.cycle["crank_switch_times_s"]
             .as_array()
@@ -769,18 +780,27 @@ mod tests {
             .collect();
         assert_eq!(fired.len(), 1, "{fired:?}");
         assert!((fired[0] - 0.6).abs() < 1e-9, "{fired:?}");
-        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,5\n10.1,2,0\n10.2,3,5\n10.3,4,5\n";
+        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,5\n10.1,2,0\n10.2,3,5\n10.3,4,5\n10.4,5,0\n\
+                    10.5,6,0\n10.6,7,0\n10.7,8,0\n";
         let record = read(text.as_bytes()).unwrap();
         assert_eq!(record.cycle["crank_switch_times_s"].as_array().unwrap().len(), 2);
     }
 
     #[test]
-    fn a_switch_logged_as_a_noisy_voltage_fires_where_it_rises_above_its_midpoint() {
+    fn a_switch_logged_as_a_noisy_voltage_or_normally_closed_fires_where_it_is_tripped() {
         // An analog input reads 0.1 to 0.3 V while the contact is open and
         // 4.8 to 5.1 V while the crank arm passes: one firing, at 10.3 s,
         // where any number but 0 would have marked every sample.
         let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,0.21\n10.1,2,0.13\n10.2,3,0.28\n\
                     10.3,4,4.93\n10.4,5,5.06\n10.5,6,0.19\n10.6,7,0.24\n";
+        let record = read(text.as_bytes()).unwrap();
+        let fired = record.cycle["crank_switch_times_s"].as_array().unwrap();
+        assert_eq!(fired.len(), 1, "{fired:?}");
+        assert!((fired[0].as_f64().unwrap() - 0.3).abs() < 1e-9, "{fired:?}");
+        // A normally closed switch reads high but while the arm passes: it
+        // fires where it opens, at 10.3 s.
+        let text = "time_s,beam_angle_deg,crank_switch\n10.0,1,1\n10.1,2,1\n10.2,3,1\n10.3,4,0\n10.4,5,0\n\
+                    10.5,6,1\n10.6,7,1\n";
         let record = read(text.as_bytes()).unwrap();
         let fired = record.cycle["crank_switch_times_s"].as_array().unwrap();
         assert_eq!(fired.len(), 1, "{fired:?}");
