@@ -3,8 +3,8 @@
 //! hold the truth by method, that a constant-speed reading is never
 //! graded `good` and that its intervals, widened or not, either miss its
 //! lengths or span a third of them (why the service reports them as not
-//! determined), and the torque analysis' energy identity on the unit
-//! identified. The records are the sweep's (`examples/crank_coverage.rs`
+//! determined), the drive ratio found from the motor, and the torque
+//! analysis' energy identity on the unit identified. The records are the sweep's (`examples/crank_coverage.rs`
 //! prints the same figures record by record): the Table 1 unit and the
 //! Mark II alternating, every rotation and tilt, 2 to 3 turns, the crank's
 //! speed varying 3 % to 15 % within the turn.
@@ -95,6 +95,44 @@ fn from_the_motor_s_power_through_its_nameplate_the_lengths_95_percent_intervals
     assert_coverage(Method::MotorPower);
 }
 
+/// The worst relative error of the drive ratio found on `records` read
+/// as `outcomes`, and how many of its 95 % intervals hold the true ratio.
+fn drive_ratio_errors<'a>(
+    records: &[SweepRecord],
+    outcomes: impl IntoIterator<Item = &'a MethodOutcome>,
+) -> (f64, usize) {
+    let (mut worst, mut held) = (0.0f64, 0);
+    for (r, o) in records.iter().zip(outcomes) {
+        let n = o
+            .found
+            .drive_ratio
+            .unwrap_or_else(|| panic!("record {}: no drive ratio", r.seed));
+        let truth = r.cycle.drive.ratio;
+        worst = worst.max((n.ratio / truth - 1.0).abs());
+        held += n
+            .std_error
+            .is_some_and(|se| (n.ratio - truth).abs() <= 1.959_964 * se) as usize;
+    }
+    (worst, held)
+}
+
+#[test]
+fn the_drive_ratio_found_from_the_motor_lies_within_half_a_drive_ratio_change_of_the_truth() {
+    // So that two records of one drive never differ by a history's
+    // `drive_ratio` change (`changes::DRIVE_RATIO_FRACTION`).
+    let half = bpu_ssp_core::changes::DRIVE_RATIO_FRACTION / 2.0;
+    for method in [Method::MotorSpeed, Method::MotorPower] {
+        let (worst, held) = drive_ratio_errors(records(RECORDS), outcomes(method));
+        println!(
+            "{}: drive ratio within {:.3} % of the truth, its interval holding it on {held} of {RECORDS}",
+            method.as_str(),
+            100.0 * worst
+        );
+        assert!(worst < half, "{worst}");
+        assert!(held as f64 >= 0.93 * RECORDS as f64, "{held}");
+    }
+}
+
 #[test]
 fn one_turn_records_from_the_motor_s_speed_all_find_a_crank_angle_and_their_intervals_hold_the_truth() {
     // A controller's card of one stroke. Each record begins at its own
@@ -110,6 +148,7 @@ fn one_turn_records_from_the_motor_s_speed_all_find_a_crank_angle_and_their_inte
     )
     .collect();
     let (mut held, mut pairs, mut good) = (0, 0, 0);
+    let mut read = Vec::new();
     for r in &records {
         let o = run(r, Method::MotorSpeed).unwrap_or_else(|| panic!("record {} read and identified", r.seed));
         held += o.held().iter().filter(|h| **h).count();
@@ -120,14 +159,23 @@ fn one_turn_records_from_the_motor_s_speed_all_find_a_crank_angle_and_their_inte
             // own width (the error within three half-widths).
             assert!(o.worst_z() < 3.0 * 1.959_964, "record {}: {:?}", r.seed, o.z);
         }
+        read.push(o);
     }
     let share = held as f64 / pairs as f64;
+    let (ratio_worst, ratio_held) = drive_ratio_errors(&records, &read);
     println!(
-        "one turn, motor speed: intervals hold {held} / {pairs} = {:.1} %, {good} of 120 records good",
-        100.0 * share
+        "one turn, motor speed: intervals hold {held} / {pairs} = {:.1} %, {good} of 120 records good; drive \
+         ratio within {:.3} %, its interval holding it on {ratio_held}",
+        100.0 * share,
+        100.0 * ratio_worst
     );
     assert!((0.93..=0.97).contains(&share), "{held} / {pairs}");
     assert!(good >= 80, "{good}");
+    // Even at one turn two records of one drive are no drive_ratio change.
+    assert!(
+        ratio_worst < bpu_ssp_core::changes::DRIVE_RATIO_FRACTION / 2.0,
+        "{ratio_worst}"
+    );
 }
 
 #[test]
