@@ -1,5 +1,5 @@
-//! The history plot of a well: one SVG page with a header and two panels,
-//! over the well's succeeded jobs in the order they finished.
+//! The history plot of a well: one SVG page with a header and two or three
+//! panels, over the well's succeeded jobs in the order they finished.
 //!
 //! - The header names the well, the number of jobs and the dates, and says
 //!   that R is the declared R_m (so fixed unless the declaration changed).
@@ -11,10 +11,14 @@
 //! - The counterbalance's maximum moment M of the jobs whose record had a
 //!   load channel, with its 95 % interval when it was estimated from the
 //!   motor's power: counterweights moved show as a step.
+//! - For a well of which some job found its crank angle from the motor's
+//!   speed or power, the drive ratio N those jobs used, with its 95 %
+//!   interval when measured: a sheave of another size shows as a step.
 //!
 //! Jobs are placed by their index in the history (1 for the oldest shown),
 //! evenly, so that jobs days apart and jobs minutes apart read alike.
 
+use bpu_ssp_core::crank_reading::RatioOrigin;
 use bpu_ssp_core::identify::uncertainty::interval_95;
 use bpu_ssp_core::identify::Verdict;
 use chrono::{DateTime, Utc};
@@ -30,7 +34,8 @@ use crate::jobs::model::{Job, JobTorque};
 const HEADER_HEIGHT: u32 = 92;
 const LENGTHS_HEIGHT: u32 = 420;
 const MOMENT_HEIGHT: u32 = 320;
-/// The page's height (px).
+const RATIO_HEIGHT: u32 = 320;
+/// The page's height (px) without the drive ratio's panel.
 pub const HISTORY_HEIGHT: u32 = HEADER_HEIGHT + LENGTHS_HEIGHT + MOMENT_HEIGHT;
 /// The charts' width between their axes (px): the page less the margins
 /// and the y labels of [`job_panel`].
@@ -53,6 +58,7 @@ const LENGTHS: [(&str, RGBColor); 5] = [
     ("L_A front arm", RGBColor(140, 86, 75)),
 ];
 const MOMENT_COLOR: RGBColor = RGBColor(20, 20, 20);
+const RATIO_COLOR: RGBColor = RGBColor(23, 130, 140);
 /// A job whose verdict is not `good` is drawn hollow.
 const POINT_RADIUS: u32 = 4;
 
@@ -76,6 +82,9 @@ pub struct HistoryPoint {
     /// The counterbalance's maximum moment M (N m), for a job with an
     /// analysed torque.
     pub moment_n_m: Option<Estimate>,
+    /// The drive ratio (motor turns per crank turn) a crank angle found
+    /// from the motor's speed or power used; its interval when measured.
+    pub drive_ratio: Option<Estimate>,
 }
 
 impl HistoryPoint {
@@ -111,6 +120,10 @@ impl HistoryPoint {
                     .map(|f| with(f.front_arm, uncertainty.and_then(|u| u.front_arm))),
             ],
             moment_n_m: moment,
+            drive_ratio: r.crank_angle.as_ref().and_then(|f| f.drive_ratio).map(|n| {
+                let measured = n.origin != RatioOrigin::Given;
+                with(n.ratio, n.std_error.filter(|se| measured && se.is_finite()))
+            }),
         })
     }
 }
@@ -121,8 +134,11 @@ impl HistoryPoint {
 pub fn history_plot_svg(well_id: &str, points: &[HistoryPoint], earlier: usize) -> Result<String, PlotError> {
     let mut svg = String::new();
     {
+        let with_ratio = points.iter().any(|p| p.drive_ratio.is_some());
         let height = if points.is_empty() {
             EMPTY_HEIGHT
+        } else if with_ratio {
+            HISTORY_HEIGHT + RATIO_HEIGHT
         } else {
             HISTORY_HEIGHT
         };
@@ -137,9 +153,13 @@ pub fn history_plot_svg(well_id: &str, points: &[HistoryPoint], earlier: usize) 
                 (LEFT, 0),
             )?;
         } else {
-            let (lengths, moment) = rest.split_vertically(LENGTHS_HEIGHT);
+            let (lengths, rest) = rest.split_vertically(LENGTHS_HEIGHT);
+            let (moment, ratio) = rest.split_vertically(MOMENT_HEIGHT);
             draw_lengths(&lengths, points)?;
             draw_moment(&moment, points)?;
+            if with_ratio {
+                draw_drive_ratio(&ratio, points)?;
+            }
         }
         root.present()?;
     }
@@ -329,29 +349,62 @@ fn draw_lengths(area: &Area, points: &[HistoryPoint]) -> Result<(), PlotError> {
 }
 
 fn draw_moment(area: &Area, points: &[HistoryPoint]) -> Result<(), PlotError> {
+    let kilo = |(m, iv): Estimate| (m / 1000.0, iv.map(|(lo, hi)| (lo / 1000.0, hi / 1000.0)));
+    draw_one(
+        area,
+        points,
+        |p| p.moment_n_m.map(kilo),
+        OnePanel {
+            title: "Counterbalance: maximum moment M (kN m)",
+            legend: "M, estimated from the motor's power or declared",
+            y_desc: "M (kN m)",
+            none: "No job of this well had a load channel: no counterbalance to show.",
+            color: MOMENT_COLOR,
+        },
+    )
+}
+
+fn draw_drive_ratio(area: &Area, points: &[HistoryPoint]) -> Result<(), PlotError> {
+    draw_one(
+        area,
+        points,
+        |p| p.drive_ratio,
+        OnePanel {
+            title: "Drive ratio N (motor turns per crank turn)",
+            legend: "N, measured from the motor's speed or power, or declared",
+            y_desc: "N",
+            none: "No job of this well found its crank angle from the motor: no drive ratio to show.",
+            color: RATIO_COLOR,
+        },
+    )
+}
+
+/// The words and colour of a panel of one quantity over the jobs.
+struct OnePanel {
+    title: &'static str,
+    legend: &'static str,
+    y_desc: &'static str,
+    /// What the panel says when no job has the quantity.
+    none: &'static str,
+    color: RGBColor,
+}
+
+/// A panel of the one quantity `of` each point has, with its intervals.
+fn draw_one(
+    area: &Area,
+    points: &[HistoryPoint],
+    of: impl Fn(&HistoryPoint) -> Option<Estimate>,
+    panel: OnePanel,
+) -> Result<(), PlotError> {
     let values: Vec<Placed> = points
         .iter()
         .enumerate()
-        .filter_map(|(i, p)| {
-            let (m, iv) = p.moment_n_m?;
-            Some((
-                (i + 1) as f64,
-                (m / 1000.0, iv.map(|(lo, hi)| (lo / 1000.0, hi / 1000.0))),
-                p.verdict == Verdict::Good,
-            ))
-        })
+        .filter_map(|(i, p)| Some(((i + 1) as f64, of(p)?, p.verdict == Verdict::Good)))
         .collect();
-    panel_title(
-        area,
-        "Counterbalance: maximum moment M (kN m)",
-        &[(
-            Mark::Line(MOMENT_COLOR, 3),
-            "M, estimated from the motor's power or declared",
-        )],
-    )?;
+    panel_title(area, panel.title, &[(Mark::Line(panel.color, 3), panel.legend)])?;
     if values.is_empty() {
         area.draw_text(
-            "No job of this well had a load channel: no counterbalance to show.",
+            panel.none,
             &font(14, false, MUTED),
             (LEFT, PANEL_TITLE_HEIGHT as i32 + 20),
         )?;
@@ -363,7 +416,7 @@ fn draw_moment(area: &Area, points: &[HistoryPoint]) -> Result<(), PlotError> {
             .flat_map(|(_, (v, iv), _)| [Some(*v), iv.map(|i| i.0), iv.map(|i| i.1)].into_iter().flatten()),
         0.1,
     );
-    let mut chart = job_panel(area, points.len(), "M (kN m)", lo, hi)?;
-    draw_estimates(&mut chart, points.len(), &values, MOMENT_COLOR)?;
+    let mut chart = job_panel(area, points.len(), panel.y_desc, lo, hi)?;
+    draw_estimates(&mut chart, points.len(), &values, panel.color)?;
     Ok(())
 }

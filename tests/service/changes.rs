@@ -262,4 +262,17 @@ async fn a_motor_sheave_of_another_size_is_a_drive_ratio_change_and_a_repeat_rec
         let (lo, hi) = (iv[0].as_f64().unwrap(), iv[1].as_f64().unwrap());
         assert!(lo <= truth && truth <= hi, "{truth} outside {iv}");
     }
+    // The plot draws the ratio in a panel of its own, down from 166.3 to
+    // 158.4 (its y axis ticks span them).
+    let svg = app
+        .get("/v1/wells/W-sheave/history.svg")
+        .await
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        svg.contains("Drive ratio N (motor turns per crank turn)"),
+        "{svg}"
+    );
+    assert!(svg.contains("\n166.0\n") && svg.contains("\n158.0\n"), "{svg}");
 }

@@ -297,6 +297,8 @@ async fn history_on(storage: Storage) {
         svg.starts_with("<svg") && svg.contains("W-7") && svg.contains("2 succeeded jobs"),
         "{svg}"
     );
+    // Its crank angles were measured: no drive ratio's panel.
+    assert!(!svg.contains("Drive ratio N"), "{svg}");
     let svg = plain.get("/v1/wells/W-7/history.svg").await.text().await.unwrap();
     assert!(svg.contains("No succeeded job of this well yet"), "{svg}");
     app.stop().await;

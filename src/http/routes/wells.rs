@@ -105,10 +105,12 @@ pub async fn well_history(
 /// (the latest 200): the lengths L, P, H, L_B and L_A relative to the
 /// first job (%), and the counterbalance's maximum moment M of the jobs
 /// whose record had a load channel, each with its 95 % interval as error
-/// bars. A crank pin moved to another hole while the declared crank radius
-/// stayed shows as every length stepping by the same factor; counterweights
-/// moved, as a step of M. A well without a succeeded job gives a page
-/// that says so. Open it in a browser, or `curl -o history.svg`.
+/// bars; a third, the drive ratio N, when a job found its crank angle
+/// from the motor's speed or power. A crank pin moved to another hole
+/// while the declared crank radius stayed shows as every length stepping
+/// by the same factor; counterweights moved, as a step of M; a sheave of
+/// another size, as a step of N. A well without a succeeded job gives a
+/// page that says so. Open it in a browser, or `curl -o history.svg`.
 #[utoipa::path(
     get,
     path = "/v1/wells/{well_id}/history.svg",
