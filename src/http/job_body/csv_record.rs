@@ -815,6 +815,42 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config::with_cases(256))]
+
+        /// Whatever levels a switch's state is logged at, with an analog
+        /// input's noise of up to a fifth of its swing, and whichever its
+        /// polarity, its firings are those of the same state logged 0/1.
+        #[test]
+        fn a_switch_s_firings_do_not_depend_on_its_levels_noise_or_polarity(
+            tripped in proptest::collection::vec(proptest::bool::weighted(0.2), 2..60),
+            low in -30.0f64..30.0,
+            swing in 0.5f64..30.0,
+            noise in proptest::collection::vec(-1.0f64..1.0, 60),
+            amplitude in 0.0f64..0.2,
+            closed in proptest::bool::ANY,
+        ) {
+            let trips = tripped.iter().filter(|t| **t).count();
+            // A once-per-turn switch is tripped for the lesser part of the
+            // record, and at least once.
+            proptest::prop_assume!(trips > 0 && 2 * trips < tripped.len());
+            let csv = |cell: &dyn Fn(usize, bool) -> String| {
+                let mut text = String::from("time_s,beam_angle_deg,crank_switch\n");
+                for (i, t) in tripped.iter().enumerate() {
+                    text.push_str(&format!("{:.1},{i},{}\n", 10.0 + 0.1 * i as f64, cell(i, *t)));
+                }
+                read(text.as_bytes()).unwrap().cycle["crank_switch_times_s"].clone()
+            };
+            let plain = csv(&|_, t| if t { "1".into() } else { "0".into() });
+            let logged = csv(&|i, t| {
+                let high = t != closed;
+                let level = if high { low + swing } else { low };
+                format!("{:.9}", level + amplitude * swing * noise[i])
+            });
+            proptest::prop_assert_eq!(plain, logged);
+        }
+    }
+
     #[test]
     fn a_bad_cell_is_named_by_its_line_and_column() {
         let (field, message) = csv_error("beam_angle_deg,crank_angle_deg\n1,2\n3,abc\n");
