@@ -816,7 +816,14 @@ mod tests {
     }
 
     proptest::proptest! {
-        #![proptest_config(proptest::test_runner::Config::with_cases(256))]
+        // Fixed seed and no persistence: the same cases on every run and
+        // machine.
+        #![proptest_config(proptest::test_runner::Config {
+            cases: 256,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x5171_c4ed),
+            failure_persistence: None,
+            ..proptest::test_runner::Config::default()
+        })]
 
         /// Whatever levels a switch's state is logged at, with an analog
         /// input's noise of up to a fifth of its swing, and whichever its
