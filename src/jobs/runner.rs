@@ -911,8 +911,8 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
         // No firing in a record of a turn or more is a switch that is
         // disconnected, or misread, and the user is counting on it.
         id.warnings.push(
-            "cycle.crank_switch_times_s holds no firing (in CSV, the crank_switch column never rose to a \
-             higher level): a once-per-turn switch fires once in every turn of a record, so check its \
+            "cycle.crank_switch_times_s holds no firing (in CSV, the crank_switch column marks none): a \
+             once-per-turn switch fires once in every turn of a record, so check its \
              wiring and how it is logged; the crank angle was found without it."
                 .to_string(),
         );

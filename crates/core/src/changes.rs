@@ -673,7 +673,7 @@ fn drive_ratio((na, sa): (f64, f64), (nb, sb): (f64, f64)) -> Option<Change> {
         check: format!(
             "The drive ratio was {na:.2} motor turns per crank turn and is now {nb:.2} ({:+.1} %): the sheaves, \
              the belts or the gear reducer were changed, which changes the strokes per minute at the same \
-             motor speed. Check the sheaves' sizes and update the well's drive_ratio if it is declared.",
+             motor speed. Check the sheaves' sizes against the well's records of them.",
             100.0 * d / na
         ),
     })
