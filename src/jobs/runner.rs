@@ -43,6 +43,7 @@ use std::borrow::Cow;
 
 use bpu_ssp_core::crank_angle::CrankAngleError;
 use bpu_ssp_core::crank_reading::{self, Found, Method, RatioOrigin};
+use bpu_ssp_core::drive::MIN_SYNCHRONOUS_RPM;
 use bpu_ssp_core::identify::uncertainty::Z_95;
 use bpu_ssp_core::identify::{Measurements, Verdict};
 use bpu_ssp_core::sensorless::crb::InformationSet;
@@ -963,6 +964,23 @@ fn crank_angle_findings(id: &mut Identification, input: &JobInput, found: &mut F
              it leaves out the crank's slowing under the load (3 % to 15 % on an induction motor's slip); \
              send the shaft's speed, or cycle.motor_power_w with motor.",
             100.0 * found.speed_variation.unwrap_or(0.0)
+        ));
+    }
+    // A speed in Hz (a drive's output frequency) or in % of the base
+    // speed reads slower than any motor turns: the crank angle takes only
+    // the speed's shape, so the lengths stand, but not the drive ratio.
+    let mean_rpm = input
+        .crank
+        .as_ref()
+        .and_then(|c| c.motor_speed_rpm.as_ref())
+        .filter(|_| found.method == Method::MotorSpeed)
+        .map(|v| v.iter().sum::<f64>() / v.len().max(1) as f64);
+    if let Some(mean) = mean_rpm.filter(|m| *m < MIN_SYNCHRONOUS_RPM) {
+        id.warnings.push(format!(
+            "cycle.motor_speed_rpm averages {mean:.1}, slower than any motor the service takes \
+             ({MIN_SYNCHRONOUS_RPM} rpm and up): is it a drive's output frequency in Hz, or a speed in % of \
+             the base speed? The crank angle uses the speed's shape alone, so the lengths stand, but the drive \
+             ratio is in the channel's unit, not motor turns per crank turn."
         ));
     }
     pin_findings(id, found, input.measurements.len());

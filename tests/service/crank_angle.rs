@@ -1042,6 +1042,26 @@ async fn a_motor_speed_that_holds_still_while_the_crank_slows_is_poor_and_named_
 }
 
 #[tokio::test]
+async fn a_motor_speed_sent_in_hz_gives_the_same_lengths_and_is_warned_of_its_unit() {
+    // The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`,
+    // its speed as a 4-pole motor's drive reports its frequency: rpm / 30.
+    let app = spawn_app().await;
+    let (unit, d) = drive_record(false, 40_001);
+    let measured = body(&unit, &d, SPEED, 1);
+    let mut hz = measured.clone();
+    hz["cycle"]["motor_speed_rpm"] = json!(d.motor_speed_rpm.iter().map(|v| v / 30.0).collect::<Vec<_>>());
+    let jobs = run_all(&app, &[hz, measured]).await;
+    let (hz, rpm) = (&jobs[0]["result"], &jobs[1]["result"]);
+    assert!(warned(hz, &["cycle.motor_speed_rpm averages", "in Hz"]), "{hz}");
+    assert!(!warned(rpm, &["in Hz"]), "{rpm}");
+    assert_eq!(hz["quality"], rpm["quality"], "{hz}");
+    for (a, b) in percent_errors(hz, &unit).iter().zip(percent_errors(rpm, &unit)) {
+        assert!((a - b).abs() < 0.01, "{a} % against {b} %");
+    }
+    app.stop().await;
+}
+
+#[tokio::test]
 async fn a_declared_drive_ratio_the_record_contradicts_is_named_with_the_record_s_own() {
     // The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`
     // with its drive ratio declared: the true one, then 3 % off (a wrong
