@@ -38,7 +38,8 @@ fn filter(caller: &Caller, well_id: &str) -> HistoryFilter {
 ///
 /// Each entry is what one succeeded job of the well found, in the order
 /// the jobs finished: the lengths with their 95 % intervals, the lever
-/// class, the crank-angle sensor's frame, how the crank angle was found,
+/// class, the crank-angle sensor's frame, how the crank angle was found
+/// (with the drive ratio it was found with, for the motor's methods),
 /// and for a record with a load channel the counterbalance (moment and
 /// offset, with intervals when estimated), the peak net torque with its
 /// interval and the gear reducer's loading. Queued, running, failed and
