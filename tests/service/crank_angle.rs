@@ -1014,51 +1014,48 @@ async fn a_switch_that_fires_twice_a_turn_misses_a_turn_or_never_fires_is_left_o
     app.stop().await;
 }
 
-#[tokio::test]
-async fn a_motor_speed_that_holds_still_while_the_crank_slows_is_poor_and_named_as_a_drive_s_reference() {
-    // The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`,
-    // its speed sent as its mean throughout, as a drive logging its speed
-    // reference leaves it, and as measured.
+/// The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`
+/// with its motor speed sent as `sent` makes it, and as measured: the
+/// unit, and the two jobs' results in that order.
+async fn with_speed_sent_as(sent: impl Fn(&[f64]) -> Vec<f64>) -> (PumpingUnit, Value, Value) {
     let app = spawn_app().await;
     let (unit, d) = drive_record(false, 40_001);
     let measured = body(&unit, &d, SPEED, 1);
-    let speed = &d.motor_speed_rpm;
-    let mean = speed.iter().sum::<f64>() / speed.len() as f64;
-    let mut reference = measured.clone();
-    reference["cycle"]["motor_speed_rpm"] = json!(vec![mean; speed.len()]);
-    let jobs = run_all(&app, &[reference, measured]).await;
-    let (steady, measured) = (&jobs[0]["result"], &jobs[1]["result"]);
+    let mut changed = measured.clone();
+    changed["cycle"]["motor_speed_rpm"] = json!(sent(&d.motor_speed_rpm));
+    let jobs = run_all(&app, &[changed, measured]).await;
+    app.stop().await;
+    (unit, jobs[0]["result"].clone(), jobs[1]["result"].clone())
+}
+
+#[tokio::test]
+async fn a_motor_speed_that_holds_still_while_the_crank_slows_is_poor_and_named_as_a_drive_s_reference() {
+    // The speed sent as its mean throughout, as a drive logging its speed
+    // reference leaves it.
+    let mean = |v: &[f64]| vec![v.iter().sum::<f64>() / v.len() as f64; v.len()];
+    let (_, steady, measured) = with_speed_sent_as(mean).await;
     assert_eq!(steady["quality"], "poor", "{steady}");
     assert!(
         warned(
-            steady,
+            &steady,
             &["cycle.motor_speed_rpm varies only 0.00 %", "speed reference"]
         ),
         "{steady}"
     );
     assert_eq!(measured["quality"], "good", "{measured}");
-    assert!(!warned(measured, &["speed reference"]), "{measured}");
-    app.stop().await;
+    assert!(!warned(&measured, &["speed reference"]), "{measured}");
 }
 
 #[tokio::test]
 async fn a_motor_speed_sent_in_hz_gives_the_same_lengths_and_is_warned_of_its_unit() {
-    // The record of `a_motor_speed_record_whose_lengths_are_pinned_can_be_good`,
-    // its speed as a 4-pole motor's drive reports its frequency: rpm / 30.
-    let app = spawn_app().await;
-    let (unit, d) = drive_record(false, 40_001);
-    let measured = body(&unit, &d, SPEED, 1);
-    let mut hz = measured.clone();
-    hz["cycle"]["motor_speed_rpm"] = json!(d.motor_speed_rpm.iter().map(|v| v / 30.0).collect::<Vec<_>>());
-    let jobs = run_all(&app, &[hz, measured]).await;
-    let (hz, rpm) = (&jobs[0]["result"], &jobs[1]["result"]);
-    assert!(warned(hz, &["cycle.motor_speed_rpm averages", "in Hz"]), "{hz}");
-    assert!(!warned(rpm, &["in Hz"]), "{rpm}");
+    // The speed as a 4-pole motor's drive reports its frequency: rpm / 30.
+    let (unit, hz, rpm) = with_speed_sent_as(|v| v.iter().map(|v| v / 30.0).collect()).await;
+    assert!(warned(&hz, &["cycle.motor_speed_rpm averages", "in Hz"]), "{hz}");
+    assert!(!warned(&rpm, &["in Hz"]), "{rpm}");
     assert_eq!(hz["quality"], rpm["quality"], "{hz}");
-    for (a, b) in percent_errors(hz, &unit).iter().zip(percent_errors(rpm, &unit)) {
+    for (a, b) in percent_errors(&hz, &unit).iter().zip(percent_errors(&rpm, &unit)) {
         assert!((a - b).abs() < 0.01, "{a} % against {b} %");
     }
-    app.stop().await;
 }
 
 #[tokio::test]
