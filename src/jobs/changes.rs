@@ -25,7 +25,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use bpu_ssp_core::changes::{compare, grade, ChangeKind, Snapshot};
-use bpu_ssp_core::crank_reading::{Found, RatioOrigin};
+use bpu_ssp_core::crank_reading::Found;
 use chrono::{DateTime, Utc};
 
 use super::model::{Computed, Job, JobId, JobResult, JobTorque, WellChange};
@@ -79,9 +79,7 @@ fn implied_moment(found: &Option<Found>) -> Option<(f64, f64)> {
 /// crank angle was found from the motor's speed or power without a
 /// declared ratio.
 fn measured_drive_ratio(found: &Option<Found>) -> Option<(f64, f64)> {
-    let n = found.as_ref()?.drive_ratio?;
-    let se = n.std_error.filter(|se| se.is_finite())?;
-    (n.origin != RatioOrigin::Given).then_some((n.ratio, se))
+    found.as_ref()?.drive_ratio?.measured()
 }
 
 fn snapshot(r: &JobResult) -> Snapshot<'_> {

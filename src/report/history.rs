@@ -18,7 +18,6 @@
 //! Jobs are placed by their index in the history (1 for the oldest shown),
 //! evenly, so that jobs days apart and jobs minutes apart read alike.
 
-use bpu_ssp_core::crank_reading::RatioOrigin;
 use bpu_ssp_core::identify::uncertainty::interval_95;
 use bpu_ssp_core::identify::Verdict;
 use chrono::{DateTime, Utc};
@@ -120,10 +119,11 @@ impl HistoryPoint {
                     .map(|f| with(f.front_arm, uncertainty.and_then(|u| u.front_arm))),
             ],
             moment_n_m: moment,
-            drive_ratio: r.crank_angle.as_ref().and_then(|f| f.drive_ratio).map(|n| {
-                let measured = n.origin != RatioOrigin::Given;
-                with(n.ratio, n.std_error.filter(|se| measured && se.is_finite()))
-            }),
+            drive_ratio: r
+                .crank_angle
+                .as_ref()
+                .and_then(|f| f.drive_ratio)
+                .map(|n| with(n.ratio, n.measured().map(|(_, se)| se))),
         })
     }
 }
@@ -358,7 +358,7 @@ fn draw_moment(area: &Area, points: &[HistoryPoint]) -> Result<(), PlotError> {
             title: "Counterbalance: maximum moment M (kN m)",
             legend: "M, estimated from the motor's power or declared",
             y_desc: "M (kN m)",
-            none: "No job of this well had a load channel: no counterbalance to show.",
+            none: Some("No job of this well had a load channel: no counterbalance to show."),
             color: MOMENT_COLOR,
         },
     )
@@ -373,7 +373,8 @@ fn draw_drive_ratio(area: &Area, points: &[HistoryPoint]) -> Result<(), PlotErro
             title: "Drive ratio N (motor turns per crank turn)",
             legend: "N, measured from the motor's speed or power, or declared",
             y_desc: "N",
-            none: "No job of this well found its crank angle from the motor: no drive ratio to show.",
+            // Drawn only for a well that has one.
+            none: None,
             color: RATIO_COLOR,
         },
     )
@@ -384,8 +385,9 @@ struct OnePanel {
     title: &'static str,
     legend: &'static str,
     y_desc: &'static str,
-    /// What the panel says when no job has the quantity.
-    none: &'static str,
+    /// What the panel says when no job has the quantity, if it is drawn
+    /// then.
+    none: Option<&'static str>,
     color: RGBColor,
 }
 
@@ -403,11 +405,13 @@ fn draw_one(
         .collect();
     panel_title(area, panel.title, &[(Mark::Line(panel.color, 3), panel.legend)])?;
     if values.is_empty() {
-        area.draw_text(
-            panel.none,
-            &font(14, false, MUTED),
-            (LEFT, PANEL_TITLE_HEIGHT as i32 + 20),
-        )?;
+        if let Some(none) = panel.none {
+            area.draw_text(
+                none,
+                &font(14, false, MUTED),
+                (LEFT, PANEL_TITLE_HEIGHT as i32 + 20),
+            )?;
+        }
         return Ok(());
     }
     let (lo, hi) = padded_range(

@@ -184,6 +184,16 @@ pub struct DriveRatio {
     pub origin: RatioOrigin,
 }
 
+impl DriveRatio {
+    /// N and its standard error when the record measured it (from the
+    /// beam angle's period or the switch, not given), for what follows a
+    /// well's drive over its jobs.
+    pub fn measured(&self) -> Option<(f64, f64)> {
+        let se = self.std_error.filter(|se| se.is_finite())?;
+        (self.origin != RatioOrigin::Given).then_some((self.ratio, se))
+    }
+}
+
 /// The channels a reading may be found from, by their names in the API.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct CrankChannels<'a> {

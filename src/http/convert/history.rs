@@ -7,7 +7,6 @@ use bpu_ssp_core::identify::uncertainty::interval_95;
 
 use super::job_view::result;
 use crate::http::wire::wells::{HistoryCounterbalance, HistoryEntry, HistoryTorque};
-use crate::http::wire::DriveRatioSourceName;
 use crate::jobs::model::Job;
 
 /// The entry of `job`, if it has a result (a succeeded job always has).
@@ -22,10 +21,10 @@ pub fn history_entry(job: &Job) -> Option<HistoryEntry> {
             [lo, hi]
         })
     };
-    let ratio = r.crank_angle.as_ref().and_then(|c| {
-        let given = c.drive_ratio_source == Some(DriveRatioSourceName::Given);
-        c.drive_ratio.map(|n| (n, c.drive_ratio_std_error, given))
-    });
+    let ratio = job
+        .result
+        .as_deref()
+        .and_then(|r| r.crank_angle.as_ref()?.drive_ratio);
     Some(HistoryEntry {
         job_id: job.id.0,
         finished_at: job.finished_at.unwrap_or(job.created_at),
@@ -35,8 +34,10 @@ pub fn history_entry(job: &Job) -> Option<HistoryEntry> {
         lever_class: r.lever_class,
         crank_frame: r.crank_frame,
         crank_angle_source: r.crank_angle_source,
-        drive_ratio: ratio.map(|c| c.0),
-        drive_ratio_interval_95: ratio.and_then(|(n, se, given)| iv(n, se.filter(|_| !given))),
+        drive_ratio: ratio.map(|n| n.ratio),
+        drive_ratio_interval_95: ratio
+            .and_then(|n| n.measured())
+            .and_then(|(n, se)| iv(n, Some(se))),
         torque: r.torque.as_ref().map(|t| {
             let cb = &t.counterbalance;
             HistoryTorque {
