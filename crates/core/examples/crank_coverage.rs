@@ -35,7 +35,9 @@ use bpu_ssp_core::crank_reading::Method;
 use bpu_ssp_core::identify::Verdict;
 use common::drive::drive_record;
 use common::drive::drive_units;
-use common::no_sensor::{energy_misfit, run, sweep_records_of, time_widened, torque, RecordShape, METHODS};
+use common::no_sensor::{
+    drive_ratio_error, energy_misfit, run, sweep_records_of, time_widened, torque, RecordShape, METHODS,
+};
 
 #[derive(Default)]
 struct Tally {
@@ -112,14 +114,10 @@ fn main() {
                 t.served_good.0 += 1;
                 t.served_good.1 += (o.worst_percent() > 1.5) as usize;
             }
-            if let Some(n) = o.found.drive_ratio {
-                let truth = r.cycle.drive.ratio;
+            if let Some((error, held)) = drive_ratio_error(&r, &o) {
                 t.ratio.0 += 1;
-                t.ratio.1 += n
-                    .std_error
-                    .is_some_and(|se| (n.ratio - truth).abs() <= 1.959_964 * se)
-                    as usize;
-                t.ratio.2 = t.ratio.2.max((n.ratio / truth - 1.0).abs());
+                t.ratio.1 += held as usize;
+                t.ratio.2 = t.ratio.2.max(error);
             }
             if *method == Method::Time {
                 match time_widened(&r, &o) {

@@ -167,6 +167,16 @@ impl MethodOutcome {
     }
 }
 
+/// The drive ratio `o` found on record `r`: its error relative to the
+/// simulated ratio, and whether its 95 % interval holds that ratio; none
+/// for a method without a ratio.
+pub fn drive_ratio_error(r: &SweepRecord, o: &MethodOutcome) -> Option<(f64, bool)> {
+    let n = o.found.drive_ratio?;
+    let truth = r.cycle.drive.ratio;
+    let held = n.std_error.is_some_and(|se| (n.ratio - truth).abs() <= Z_95 * se);
+    Some(((n.ratio / truth - 1.0).abs(), held))
+}
+
 /// The channels of `d` that `method` reads, with the switch.
 pub fn channels(d: &DriveCycle, method: Method) -> CrankChannels<'_> {
     CrankChannels {

@@ -17,7 +17,7 @@ use bpu_ssp_core::crank_reading::Method;
 use bpu_ssp_core::identify::Verdict;
 use common::drive::drive_units;
 use common::no_sensor::{
-    energy_misfit, run, sweep_records, time_widened, torque, MethodOutcome, SweepRecord,
+    drive_ratio_error, energy_misfit, run, sweep_records, time_widened, torque, MethodOutcome, SweepRecord,
 };
 use std::sync::OnceLock;
 
@@ -103,15 +103,10 @@ fn drive_ratio_errors<'a>(
 ) -> (f64, usize) {
     let (mut worst, mut held) = (0.0f64, 0);
     for (r, o) in records.iter().zip(outcomes) {
-        let n = o
-            .found
-            .drive_ratio
-            .unwrap_or_else(|| panic!("record {}: no drive ratio", r.seed));
-        let truth = r.cycle.drive.ratio;
-        worst = worst.max((n.ratio / truth - 1.0).abs());
-        held += n
-            .std_error
-            .is_some_and(|se| (n.ratio - truth).abs() <= 1.959_964 * se) as usize;
+        let (error, inside) =
+            drive_ratio_error(r, o).unwrap_or_else(|| panic!("record {}: no drive ratio", r.seed));
+        worst = worst.max(error);
+        held += inside as usize;
     }
     (worst, held)
 }
